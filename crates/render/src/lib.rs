@@ -1,0 +1,32 @@
+//! A small software rasterizer for synthetic test scenes with exact ground truth.
+//!
+//! Triangle meshes are rasterized with a z-buffer at 2×2 samples per pixel (fixed-point edge
+//! functions with a tie rule, so meshes are watertight), and each pixel is shaded once per visible
+//! object at the centroid of the samples it covers (MSAA-style anti-aliasing). Shading casts the
+//! pixel's ray against the stored world-space triangle, which gives exact perspective-correct
+//! positions and normals; materials are procedural textures evaluated in 3D world coordinates with
+//! a level of detail that fades octaves smaller than the pixel footprint (texture anti-aliasing).
+//! Lighting is a Lambert sun plus hemispherical ambient; pixels without geometry show the sky.
+//!
+//! The rasterizer itself is pinhole (straight lines stay straight). Other projections implement
+//! [`Projection`] and are produced by [`resample`]ing a pinhole rendering: radial distortion now,
+//! fisheye (from a wide pinhole or cube faces) later. The depth pass is kept separate from shading
+//! so shadow maps for point lights can reuse it.
+//!
+//! Frames: world coordinates in metres; the camera pose is `cam_from_world` (x_cam = R·X + t),
+//! camera x right, y down, z forward; pixel (0, 0) is the centre of the top-left pixel.
+
+mod material;
+mod mesh;
+mod noise;
+mod projection;
+mod raster;
+mod render;
+mod shade;
+
+pub use material::Material;
+pub use mesh::{Mesh, MeshError};
+pub use noise::{value_noise, worley, WorleyCell};
+pub use projection::{resample, Pinhole, Projection, ProjectionError};
+pub use render::{render, Object, Scene};
+pub use shade::Lighting;

@@ -1,0 +1,170 @@
+//! Procedural materials: linear-RGB albedo as a function of the 3D world point.
+//!
+//! Every octave is faded to its mean once its wavelength approaches the pixel footprint, which is
+//! the texture's anti-aliasing (no mip maps exist for procedural textures).
+
+use nalgebra::{Point3, Vector3};
+
+use crate::noise::{unit, value_noise, worley};
+
+/// How a surface's albedo varies over world space.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Material {
+    /// Loose stones: cellular stones of `stone_size` metres, each with its own grey-brown tone,
+    /// dark crevices filled with finer gravel (a third of the size), and surface grain.
+    Gravel {
+        /// Typical stone diameter in metres.
+        stone_size: f32,
+        /// Decorrelates textures of different objects.
+        seed: u32,
+    },
+    /// Bare earth with sparse grass: brown–green patches at several scales.
+    Ground {
+        /// Decorrelates textures.
+        seed: u32,
+    },
+    /// Weathered concrete: mid grey with blotches and pits.
+    Concrete {
+        /// Decorrelates textures.
+        seed: u32,
+    },
+    /// A measuring bar from `a` to `b` (world, m): red for `end_length` metres at each end,
+    /// white between with a black tick every 0.1 m.
+    Ruler {
+        /// First end point (world, m).
+        a: Point3<f32>,
+        /// Second end point (world, m).
+        b: Point3<f32>,
+        /// Length of each red end in metres.
+        end_length: f32,
+    },
+    /// One uniform linear-RGB albedo.
+    Solid([f32; 3]),
+}
+
+/// Weight in [0, 1] of a texture octave with wavelength `scale` (m) at pixel footprint `fp` (m):
+/// full contrast above four pixels per wavelength, none below 1.5.
+#[inline]
+fn lod(scale: f32, fp: f32) -> f32 {
+    let t = ((scale / fp - 1.5) / 2.5).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+#[inline]
+fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+#[inline]
+fn scaled(p: &Point3<f32>, s: f32) -> [f32; 3] {
+    [p.x * s, p.y * s, p.z * s]
+}
+
+#[inline]
+fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
+    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
+}
+
+/// One layer of stones: (albedo, how much of the point is stone rather than crevice).
+fn stone_layer(p: &Point3<f32>, size: f32, seed: u32, fp: f32) -> ([f32; 3], f32) {
+    let c = worley(scaled(p, 1.0 / size), seed);
+    let w = lod(size, fp);
+    // Each stone: a grey level and a slight warm/cool cast from its cell hash.
+    let tone = 0.16 + 0.22 * unit(c.id);
+    let cast = (unit(c.id.rotate_left(13)) - 0.5) * 0.25;
+    // Rounded look: brighter towards the stone centre.
+    let dome = 1.0 - 0.45 * (c.f1 * c.f1).min(1.0);
+    let stone = [tone * (1.0 + cast) * dome, tone * dome, tone * (1.0 - cast) * dome];
+    let solid = smoothstep(0.02, 0.18, c.f2 - c.f1);
+    let mean = [0.2, 0.19, 0.18];
+    (mix(mean, stone, w), 1.0 - w * (1.0 - solid))
+}
+
+impl Material {
+    /// Linear-RGB albedo in [0, 1] at world point `p` (m), for a pixel footprint of `footprint`
+    /// metres (octaves smaller than a few pixels are faded out).
+    pub fn albedo(&self, p: &Point3<f32>, footprint: f32) -> [f32; 3] {
+        let fp = footprint.max(1e-5);
+        match *self {
+            Material::Gravel { stone_size, seed } => {
+                let (big, solid) = stone_layer(p, stone_size, seed, fp);
+                let (small, small_solid) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
+                let crevice = mix([0.03, 0.028, 0.025], small, 0.4 + 0.6 * small_solid);
+                let g = 1.0 + 0.3 * lod(0.006, fp) * (value_noise(scaled(p, 1.0 / 0.006), seed) - 0.5);
+                mix(crevice, big, solid).map(|v| v * g)
+            }
+            Material::Ground { seed } => {
+                let octave = |s: f32, k: u32| lod(s, fp) * (value_noise(scaled(p, 1.0 / s), seed + k) - 0.5);
+                let patch = 0.5 + octave(1.7, 0) + 0.6 * octave(0.45, 1);
+                let grass = smoothstep(0.45, 0.65, patch);
+                let dirt = 1.0 + 0.9 * octave(0.12, 2) + 0.7 * octave(0.035, 3) + 0.5 * octave(0.011, 4);
+                mix([0.2, 0.14, 0.08], [0.1, 0.16, 0.05], grass).map(|v| v * dirt)
+            }
+            Material::Concrete { seed } => {
+                let octave = |s: f32, k: u32| lod(s, fp) * (value_noise(scaled(p, 1.0 / s), seed + k) - 0.5);
+                let pits = lod(0.01, fp) * smoothstep(0.12, 0.04, worley(scaled(p, 1.0 / 0.01), seed).f1);
+                let v = 0.24
+                    * (1.0 + 0.6 * octave(0.3, 0) + 0.5 * octave(0.06, 1) + 0.4 * octave(0.015, 2))
+                    * (1.0 - 0.5 * pits);
+                [v, v * 0.98, v * 0.95]
+            }
+            Material::Ruler { a, b, end_length } => {
+                let axis: Vector3<f32> = b - a;
+                let len = axis.norm();
+                let s = (p - a).dot(&axis) / len.max(1e-9);
+                if s < end_length || s > len - end_length {
+                    [0.6, 0.02, 0.02]
+                } else {
+                    let tick = ((s * 10.0).fract() - 0.5).abs() < 0.05;
+                    let w = lod(0.01, fp);
+                    let white = [0.75, 0.75, 0.7];
+                    if tick {
+                        mix(white, [0.02, 0.02, 0.02], w)
+                    } else {
+                        white
+                    }
+                }
+            }
+            Material::Solid(c) => c,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stats(m: &Material, fp: f32) -> (f32, f32) {
+        let v: Vec<f32> = (0..4000)
+            .map(|k| {
+                let p = Point3::new((k % 63) as f32 * 0.0123, (k / 63) as f32 * 0.0171, 0.3);
+                m.albedo(&p, fp)[1]
+            })
+            .collect();
+        let mean = v.iter().sum::<f32>() / v.len() as f32;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / v.len() as f32;
+        (mean, var.sqrt())
+    }
+
+    #[test]
+    fn gravel_is_textured_up_close_and_flat_far_away() {
+        let g = Material::Gravel { stone_size: 0.06, seed: 1 };
+        let (near_mean, near_sd) = stats(&g, 0.002);
+        let (far_mean, far_sd) = stats(&g, 1.0);
+        assert!(near_sd > 0.04, "near sd {near_sd}");
+        assert!(far_sd < 0.01, "far sd {far_sd}");
+        assert!((near_mean - far_mean).abs() < 0.06, "{near_mean} vs {far_mean}");
+    }
+
+    #[test]
+    fn ruler_ends_are_red_and_body_is_white() {
+        let r = Material::Ruler { a: Point3::origin(), b: Point3::new(1.0, 0.0, 0.0), end_length: 0.1 };
+        for x in [0.01, 0.05, 0.95, 0.99] {
+            let c = r.albedo(&Point3::new(x, 0.0, 0.0), 0.001);
+            assert!(c[0] > 0.5 && c[1] < 0.1, "{x}: {c:?}");
+        }
+        let c = r.albedo(&Point3::new(0.33, 0.01, 0.0), 0.001);
+        assert!(c.iter().all(|&v| v > 0.6), "{c:?}");
+    }
+}

@@ -1,0 +1,203 @@
+//! Scenes and the full render: depth pass per band, then one shade per visible object per pixel.
+
+use markerless_image::RgbImage;
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+use rayon::prelude::*;
+
+use crate::material::Material;
+use crate::mesh::Mesh;
+use crate::projection::Pinhole;
+use crate::raster::{Raster, BAND, NEAR, NONE};
+use crate::shade::{to_srgb8, Lighting};
+
+/// A mesh with the material painted on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    /// Geometry in world coordinates (m).
+    pub mesh: Mesh,
+    /// Surface albedo.
+    pub material: Material,
+}
+
+/// Everything a render needs besides the camera.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Scene {
+    /// The objects; pixels that see none of them show the sky.
+    pub objects: Vec<Object>,
+    /// Sun, ambient and sky.
+    pub lighting: Lighting,
+}
+
+/// Samples per pixel along each axis (2 × 2 supersampled coverage).
+const SAMPLES: usize = 2;
+
+/// Per-frame constants for turning pixels into world rays.
+struct RayCamera {
+    cam: Pinhole,
+    world_from_cam: Matrix3<f32>,
+    centre: Point3<f32>,
+}
+
+impl RayCamera {
+    /// World direction (camera z component 1) of the ray through pixel coordinates `(u, v)`.
+    #[inline]
+    fn dir(&self, u: f32, v: f32) -> Vector3<f32> {
+        let d = Vector3::new(
+            (u - self.cam.cx as f32) / self.cam.fx as f32,
+            (v - self.cam.cy as f32) / self.cam.fy as f32,
+            1.0,
+        );
+        self.world_from_cam * d
+    }
+}
+
+/// Shades the ray through `(u, v)` against triangle `tri` of `object`: the hit point (clamped into
+/// the triangle, so samples near a silhouette stay on the surface) gives position, normal and
+/// footprint. Returns linear RGB.
+fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f32) -> [f32; 3] {
+    let obj = &scene.objects[object];
+    let [i0, i1, i2] = obj.mesh.triangles()[tri].map(|i| i as usize);
+    let (pos, nrm) = (obj.mesh.positions(), obj.mesh.normals());
+    let d = rc.dir(u, v);
+    // Möller–Trumbore intersection, barycentrics (b1, b2).
+    let (e1, e2) = (pos[i1] - pos[i0], pos[i2] - pos[i0]);
+    let pv = d.cross(&e2);
+    let det = e1.dot(&pv);
+    let (mut b1, mut b2, mut z) = (1.0 / 3.0, 1.0 / 3.0, 0.0);
+    if det.abs() > 1e-12 {
+        let inv = 1.0 / det;
+        let tv = rc.centre - pos[i0];
+        let qv = tv.cross(&e1);
+        (b1, b2, z) = (tv.dot(&pv) * inv, d.dot(&qv) * inv, e2.dot(&qv) * inv);
+    }
+    b1 = b1.max(0.0);
+    b2 = b2.max(0.0);
+    let s = b1 + b2;
+    if s > 1.0 {
+        (b1, b2) = (b1 / s, b2 / s);
+    }
+    let b0 = 1.0 - b1 - b2;
+    let p = pos[i0] + e1 * b1 + e2 * b2;
+    let mut n = (nrm[i0] * b0 + nrm[i1] * b1 + nrm[i2] * b2).normalize();
+    let ray_len = d.norm();
+    let cos = n.dot(&d) / ray_len;
+    if cos > 0.0 {
+        n = -n;
+    }
+    // Metres per pixel on the surface, widened at grazing angles.
+    let z = z.max(NEAR as f32);
+    let footprint = z / rc.cam.fx as f32 / cos.abs().max(0.25);
+    let albedo = obj.material.albedo(&p, footprint);
+    scene.lighting.haze(scene.lighting.lambert(albedo, &n), z * ray_len)
+}
+
+/// Renders `scene` through a pinhole `camera` at pose `cam_from_world` into an sRGB image.
+pub fn render(scene: &Scene, camera: &Pinhole, cam_from_world: &Isometry3<f64>) -> RgbImage {
+    let meshes: Vec<&Mesh> = scene.objects.iter().map(|o| &o.mesh).collect();
+    let raster = Raster::new(&meshes, camera, SAMPLES, cam_from_world);
+    let world_from_cam = cam_from_world.rotation.inverse();
+    let rc = RayCamera {
+        cam: *camera,
+        world_from_cam: world_from_cam.to_rotation_matrix().matrix().cast::<f32>(),
+        centre: Point3::from(-(world_from_cam * cam_from_world.translation.vector)).cast::<f32>(),
+    };
+    let (w, h) = (camera.width, camera.height);
+    let mut out = RgbImage::filled(w, h, [0, 0, 0]);
+    let rows_per_band = BAND / SAMPLES;
+    out.as_mut_slice().par_chunks_mut(w * rows_per_band).enumerate().for_each(|(band, pixels)| {
+        let mut inv_depth = vec![0f32; raster.width * BAND];
+        let mut ids = vec![NONE; raster.width * BAND];
+        raster.rasterize_band(band, &mut inv_depth, &mut ids);
+        for (ly, row) in pixels.chunks_exact_mut(w).enumerate() {
+            let y = band * rows_per_band + ly;
+            for (x, px) in row.iter_mut().enumerate() {
+                // The 2×2 samples of this pixel and their offsets from its centre (px).
+                let s0 = 2 * ly * raster.width + 2 * x;
+                let sid = [ids[s0], ids[s0 + 1], ids[s0 + raster.width], ids[s0 + raster.width + 1]];
+                const OFF: [(f32, f32); 4] = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)];
+                let object_of = |id: u32| if id == NONE { NONE } else { raster.tris[id as usize].object };
+                let mut colour = [0f32; 3];
+                let mut done = [false; 4];
+                for k in 0..4 {
+                    if done[k] {
+                        continue;
+                    }
+                    // Group the samples that see the same object; shade once at their centroid.
+                    let obj = object_of(sid[k]);
+                    let (mut n, mut du, mut dv) = (0, 0.0, 0.0);
+                    for j in k..4 {
+                        if !done[j] && object_of(sid[j]) == obj {
+                            done[j] = true;
+                            n += 1;
+                            du += OFF[j].0;
+                            dv += OFF[j].1;
+                        }
+                    }
+                    let (u, v) = (x as f32 + du / n as f32, y as f32 + dv / n as f32);
+                    let c = if obj == NONE {
+                        scene.lighting.sky(&rc.dir(u, v).normalize())
+                    } else {
+                        shade(scene, &rc, obj as usize, raster.tris[sid[k] as usize].triangle as usize, u, v)
+                    };
+                    for ch in 0..3 {
+                        colour[ch] += c[ch] * n as f32 * 0.25;
+                    }
+                }
+                *px = colour.map(to_srgb8);
+            }
+        }
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    fn look_down(height: f64) -> Isometry3<f64> {
+        let r = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+        Isometry3::from_parts(Translation3::from(-(r * Vector3::new(0.0, 0.0, height))), r)
+    }
+
+    #[test]
+    fn box_on_grey_floor_occludes_and_is_lit_by_the_sun() {
+        // A red box 1 m tall on a grey floor, seen from 3 m straight above: the box's top face
+        // (2 m from the camera) covers the image centre, the floor shows around it, and the
+        // sunlit top is as bright as Lambert predicts for its albedo.
+        let lighting = Lighting { haze_distance: f32::INFINITY, ..Lighting::default() };
+        let scene = Scene {
+            objects: vec![
+                Object {
+                    mesh: Mesh::ground_grid(0.0, 0.0, 10.0, 0.0, 4),
+                    material: Material::Solid([0.2; 3]),
+                },
+                Object {
+                    mesh: Mesh::cuboid(Point3::origin(), Vector3::new(1.0, 1.0, 1.0), 0.0),
+                    material: Material::Solid([0.5, 0.0, 0.0]),
+                },
+            ],
+            lighting: lighting.clone(),
+        };
+        let k = Pinhole::new(80, 60, 60.0, 60.0, 40.0, 29.5).unwrap();
+        let img = render(&scene, &k, &look_down(3.0));
+        let expect = lighting.lambert([0.5, 0.0, 0.0], &Vector3::z()).map(to_srgb8);
+        assert_eq!(img.get(40, 30), expect);
+        // Box top spans ±0.5 m at 2 m: ±15 px around the centre; the floor beyond ±10 px at 3 m.
+        let floor = lighting.lambert([0.2; 3], &Vector3::z()).map(to_srgb8);
+        assert_eq!(img.get(40 + 20, 30), floor);
+        assert_eq!(img.get(40 + 13, 30), expect);
+        // The edge at x = 40 + 15 cuts pixel 55 in half: its red lies between box and floor.
+        let edge = img.get(40 + 15, 30);
+        assert!(edge[0] < expect[0] && edge[0] > floor[0], "{edge:?}");
+    }
+
+    #[test]
+    fn looking_up_shows_sky() {
+        let scene = Scene::default();
+        let k = Pinhole::new(8, 6, 5.0, 5.0, 3.5, 2.5).unwrap();
+        let r = UnitQuaternion::identity(); // camera z forward = world +z: straight up
+        let img = render(&scene, &k, &Isometry3::from_parts(Translation3::identity(), r));
+        assert_eq!(img.get(4, 3), scene.lighting.sky_zenith.map(to_srgb8));
+    }
+}
