@@ -1,0 +1,112 @@
+//! OpenCV radial-tangential lens distortion `[k1, k2, p1, p2, k3]` on normalized image coordinates.
+
+use nalgebra::{Matrix2, SMatrix, Vector2};
+
+/// Distortion coefficients in OpenCV order `[k1, k2, p1, p2, k3]`.
+pub(crate) type RadTan = [f64; 5];
+
+/// Radial factor `1 + k1 r² + k2 r⁴ + k3 r⁶` for squared radius `r2`.
+fn radial(k: &RadTan, r2: f64) -> f64 {
+    1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]))
+}
+
+/// Distorts undistorted normalized coordinates `p = (X/Z, Y/Z)`.
+pub(crate) fn distort(k: &RadTan, p: &Vector2<f64>) -> Vector2<f64> {
+    let (x, y) = (p.x, p.y);
+    let r2 = x * x + y * y;
+    let rad = radial(k, r2);
+    let (p1, p2) = (k[2], k[3]);
+    Vector2::new(
+        x * rad + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+        y * rad + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+    )
+}
+
+/// Distorted coordinates with their Jacobians w.r.t. `p` (2×2) and the coefficients (2×5).
+pub(crate) fn distort_with_jacobians(
+    k: &RadTan,
+    p: &Vector2<f64>,
+) -> (Vector2<f64>, Matrix2<f64>, SMatrix<f64, 2, 5>) {
+    let (x, y) = (p.x, p.y);
+    let r2 = x * x + y * y;
+    let rad = radial(k, r2);
+    let (p1, p2) = (k[2], k[3]);
+    // d(radial)/d(r²)
+    let q = k[0] + r2 * (2.0 * k[1] + 3.0 * r2 * k[4]);
+    let d_point = Matrix2::new(
+        rad + 2.0 * x * x * q + 2.0 * p1 * y + 6.0 * p2 * x,
+        2.0 * x * y * q + 2.0 * p1 * x + 2.0 * p2 * y,
+        2.0 * x * y * q + 2.0 * p1 * x + 2.0 * p2 * y,
+        rad + 2.0 * y * y * q + 6.0 * p1 * y + 2.0 * p2 * x,
+    );
+    let r4 = r2 * r2;
+    let d_coeffs = SMatrix::<f64, 2, 5>::new(
+        x * r2,
+        x * r4,
+        2.0 * x * y,
+        r2 + 2.0 * x * x,
+        x * r4 * r2,
+        y * r2,
+        y * r4,
+        r2 + 2.0 * y * y,
+        2.0 * x * y,
+        y * r4 * r2,
+    );
+    (distort(k, p), d_point, d_coeffs)
+}
+
+/// Largest squared undistorted radius up to which the radial mapping `r ↦ r·radial(r²)` is
+/// monotonic (`f64::INFINITY` when it never folds back). Beyond it distortion is not invertible.
+pub(crate) fn max_radius_squared(k: &RadTan) -> f64 {
+    // d/dr [r (1 + k1 r² + k2 r⁴ + k3 r⁶)] = 1 + 3 k1 s + 5 k2 s² + 7 k3 s³ with s = r².
+    let slope = |s: f64| 1.0 + s * (3.0 * k[0] + s * (5.0 * k[1] + s * 7.0 * k[4]));
+    first_root(slope, 1e4)
+}
+
+/// Smallest `s > 0` with `f(s) <= 0` for an `f` positive at 0, searched on a geometric grid up to
+/// `s_end` and refined by bisection; `f64::INFINITY` when there is none.
+pub(crate) fn first_root(f: impl Fn(f64) -> f64, s_end: f64) -> f64 {
+    let mut lo = 0.0;
+    let mut hi = 1e-4;
+    while hi <= s_end {
+        if f(hi) <= 0.0 {
+            for _ in 0..80 {
+                let mid = 0.5 * (lo + hi);
+                if f(mid) > 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return lo;
+        }
+        lo = hi;
+        hi *= 1.05;
+    }
+    f64::INFINITY
+}
+
+/// Inverts [`distort`] by Newton's method, staying inside squared radius `r2_max`; `None` when the
+/// point has no preimage there or the iteration does not converge.
+pub(crate) fn undistort(k: &RadTan, target: &Vector2<f64>, r2_max: f64) -> Option<Vector2<f64>> {
+    let mut p = *target;
+    for _ in 0..50 {
+        let (d, jac, _) = distort_with_jacobians(k, &p);
+        let residual = d - target;
+        if residual.norm() <= 1e-14 * (1.0 + target.norm()) {
+            return (p.norm_squared() <= r2_max).then_some(p);
+        }
+        let step = jac.lu().solve(&residual)?;
+        p -= step;
+        // Pull back into the invertible disc if a step overshoots it.
+        let r2 = p.norm_squared();
+        if r2 > r2_max {
+            p *= (0.99 * r2_max / r2).sqrt();
+        }
+        if !p.x.is_finite() || !p.y.is_finite() {
+            return None;
+        }
+    }
+    let residual = distort(k, &p) - target;
+    (residual.norm() <= 1e-9 * (1.0 + target.norm()) && p.norm_squared() <= r2_max).then_some(p)
+}
