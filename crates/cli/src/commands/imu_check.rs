@@ -1,0 +1,35 @@
+//! `markerless imu-check`: is this IMU log usable?
+
+use std::path::PathBuf;
+
+use markerless_imu::{check, ImuLog};
+
+use crate::output::Output;
+
+/// Arguments of `imu-check`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The IMU log: `t,gx,gy,gz,ax,ay,az` CSV, EuRoC `imu0/data.csv`, or a Sensor Logger export.
+    #[arg(long)]
+    imu: PathBuf,
+}
+
+/// Reads and checks the log, printing its rate, span and any warnings.
+pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let log = ImuLog::read(&args.imu)?;
+    let report = check(&log);
+    let mut human = format!(
+        "{}: {} ({} samples, {:.1} Hz, {:.3}–{:.3} s, longest gap {:.4} s)",
+        args.imu.display(),
+        log.format,
+        report.samples,
+        report.rate_hz,
+        report.span_s[0],
+        report.span_s[1],
+        report.max_gap_s
+    );
+    for w in &report.warnings {
+        human.push_str(&format!("\nwarning: {w}"));
+    }
+    out.emit(&report, &human)
+}

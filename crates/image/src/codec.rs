@@ -1,0 +1,69 @@
+//! PNG/JPEG reading and writing through the `image` crate.
+
+use std::path::{Path, PathBuf};
+
+use crate::{GrayImage, Image, RgbImage};
+
+/// An image file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {source}")]
+pub struct CodecError {
+    /// The file concerned.
+    pub path: PathBuf,
+    /// What the codec reported.
+    #[source]
+    pub source: image::ImageError,
+}
+
+fn open(path: &Path) -> Result<image::DynamicImage, CodecError> {
+    image::open(path).map_err(|source| CodecError { path: path.to_owned(), source })
+}
+
+/// Reads a PNG/JPEG file as 8-bit RGB.
+pub fn load_rgb(path: &Path) -> Result<RgbImage, CodecError> {
+    let img = open(path)?.into_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let data = img.into_raw().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Ok(Image::from_vec(w, h, data).expect("decoder returns w*h pixels"))
+}
+
+/// Reads a PNG/JPEG file as 8-bit grey (colour files are converted by the codec's luma).
+pub fn load_gray(path: &Path) -> Result<GrayImage, CodecError> {
+    let img = open(path)?.into_luma8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Ok(Image::from_vec(w, h, img.into_raw()).expect("decoder returns w*h pixels"))
+}
+
+/// Writes an RGB image; the format follows the extension (`.png`, `.jpg`).
+pub fn save_rgb(img: &RgbImage, path: &Path) -> Result<(), CodecError> {
+    let raw: Vec<u8> = img.as_slice().iter().flatten().copied().collect();
+    image::save_buffer(path, &raw, img.width() as u32, img.height() as u32, image::ColorType::Rgb8)
+        .map_err(|source| CodecError { path: path.to_owned(), source })
+}
+
+/// Writes a grey image; the format follows the extension (`.png`, `.jpg`).
+pub fn save_gray(img: &GrayImage, path: &Path) -> Result<(), CodecError> {
+    image::save_buffer(path, img.as_slice(), img.width() as u32, img.height() as u32, image::ColorType::L8)
+        .map_err(|source| CodecError { path: path.to_owned(), source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_round_trip_is_lossless() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.png");
+        let img = RgbImage::from_fn(5, 4, |x, y| [x as u8 * 40, y as u8 * 60, 7]);
+        save_rgb(&img, &path).unwrap();
+        assert_eq!(load_rgb(&path).unwrap(), img);
+        assert_eq!(load_gray(&path).unwrap().size(), (5, 4));
+    }
+
+    #[test]
+    fn missing_file_names_the_path() {
+        let err = load_rgb(Path::new("/nonexistent/x.png")).unwrap_err();
+        assert!(err.to_string().contains("/nonexistent/x.png"));
+    }
+}
