@@ -5,6 +5,20 @@
 
 mod buffer;
 mod codec;
+mod corners;
+mod filter;
+mod pyramid;
+mod sample;
 
 pub use buffer::{GrayF32Image, GrayImage, Image, ImageSizeError, Rgb, RgbImage};
 pub use codec::{load_gray, load_rgb, save_gray, save_rgb, CodecError};
+pub use corners::{
+    corner_candidates, good_features_to_track, min_eigen_response, shi_tomasi_candidates, Corner,
+    CornerError, GoodFeaturesParams, SpacingGrid,
+};
+pub use filter::{
+    convolve_separable, gaussian_blur, gaussian_kernel, scharr_gradients, sobel_gradients, FilterError,
+    Gradients,
+};
+pub use pyramid::{pyr_down, Pyramid, PyramidError};
+pub use sample::{sample_bilinear, sample_bilinear_clamped, sample_grid};

@@ -1,0 +1,81 @@
+//! When a frame becomes a keyframe.
+
+/// Keyframe thresholds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KeyframePolicy {
+    /// New keyframe when the median displacement since the last keyframe of the tracks alive
+    /// since then reaches this, pixels; default 5.
+    pub min_median_displacement: f32,
+    /// New keyframe when fewer than this fraction of the last keyframe's tracks survive; default 0.3.
+    pub min_survival: f32,
+}
+
+impl Default for KeyframePolicy {
+    fn default() -> Self {
+        Self { min_median_displacement: 5.0, min_survival: 0.3 }
+    }
+}
+
+impl KeyframePolicy {
+    /// Checks that the displacement is finite and ≥ 0 and the fraction lies in [0, 1].
+    pub fn validate(&self) -> Result<(), String> {
+        let d = self.min_median_displacement;
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(format!("keyframe min_median_displacement must be finite and >= 0 pixels, got {d}"));
+        }
+        if !(0.0..=1.0).contains(&self.min_survival) {
+            return Err(format!("keyframe min_survival must be in [0, 1], got {}", self.min_survival));
+        }
+        Ok(())
+    }
+
+    /// Whether the current frame is a keyframe, given the displacements (pixels) since the last
+    /// keyframe of its surviving tracks and the number of tracks the last keyframe had.
+    /// A keyframe without tracks is always followed by a new keyframe.
+    pub fn is_keyframe(&self, displacements: &[f32], at_last_keyframe: usize) -> bool {
+        if at_last_keyframe == 0 || displacements.is_empty() {
+            return true;
+        }
+        if (displacements.len() as f32 / at_last_keyframe as f32) < self.min_survival {
+            return true;
+        }
+        median(displacements) >= self.min_median_displacement
+    }
+}
+
+/// Median (mean of the middle two for even counts) of a non-empty slice.
+fn median(values: &[f32]) -> f32 {
+    let mut v = values.to_vec();
+    let mid = v.len() / 2;
+    let (_, &mut upper, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    if values.len() % 2 == 1 {
+        return upper;
+    }
+    let lower = v[..mid].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    0.5 * (lower + upper)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
+    }
+
+    #[test]
+    fn displacement_and_survival_thresholds() {
+        let p = KeyframePolicy::default();
+        assert!(!p.is_keyframe(&[4.0, 4.9, 6.0], 3));
+        assert!(p.is_keyframe(&[5.0, 5.0, 1.0], 3));
+        // 29 of 100 tracks survive (< 30 %) even though they barely moved.
+        assert!(p.is_keyframe(&[0.1; 29], 100));
+        assert!(!p.is_keyframe(&[0.1; 30], 100));
+        assert!(p.is_keyframe(&[], 0));
+        assert!(p.validate().is_ok());
+        assert!(KeyframePolicy { min_survival: 1.5, ..p }.validate().is_err());
+        assert!(KeyframePolicy { min_median_displacement: f32::NAN, ..p }.validate().is_err());
+    }
+}

@@ -1,0 +1,315 @@
+//! The KLT front end: frames in one at a time, tracks and keyframes out.
+//!
+//! Each pushed frame gets one image pyramid, reused as the target of the forward pass from the
+//! previous frame and as the template of the next pair. Live tracks are followed with
+//! forward–backward pyramidal Lucas–Kanade. A frame becomes a keyframe when the median
+//! displacement of the tracks alive since the last keyframe reaches `keyframe_displacement`
+//! pixels, or when fewer than `keyframe_survival` of the last keyframe's tracks survive; at each
+//! keyframe new Shi–Tomasi corners are detected, limited per grid cell so that cells that lost
+//! their tracks are refilled first and coverage stays even.
+
+use markerless_image::{
+    shi_tomasi_candidates, Corner, GoodFeaturesParams, GrayF32Image, Pyramid, SpacingGrid,
+};
+
+use crate::keyframe::KeyframePolicy;
+use crate::lk::{track_points_fb, LkParams, LkParamsError};
+use crate::tracks::{Observation, Track, Tracks};
+
+/// Tracker settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackerConfig {
+    /// Lucas–Kanade window, levels and convergence.
+    pub lk: LkParams,
+    /// Corner detector; `max_corners` is the total number of live tracks aimed for (1100).
+    pub detector: GoodFeaturesParams,
+    /// Largest forward–backward round-trip error kept, pixels; default 1.
+    pub fb_threshold: f32,
+    /// When to start a new keyframe.
+    pub keyframes: KeyframePolicy,
+    /// Replenishment grid, cells across and down; default 8 × 6.
+    pub grid: (usize, usize),
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            lk: LkParams::default(),
+            detector: GoodFeaturesParams::default(),
+            fb_threshold: 1.0,
+            keyframes: KeyframePolicy::default(),
+            grid: (8, 6),
+        }
+    }
+}
+
+/// Why a frame or configuration was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrackError {
+    /// The Lucas–Kanade settings are unusable.
+    #[error("tracker configuration: {0}")]
+    Lk(#[from] LkParamsError),
+    /// Some other setting is unusable.
+    #[error("tracker configuration: {0}")]
+    Config(String),
+    /// The frame has no pixels.
+    #[error("frame {frame}: empty image ({width}x{height}); skip the frame or fix the decoder")]
+    EmptyFrame {
+        /// Frame index.
+        frame: usize,
+        /// Width given.
+        width: usize,
+        /// Height given.
+        height: usize,
+    },
+    /// The frame size differs from the first frame's.
+    #[error(
+        "frame {frame}: size {got:?} differs from the stream's {expected:?}; start a new tracker for a new resolution"
+    )]
+    SizeChanged {
+        /// Frame index.
+        frame: usize,
+        /// Size of the first frame.
+        expected: (usize, usize),
+        /// Size of this frame.
+        got: (usize, usize),
+    },
+    /// The frame holds NaN or infinite intensities.
+    #[error("frame {frame}: pixel ({x}, {y}) is not a finite intensity")]
+    NonFinitePixel {
+        /// Frame index.
+        frame: usize,
+        /// Column of the first bad pixel.
+        x: usize,
+        /// Row of the first bad pixel.
+        y: usize,
+    },
+    /// The timestamp is not finite or goes backwards.
+    #[error("frame {frame}: timestamp {t} s is not finite or is before the previous frame's {previous} s")]
+    BadTimestamp {
+        /// Frame index.
+        frame: usize,
+        /// Timestamp given, seconds.
+        t: f64,
+        /// Previous frame's timestamp, seconds.
+        previous: f64,
+    },
+}
+
+/// What happened on one pushed frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameStats {
+    /// Frame index.
+    pub frame: usize,
+    /// Tracks followed from the previous frame into this one.
+    pub tracked: usize,
+    /// Tracks lost on this frame.
+    pub lost: usize,
+    /// Tracks started on this frame.
+    pub started: usize,
+    /// Whether this frame is a keyframe.
+    pub keyframe: bool,
+}
+
+/// A live track: where it is and where it was at the last keyframe.
+#[derive(Clone, Copy, Debug)]
+struct Live {
+    track: usize,
+    pos: [f32; 2],
+    at_keyframe: Option<[f32; 2]>,
+}
+
+/// Consumes frames one at a time and accumulates [`Tracks`].
+pub struct Tracker {
+    config: TrackerConfig,
+    size: Option<(usize, usize)>,
+    previous: Option<Pyramid>,
+    live: Vec<Live>,
+    at_last_keyframe: usize,
+    out: Tracks,
+}
+
+impl Tracker {
+    /// A tracker with `config`, checked for usable values.
+    pub fn new(config: TrackerConfig) -> Result<Self, TrackError> {
+        config.lk.validate()?;
+        config.detector.validate().map_err(|e| TrackError::Config(e.to_string()))?;
+        if config.fb_threshold.is_nan() || config.fb_threshold < 0.0 {
+            return Err(TrackError::Config(format!(
+                "fb_threshold must be >= 0 pixels, got {}",
+                config.fb_threshold
+            )));
+        }
+        config.keyframes.validate().map_err(TrackError::Config)?;
+        if config.grid.0 == 0 || config.grid.1 == 0 {
+            return Err(TrackError::Config(format!(
+                "grid must have at least 1x1 cells, got {:?}",
+                config.grid
+            )));
+        }
+        Ok(Self {
+            config,
+            size: None,
+            previous: None,
+            live: Vec::new(),
+            at_last_keyframe: 0,
+            out: Tracks::default(),
+        })
+    }
+
+    /// Number of frames pushed so far.
+    pub fn frames(&self) -> usize {
+        self.out.timestamps.len()
+    }
+
+    /// Number of tracks alive after the last pushed frame.
+    pub fn alive(&self) -> usize {
+        self.live.len()
+    }
+
+    /// The live tracks after the last pushed frame: `(id, [x, y] pixels)`.
+    pub fn live_points(&self) -> impl Iterator<Item = (u64, [f32; 2])> + '_ {
+        self.live.iter().map(|l| (self.out.tracks[l.track].id, l.pos))
+    }
+
+    /// Tracks and keyframes so far.
+    pub fn tracks(&self) -> &Tracks {
+        &self.out
+    }
+
+    /// Finishes and returns every track and keyframe.
+    pub fn into_tracks(self) -> Tracks {
+        self.out
+    }
+
+    /// Adds frame `img` (grey intensities, any fixed range) taken at `t` seconds.
+    ///
+    /// A rejected frame leaves the tracker unchanged, so the caller may skip it and go on.
+    pub fn push(&mut self, img: &GrayF32Image, t: f64) -> Result<FrameStats, TrackError> {
+        let frame = self.frames();
+        self.check_frame(img, t, frame)?;
+        let pyramid = Pyramid::build(img, self.config.lk.levels).map_err(|_| TrackError::EmptyFrame {
+            frame,
+            width: img.width(),
+            height: img.height(),
+        })?;
+        self.size = Some(img.size());
+        self.out.width = img.width() as u32;
+        self.out.height = img.height() as u32;
+        self.out.timestamps.push(t);
+
+        let previous = self.previous.take();
+        let (tracked, lost) = match &previous {
+            Some(prev) => self.follow(prev, &pyramid, frame),
+            None => (0, 0),
+        };
+        let displacements: Vec<f32> = self
+            .live
+            .iter()
+            .filter_map(|l| l.at_keyframe.map(|k| (l.pos[0] - k[0]).hypot(l.pos[1] - k[1])))
+            .collect();
+        let keyframe =
+            previous.is_none() || self.config.keyframes.is_keyframe(&displacements, self.at_last_keyframe);
+        let mut started = 0;
+        if keyframe {
+            self.out.keyframes.push(frame as u32);
+            started = self.replenish(img, frame);
+            for l in &mut self.live {
+                l.at_keyframe = Some(l.pos);
+            }
+            self.at_last_keyframe = self.live.len();
+        }
+        self.previous = Some(pyramid);
+        Ok(FrameStats { frame, tracked, lost, started, keyframe })
+    }
+
+    fn check_frame(&self, img: &GrayF32Image, t: f64, frame: usize) -> Result<(), TrackError> {
+        let (w, h) = img.size();
+        if w == 0 || h == 0 {
+            return Err(TrackError::EmptyFrame { frame, width: w, height: h });
+        }
+        if let Some(expected) = self.size {
+            if expected != (w, h) {
+                return Err(TrackError::SizeChanged { frame, expected, got: (w, h) });
+            }
+        }
+        if let Some(i) = img.as_slice().iter().position(|v| !v.is_finite()) {
+            return Err(TrackError::NonFinitePixel { frame, x: i % w, y: i / w });
+        }
+        let previous = self.out.timestamps.last().copied().unwrap_or(f64::NEG_INFINITY);
+        if !t.is_finite() || t < previous {
+            return Err(TrackError::BadTimestamp { frame, t, previous });
+        }
+        Ok(())
+    }
+
+    /// Tracks the live points into `next`; returns (followed, lost).
+    fn follow(&mut self, prev: &Pyramid, next: &Pyramid, frame: usize) -> (usize, usize) {
+        let points: Vec<[f32; 2]> = self.live.iter().map(|l| l.pos).collect();
+        let moved = track_points_fb(prev, next, &points, &self.config.lk, self.config.fb_threshold);
+        let before = self.live.len();
+        let mut kept = Vec::with_capacity(before);
+        for (l, q) in self.live.iter().zip(moved) {
+            if let Some(q) = q {
+                self.out.tracks[l.track].observations.push(Observation {
+                    frame: frame as u32,
+                    x: q[0],
+                    y: q[1],
+                });
+                kept.push(Live { pos: q, ..*l });
+            }
+        }
+        self.live = kept;
+        (self.live.len(), before - self.live.len())
+    }
+
+    /// Starts new tracks at Shi–Tomasi corners, never within `min_distance` of another track:
+    /// first at most `max_corners / cells` per grid cell counting the live tracks already there
+    /// (so cells that lost tracks are refilled first), then, while below `max_corners`, anywhere.
+    fn replenish(&mut self, img: &GrayF32Image, frame: usize) -> usize {
+        let d = self.config.detector;
+        if self.live.len() >= d.max_corners {
+            return 0;
+        }
+        let candidates = shi_tomasi_candidates(img, d.quality_level, d.block_size, None)
+            .expect("detector parameters validated in Tracker::new");
+        let (w, h) = img.size();
+        // Corners whose tracking window would touch the border are lost at once: skip them.
+        let margin = (self.config.lk.window / 2 + 2) as f32;
+        let trackable = |c: &&Corner| {
+            c.x >= margin && c.y >= margin && c.x <= w as f32 - 1.0 - margin && c.y <= h as f32 - 1.0 - margin
+        };
+        let (cols, rows) = self.config.grid;
+        let cell_of = |p: [f32; 2]| {
+            let cx = ((p[0] / w as f32 * cols as f32) as usize).min(cols - 1);
+            let cy = ((p[1] / h as f32 * rows as f32) as usize).min(rows - 1);
+            cy * cols + cx
+        };
+        let mut per_cell = vec![0usize; cols * rows];
+        let mut spacing = SpacingGrid::new(w, h, d.min_distance);
+        for l in &self.live {
+            per_cell[cell_of(l.pos)] += 1;
+            spacing.insert(l.pos);
+        }
+        let before = self.live.len();
+        for quota in [d.max_corners.div_ceil(cols * rows), usize::MAX] {
+            for c in candidates.iter().filter(trackable) {
+                if self.live.len() >= d.max_corners {
+                    break;
+                }
+                let p = [c.x, c.y];
+                let cell = cell_of(p);
+                if per_cell[cell] >= quota || !spacing.is_free(p) {
+                    continue;
+                }
+                per_cell[cell] += 1;
+                spacing.insert(p);
+                let id = self.out.tracks.len() as u64;
+                let first = Observation { frame: frame as u32, x: p[0], y: p[1] };
+                self.out.tracks.push(Track { id, observations: vec![first] });
+                self.live.push(Live { track: self.out.tracks.len() - 1, pos: p, at_keyframe: None });
+            }
+        }
+        self.live.len() - before
+    }
+}

@@ -1,0 +1,169 @@
+//! The `Tracker` on synthetic sequences with known motion, and on bad input.
+
+mod common;
+
+use common::{dist, render, Affine, Texture};
+use markerless_image::{GoodFeaturesParams, GrayF32Image, Image};
+use markerless_track::{TrackError, Tracker, TrackerConfig, Tracks};
+
+const W: usize = 320;
+const H: usize = 240;
+
+fn small_config() -> TrackerConfig {
+    TrackerConfig {
+        detector: GoodFeaturesParams { max_corners: 300, ..Default::default() },
+        grid: (4, 3),
+        ..Default::default()
+    }
+}
+
+/// Frame `i` of a pan at `step` pixels per frame (the scene moves by `i · step`).
+fn pan_frame(tex: &Texture, i: usize, step: [f32; 2]) -> GrayF32Image {
+    render(tex, W, H, &Affine::translation(i as f32 * step[0], i as f32 * step[1]))
+}
+
+#[test]
+fn pan_keeps_tracks_accurate_with_keyframes_every_five_pixels() {
+    let tex = Texture::new(3);
+    let step = [1.5f32, 0.4];
+    let mut tracker = Tracker::new(small_config()).unwrap();
+    for i in 0..20 {
+        let stats = tracker.push(&pan_frame(&tex, i, step), i as f64 / 30.0).unwrap();
+        assert_eq!(stats.frame, i);
+    }
+    let tracks = tracker.into_tracks();
+    // Displacement per frame is 1.55 px: 5 px is first reached 4 frames after a keyframe.
+    assert_eq!(tracks.keyframes, vec![0, 4, 8, 12, 16]);
+    let (mut errors, mut long) = (Vec::new(), 0);
+    for t in &tracks.tracks {
+        let first = t.observations[0];
+        let origin = [first.x - first.frame as f32 * step[0], first.y - first.frame as f32 * step[1]];
+        for o in &t.observations[1..] {
+            let truth = [origin[0] + o.frame as f32 * step[0], origin[1] + o.frame as f32 * step[1]];
+            errors.push(dist([o.x, o.y], truth));
+        }
+        long += usize::from(t.observations.len() >= 15);
+    }
+    errors.sort_by(f32::total_cmp);
+    let median = errors[errors.len() / 2];
+    let p95 = errors[errors.len() * 95 / 100];
+    eprintln!(
+        "pan: {} tracks, {long} span 15+ frames, median error {median:.4} px, p95 {p95:.4} px",
+        tracks.tracks.len()
+    );
+    assert!(median < 0.03 && p95 < 0.1, "median {median}, p95 {p95}");
+    assert!(long >= 100, "only {long} long tracks");
+    let mut ids: Vec<u64> = tracks.tracks.iter().map(|t| t.id).collect();
+    ids.dedup();
+    assert_eq!(ids.len(), tracks.tracks.len());
+    assert!(tracks.validate().is_ok());
+}
+
+#[test]
+fn losing_most_tracks_triggers_a_keyframe_and_replenishes_the_empty_cells() {
+    let tex = Texture::new(8);
+    let mut tracker = Tracker::new(small_config()).unwrap();
+    let still = pan_frame(&tex, 0, [0.0, 0.0]);
+    tracker.push(&still, 0.0).unwrap();
+    let before = tracker.alive();
+    assert!(!tracker.push(&still, 0.1).unwrap().keyframe);
+    // Cover everything but the right quarter with a different texture: those tracks die.
+    let other = Texture::new(77);
+    let covered =
+        Image::from_fn(
+            W,
+            H,
+            |x, y| if x < 3 * W / 4 { other.at(x as f32, y as f32) } else { still.get(x, y) },
+        );
+    let stats = tracker.push(&covered, 0.2).unwrap();
+    eprintln!("occlusion: {before} tracks before, {} lost, {} started", stats.lost, stats.started);
+    assert!(stats.lost * 10 >= before * 6, "only {} of {before} lost", stats.lost);
+    assert!(stats.keyframe);
+    assert_eq!(tracker.tracks().keyframes, vec![0, 2]);
+    // New corners fill the covered left part, not just the surviving right quarter.
+    let new_left =
+        tracker.live_points().filter(|(id, p)| *id as usize >= before && p[0] < W as f32 / 2.0).count();
+    assert!(new_left * 3 >= stats.started, "{new_left} of {} new tracks on the left", stats.started);
+    // Every grid cell of the covered area holds tracks again.
+    for cx in 0..3 {
+        for cy in 0..3 {
+            let (x0, y0) = (cx as f32 * W as f32 / 4.0, cy as f32 * H as f32 / 3.0);
+            let n = tracker
+                .live_points()
+                .filter(|(_, p)| {
+                    p[0] >= x0 && p[0] < x0 + W as f32 / 4.0 && p[1] >= y0 && p[1] < y0 + H as f32 / 3.0
+                })
+                .count();
+            assert!(n >= 5, "cell ({cx}, {cy}) has {n} tracks");
+        }
+    }
+}
+
+#[test]
+fn blank_black_and_saturated_frames_lose_tracks_gracefully_and_recover() {
+    let tex = Texture::new(4);
+    let mut tracker = Tracker::new(small_config()).unwrap();
+    let black = GrayF32Image::filled(W, H, 0.0);
+    let white = GrayF32Image::filled(W, H, 255.0);
+    // A video that starts black: no corners, but no error either.
+    assert_eq!(tracker.push(&black, 0.0).unwrap().started, 0);
+    let s = tracker.push(&pan_frame(&tex, 1, [1.0, 0.0]), 0.1).unwrap();
+    assert!(s.keyframe && s.started > 100);
+    let s = tracker.push(&white, 0.2).unwrap();
+    assert_eq!(tracker.alive(), 0, "{s:?}");
+    tracker.push(&black, 0.3).unwrap();
+    let s = tracker.push(&pan_frame(&tex, 4, [1.0, 0.0]), 0.4).unwrap();
+    assert!(s.keyframe && s.started > 100);
+    let s = tracker.push(&pan_frame(&tex, 5, [1.0, 0.0]), 0.5).unwrap();
+    assert!(s.tracked * 10 >= s.started.max(1) * 9 || s.tracked > 100, "{s:?}");
+    assert!(tracker.tracks().validate().is_ok());
+}
+
+#[test]
+fn bad_frames_are_typed_errors_that_leave_the_tracker_usable() {
+    let tex = Texture::new(6);
+    let mut tracker = Tracker::new(small_config()).unwrap();
+    tracker.push(&pan_frame(&tex, 0, [0.0, 0.0]), 1.0).unwrap();
+    let alive = tracker.alive();
+    let err = tracker.push(&GrayF32Image::filled(160, 120, 9.0), 1.1).unwrap_err();
+    assert!(matches!(err, TrackError::SizeChanged { frame: 1, expected: (320, 240), got: (160, 120) }));
+    assert!(err.to_string().contains("frame 1"));
+    let mut nan = pan_frame(&tex, 1, [0.0, 0.0]);
+    nan.set(7, 3, f32::NAN);
+    assert!(matches!(tracker.push(&nan, 1.1), Err(TrackError::NonFinitePixel { frame: 1, x: 7, y: 3 })));
+    assert!(matches!(
+        tracker.push(&pan_frame(&tex, 1, [0.0, 0.0]), 0.5),
+        Err(TrackError::BadTimestamp { .. })
+    ));
+    assert!(matches!(
+        tracker.push(&GrayF32Image::filled(0, 0, 0.0), 2.0),
+        Err(TrackError::EmptyFrame { .. })
+    ));
+    assert_eq!((tracker.frames(), tracker.alive()), (1, alive));
+    let s = tracker.push(&pan_frame(&tex, 1, [0.5, 0.0]), 1.1).unwrap();
+    assert_eq!(s.frame, 1);
+    assert!(s.tracked * 10 >= alive * 9);
+}
+
+#[test]
+fn one_frame_video_and_bad_configs() {
+    let tex = Texture::new(2);
+    let mut tracker = Tracker::new(small_config()).unwrap();
+    tracker.push(&pan_frame(&tex, 0, [0.0, 0.0]), 0.0).unwrap();
+    let tracks = tracker.into_tracks();
+    assert_eq!(tracks.keyframes, vec![0]);
+    assert!(tracks.tracks.iter().all(|t| t.observations.len() == 1));
+    assert!((tracks.mean_track_length() - 1.0).abs() < 1e-12);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tracks.bin");
+    tracks.save(&path).unwrap();
+    assert_eq!(Tracks::load(&path).unwrap(), tracks);
+    assert!(Tracker::new(TrackerConfig { fb_threshold: f32::NAN, ..small_config() }).is_err());
+    assert!(Tracker::new(TrackerConfig { grid: (0, 3), ..small_config() }).is_err());
+    let mut bad = small_config();
+    bad.lk.window = 20;
+    assert!(matches!(Tracker::new(bad), Err(TrackError::Lk(_))));
+    let mut bad = small_config();
+    bad.detector.quality_level = 0.0;
+    assert!(matches!(Tracker::new(bad), Err(TrackError::Config(_))));
+}
