@@ -3,6 +3,8 @@
 
 pub mod check;
 pub mod log;
+pub mod preintegration;
 
 pub use check::{check, LogCheck};
 pub use log::{ImuLog, ImuLogError, ImuSample, LogFormat};
+pub use preintegration::Preintegrated;
