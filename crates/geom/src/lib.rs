@@ -5,8 +5,14 @@
 //! poses are `cam_from_world` with `x_cam = R·X + t`; quaternions are Hamilton `[w, x, y, z]`;
 //! pixel `(0, 0)` is the centre of the top-left pixel.
 
+pub mod align;
 pub mod bearing;
 pub mod camera;
+mod error;
+pub mod lie;
 
+pub use align::{hand_eye_rotation, kabsch, umeyama};
 pub use bearing::angle_between;
 pub use camera::{Camera, CameraError, CameraFileError, CameraModel, ProjectionJacobians};
+pub use error::GeomError;
+pub use lie::{quat_from_wxyz, quat_to_wxyz, rotation_distance, so3_exp, so3_log, Se3, Sim3};

@@ -55,12 +55,25 @@ pub(crate) fn distort_with_jacobians(
     (distort(k, p), d_point, d_coeffs)
 }
 
-/// Largest squared undistorted radius up to which the radial mapping `r ↦ r·radial(r²)` is
-/// monotonic (`f64::INFINITY` when it never folds back). Beyond it distortion is not invertible.
+/// Largest squared undistorted radius up to which the distortion map stays orientation
+/// preserving (Jacobian determinant > 0 in every direction), `f64::INFINITY` when it never folds
+/// back. Beyond it distortion is not invertible.
 pub(crate) fn max_radius_squared(k: &RadTan) -> f64 {
-    // d/dr [r (1 + k1 r² + k2 r⁴ + k3 r⁶)] = 1 + 3 k1 s + 5 k2 s² + 7 k3 s³ with s = r².
-    let slope = |s: f64| 1.0 + s * (3.0 * k[0] + s * (5.0 * k[1] + s * 7.0 * k[4]));
-    first_root(slope, 1e4)
+    if k.iter().all(|&c| c == 0.0) {
+        return f64::INFINITY;
+    }
+    const DIRECTIONS: usize = 64;
+    let min_det = |s: f64| {
+        let r = s.sqrt();
+        (0..DIRECTIONS)
+            .map(|i| {
+                let phi = std::f64::consts::TAU * i as f64 / DIRECTIONS as f64;
+                let p = Vector2::new(r * phi.cos(), r * phi.sin());
+                distort_with_jacobians(k, &p).1.determinant()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    first_root(min_det, 1e4)
 }
 
 /// Smallest `s > 0` with `f(s) <= 0` for an `f` positive at 0, searched on a geometric grid up to
