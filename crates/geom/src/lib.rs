@@ -10,6 +10,7 @@ pub mod bearing;
 pub mod camera;
 mod error;
 pub mod lie;
+pub mod triangulate;
 
 pub use align::{hand_eye_rotation, kabsch, umeyama};
 pub use bearing::angle_between;
