@@ -10,7 +10,10 @@ pub mod bearing;
 pub mod camera;
 mod error;
 pub mod lie;
+mod linalg;
+mod poly;
 pub mod triangulate;
+pub mod two_view;
 
 pub use align::{hand_eye_rotation, kabsch, umeyama};
 pub use bearing::angle_between;

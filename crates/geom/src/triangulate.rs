@@ -33,7 +33,7 @@ fn relative(pose1: &Se3, pose2: &Se3) -> Se3 {
 
 /// Depths `(d1, d2)` with `d1 R r1 + t = d2 r2` for rays `r1` (camera 1) and `r2` (camera 2) of
 /// the relative pose `cam2_from_cam1 = (R, t)`, by least squares (exact for coplanar rays).
-fn ray_depths(rel: &Se3, r1: &Vector3<f64>, r2: &Vector3<f64>) -> Option<(f64, f64)> {
+pub(crate) fn ray_depths(rel: &Se3, r1: &Vector3<f64>, r2: &Vector3<f64>) -> Option<(f64, f64)> {
     let a = rel.rotation * r1;
     // Minimize |d1 a − d2 r2 + t|².
     let m = Matrix2::new(a.dot(&a), -a.dot(r2), -a.dot(r2), r2.dot(r2));

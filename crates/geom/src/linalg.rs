@@ -1,0 +1,93 @@
+//! Small dense linear-algebra helpers for the solvers: null spaces of short wide systems,
+//! least-squares null vectors and Hartley normalization.
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
+
+/// Basis of the null space of an `R × 9` system (`R + K = 9`, full row rank) by Gauss–Jordan
+/// elimination with full pivoting; `None` when the rows are rank deficient.
+pub(crate) fn null_space<const R: usize, const K: usize>(
+    mut a: [[f64; 9]; R],
+) -> Option<[SVector<f64, 9>; K]> {
+    debug_assert_eq!(R + K, 9);
+    let mut cols: [usize; 9] = std::array::from_fn(|i| i);
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    if scale == 0.0 || !scale.is_finite() {
+        return None;
+    }
+    for r in 0..R {
+        // Full pivot over the remaining block.
+        let (mut pr, mut pc, mut best) = (r, r, 0.0);
+        for (i, row) in a.iter().enumerate().skip(r) {
+            for (j, &col) in cols.iter().enumerate().skip(r) {
+                if row[col].abs() > best {
+                    (pr, pc, best) = (i, j, row[col].abs());
+                }
+            }
+        }
+        if best <= 1e-13 * scale {
+            return None;
+        }
+        a.swap(r, pr);
+        cols.swap(r, pc);
+        let pivot_col = cols[r];
+        let inv = 1.0 / a[r][pivot_col];
+        for v in a[r].iter_mut() {
+            *v *= inv;
+        }
+        let pivot_row = a[r];
+        for (i, row) in a.iter_mut().enumerate() {
+            if i != r {
+                let f = row[pivot_col];
+                if f != 0.0 {
+                    for (v, p) in row.iter_mut().zip(&pivot_row) {
+                        *v -= f * p;
+                    }
+                }
+            }
+        }
+    }
+    // Free variable k set to 1: pivot variables are −(row entry of that free column).
+    Some(std::array::from_fn(|k| {
+        let free = cols[R + k];
+        let mut v = SVector::<f64, 9>::zeros();
+        v[free] = 1.0;
+        for (r, row) in a.iter().enumerate() {
+            v[cols[r]] = -row[free];
+        }
+        v.normalize()
+    }))
+}
+
+/// The `K` eigenvectors of the symmetric `9 × 9` matrix `ata` with the smallest eigenvalues, and
+/// those eigenvalues divided by the largest (ascending).
+pub(crate) fn smallest_eigenvectors<const K: usize>(
+    ata: &SMatrix<f64, 9, 9>,
+) -> ([SVector<f64, 9>; K], [f64; K]) {
+    let eig = ata.symmetric_eigen();
+    let mut order: [usize; 9] = std::array::from_fn(|i| i);
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    let top = eig.eigenvalues[order[8]].abs().max(f64::MIN_POSITIVE);
+    (
+        std::array::from_fn(|k| eig.eigenvectors.column(order[k]).into_owned()),
+        std::array::from_fn(|k| eig.eigenvalues[order[k]] / top),
+    )
+}
+
+/// A 9-vector read row-major into a 3×3 matrix.
+pub(crate) fn mat3_from_row_major(v: &SVector<f64, 9>) -> Matrix3<f64> {
+    Matrix3::new(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8])
+}
+
+/// Hartley normalization: similarity `T` moving the centroid to 0 and the mean distance to √2,
+/// and the transformed points; `None` when all points coincide.
+pub(crate) fn hartley_normalize(points: &[Vector2<f64>]) -> Option<(Matrix3<f64>, Vec<Vector2<f64>>)> {
+    let n = points.len() as f64;
+    let mean = points.iter().sum::<Vector2<f64>>() / n;
+    let dist = points.iter().map(|p| (p - mean).norm()).sum::<f64>() / n;
+    if !(dist > 1e-300 && dist.is_finite()) {
+        return None;
+    }
+    let s = std::f64::consts::SQRT_2 / dist;
+    let t = Matrix3::new(s, 0.0, -s * mean.x, 0.0, s, -s * mean.y, 0.0, 0.0, 1.0);
+    Some((t, points.iter().map(|p| (p - mean) * s).collect()))
+}
