@@ -5,6 +5,7 @@
 //! poses are `cam_from_world` with `x_cam = R·X + t`; quaternions are Hamilton `[w, x, y, z]`;
 //! pixel `(0, 0)` is the centre of the top-left pixel.
 
+pub mod absolute_pose;
 pub mod align;
 pub mod bearing;
 pub mod camera;

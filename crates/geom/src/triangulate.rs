@@ -2,12 +2,12 @@
 //! `cam_from_world` poses: midpoint, optimal two-view (Lindstrom, and angular for fisheye),
 //! multi-view DLT with Gauss–Newton refinement, and the usual acceptance checks.
 
-use crate::bearing::{angle_between, tangent_basis};
+use crate::bearing::{angle_between, tangent_basis, tangent_residual};
 use crate::camera::Camera;
 use crate::error::{check_finite, check_pairs};
 use crate::lie::{hat, Se3};
 use crate::GeomError;
-use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix4, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, Matrix4, Vector2, Vector3};
 
 fn check_two_view(
     method: &'static str,
@@ -208,19 +208,8 @@ pub fn refine_point(
         let mut g = Vector3::zeros();
         let mut cost = 0.0;
         for (pose, (b, e1, e2)) in poses.iter().zip(&bases) {
-            let p = pose.act(x);
-            let depth = p.dot(b);
-            if depth <= 0.0 {
-                return None;
-            }
-            // Residual: tangent coordinates of p/(p·b), a gnomonic projection around b.
-            let res = Vector2::new(e1.dot(&p), e2.dot(&p)) / depth;
-            let r = pose.rotation.to_rotation_matrix().into_inner();
-            let jp = Matrix2x3::from_rows(&[
-                (e1.transpose() - b.transpose() * res.x) / depth,
-                (e2.transpose() - b.transpose() * res.y) / depth,
-            ]);
-            let j = jp * r;
+            let (res, jp) = tangent_residual(&pose.act(x), b, e1, e2)?;
+            let j = jp * pose.rotation.to_rotation_matrix().into_inner();
             h += j.transpose() * j;
             g += j.transpose() * res;
             cost += res.norm_squared();
