@@ -24,6 +24,6 @@ mod yuv;
 pub use error::{FramesCsvError, VideoError};
 pub use folder::PngFolderWriter;
 pub use frames_csv::{FrameTime, FrameTimes};
-pub use mp4_writer::{Mp4Writer, MAX_QP};
+pub use mp4_writer::{Mp4Writer, QP};
 pub use source::{open, Backend, Frame, FrameSource, OpenOptions, SourceInfo};
 pub use tools::{ffmpeg_available, FFMPEG_ENV, FFPROBE_ENV};

@@ -63,7 +63,8 @@ pub struct SourceInfo {
     pub width: usize,
     /// Height in pixels of the first frame.
     pub height: usize,
-    /// Number of frames, when the container or folder says.
+    /// Number of frames as the container header or folder says (a header may overstate it,
+    /// e.g. AVI files with empty "repeat" packets); `None` when unknown.
     pub frame_count: Option<usize>,
     /// Nominal frame rate in Hz (container average, or the `fps` option for folders).
     pub fps: f64,

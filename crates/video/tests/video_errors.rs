@@ -32,10 +32,14 @@ fn scramble(path: &Path, at: f64, len: usize) {
     std::fs::write(path, bytes).unwrap();
 }
 
-/// Decodes until the first error; returns (frames decoded, the error).
+/// Decodes until the first error (opening decodes frame 0); returns (frames decoded, the error).
 fn first_error(path: &Path, options: &OpenOptions) -> (usize, VideoError) {
     let mut good = 0;
-    for result in open(path, options).unwrap() {
+    let source = match open(path, options) {
+        Ok(source) => source,
+        Err(e) => return (0, e),
+    };
+    for result in source {
         match result {
             Ok(_) => good += 1,
             Err(e) => return (good, e),
@@ -76,7 +80,8 @@ fn truncated_file_is_an_error_naming_it() {
 fn corrupt_frame_in_pure_path_names_the_frame() {
     let dir = tempfile::tempdir().unwrap();
     let path = our_video(dir.path(), 12);
-    scramble(&path, 0.5, 3000);
+    // Past the first (largest, intra) frame, so frames before the damage decode.
+    scramble(&path, 0.7, 3000);
     let (good, e) = first_error(&path, &OpenOptions::default());
     eprintln!("pure: {good} frames, then {e}");
     assert!(matches!(&e, VideoError::CorruptFrame { frame, .. } if *frame == good), "{e:?}");

@@ -58,6 +58,15 @@ fn writer_to_ffmpeg_reader_round_trip() {
 }
 
 #[test]
+fn writer_output_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.mp4"), dir.path().join("b.mp4"));
+    write_sequence(&a);
+    write_sequence(&b);
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
+
+#[test]
 fn writer_rejects_bad_arguments() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.mp4");
