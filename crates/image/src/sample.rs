@@ -29,47 +29,67 @@ pub fn sample_bilinear_clamped(img: &GrayF32Image, x: f32, y: f32) -> f32 {
     top + ay * (bottom - top)
 }
 
-/// Fills `out` (row-major `cols × rows`) with bilinear samples on the unit grid whose first
-/// sample is at `(x0, y0)` pixels: `out[j * cols + i] = I(x0 + i, y0 + j)`.
+/// Fills `out` (row-major, `rows` rows of `stride ≥ cols` values) with bilinear samples on the
+/// unit grid whose first sample is at `(x0, y0)` pixels: `out[j * stride + i] = I(x0 + i, y0 + j)`
+/// for `i < cols`; the `stride − cols` padding values of each row are left untouched.
 ///
 /// All samples share one set of interpolation weights, so when the grid lies inside the image
 /// this is four multiply-adds per sample over contiguous rows; grids that cross the border fall
 /// back to border-repeating samples. Returns whether the grid lay fully inside the image.
-/// `out.len()` must be `cols * rows` and the image must not be empty.
-pub fn sample_grid(img: &GrayF32Image, x0: f32, y0: f32, cols: usize, rows: usize, out: &mut [f32]) -> bool {
-    debug_assert_eq!(out.len(), cols * rows);
+/// `out.len()` must be `stride * rows` and the image must not be empty.
+pub fn sample_grid(
+    img: &GrayF32Image,
+    (x0, y0): (f32, f32),
+    (cols, rows): (usize, usize),
+    out: &mut [f32],
+    stride: usize,
+) -> bool {
+    debug_assert!(stride >= cols && out.len() == stride * rows);
     let (w, h) = img.size();
+    let finite = x0.is_finite() && y0.is_finite();
+    let (x0, y0) = (if x0.is_finite() { x0 } else { 0.0 }, if y0.is_finite() { y0 } else { 0.0 });
+    // Far-off grids read only border pixels; clamping keeps the integer arithmetic in range.
+    let (x0, y0) = (
+        x0.clamp(-2.0 * (cols + w) as f32, 2.0 * w as f32),
+        y0.clamp(-2.0 * (rows + h) as f32, 2.0 * h as f32),
+    );
     let (fx, fy) = (x0.floor(), y0.floor());
-    let inside = fx >= 0.0
-        && fy >= 0.0
-        && fx + (cols as f32) < w as f32
-        && fy + (rows as f32) < h as f32
-        && x0.is_finite()
-        && y0.is_finite();
-    if !inside {
-        for (j, out_row) in out.chunks_exact_mut(cols).enumerate() {
-            for (i, o) in out_row.iter_mut().enumerate() {
-                *o = sample_bilinear_clamped(img, x0 + i as f32, y0 + j as f32);
-            }
-        }
-        return false;
-    }
-    let (ix, iy) = (fx as usize, fy as usize);
     let (ax, ay) = (x0 - fx, y0 - fy);
-    let w00 = (1.0 - ax) * (1.0 - ay);
-    let w01 = ax * (1.0 - ay);
-    let w10 = (1.0 - ax) * ay;
-    let w11 = ax * ay;
-    for (j, out_row) in out.chunks_exact_mut(cols).enumerate() {
-        let r0 = &img.row(iy + j)[ix..ix + cols + 1];
-        let r1 = &img.row(iy + j + 1)[ix..ix + cols + 1];
-        let (a0, a1) = (&r0[..cols], &r0[1..]);
-        let (b0, b1) = (&r1[..cols], &r1[1..]);
-        for i in 0..cols {
-            out_row[i] = w00 * a0[i] + w01 * a1[i] + w10 * b0[i] + w11 * b1[i];
+    let inside =
+        finite && fx >= 0.0 && fy >= 0.0 && fx + (cols as f32) < w as f32 && fy + (rows as f32) < h as f32;
+    let weights = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];
+    let (ix, iy) = (fx as isize, fy as isize);
+    let clamp_row = |v: isize| v.clamp(0, h as isize - 1) as usize;
+    for (j, out_row) in out.chunks_exact_mut(stride).enumerate() {
+        let y = iy + j as isize;
+        blend_row(img.row(clamp_row(y)), img.row(clamp_row(y + 1)), ix, weights, &mut out_row[..cols]);
+    }
+    inside
+}
+
+/// One row of a bilinear grid: `out[i]` blends columns `ix + i` and `ix + i + 1` of rows `r0`
+/// (above) and `r1` (below) with `weights` `[w00, w01, w10, w11]`, repeating edge pixels for
+/// columns outside the row. The inside stretch is a plain multiply-add loop over contiguous data.
+#[inline]
+fn blend_row(r0: &[f32], r1: &[f32], ix: isize, weights: [f32; 4], out: &mut [f32]) {
+    let (w, cols) = (r0.len() as isize, out.len() as isize);
+    // Columns i < lo have both neighbours left of the image, i >= hi both at or right of its
+    // last pixel; in between both neighbours are real pixels.
+    let lo = (-ix).clamp(0, cols) as usize;
+    let hi = (w - 1 - ix).clamp(lo as isize, cols) as usize;
+    let [w00, w01, w10, w11] = weights;
+    let edge = |c: usize| (w00 + w01) * r0[c] + (w10 + w11) * r1[c];
+    out[..lo].fill(edge(0));
+    if hi > lo {
+        let x = (ix + lo as isize) as usize;
+        let n = hi - lo;
+        let (a0, a1) = (&r0[x..x + n], &r0[x + 1..x + 1 + n]);
+        let (b0, b1) = (&r1[x..x + n], &r1[x + 1..x + 1 + n]);
+        for ((((o, &p00), &p01), &p10), &p11) in out[lo..hi].iter_mut().zip(a0).zip(a1).zip(b0).zip(b1) {
+            *o = w00 * p00 + w01 * p01 + w10 * p10 + w11 * p11;
         }
     }
-    true
+    out[hi..].fill(edge(r0.len() - 1));
 }
 
 #[cfg(test)]
@@ -93,15 +113,16 @@ mod tests {
     #[test]
     fn grid_matches_pointwise_sampling_inside_and_across_borders() {
         let img = Image::from_fn(12, 9, |x, y| ((x * 7 + y * 13) % 17) as f32);
-        for &(x0, y0) in &[(1.3f32, 2.6f32), (-1.5, 0.2), (8.9, 6.1)] {
-            let mut out = vec![0.0; 4 * 3];
-            let inside = sample_grid(&img, x0, y0, 4, 3, &mut out);
-            assert_eq!(inside, x0 >= 0.0 && x0 + 4.0 < 12.0 && y0 + 3.0 < 9.0);
+        for &(x0, y0) in &[(1.3f32, 2.6f32), (-1.5, 0.2), (8.9, 6.1), (-40.2, 30.7), (10.5, -0.5)] {
+            let mut out = vec![-1.0; 5 * 3];
+            let inside = sample_grid(&img, (x0, y0), (4, 3), &mut out, 5);
+            assert_eq!(inside, x0 >= 0.0 && y0 >= 0.0 && x0 + 4.0 < 12.0 && y0 + 3.0 < 9.0);
             for j in 0..3 {
                 for i in 0..4 {
                     let want = sample_bilinear_clamped(&img, x0 + i as f32, y0 + j as f32);
-                    assert!((out[j * 4 + i] - want).abs() < 1e-4);
+                    assert!((out[j * 5 + i] - want).abs() < 1e-4);
                 }
+                assert_eq!(out[j * 5 + 4], -1.0, "padding untouched");
             }
         }
     }

@@ -10,7 +10,7 @@
 //! inside both images (border pixels would bias it), when its template has too little texture,
 //! or when its search leaves the image.
 
-use markerless_image::{sample_grid, Pyramid};
+use markerless_image::{sample_grid, GrayF32Image, Pyramid};
 use rayon::prelude::*;
 
 /// Lucas–Kanade parameters.
@@ -76,9 +76,16 @@ impl LkParams {
     }
 }
 
-/// Per-thread buffers: the template with a one-pixel margin, its values and gradients, and the
-/// current patch of the next image.
+/// Accumulator lanes: sums run over rows padded to a multiple of this, as independent lanes
+/// the compiler keeps in SIMD registers (a single running sum would serialise the adds).
+const LANES: usize = 8;
+
+/// Per-thread buffers: the template with a one-pixel margin, and the template values, template
+/// gradients and current patch of the next image, each `n` rows of `stride` values (`stride`
+/// = `n` rounded up to [`LANES`]; padding is zero in the gradients, so it adds nothing).
 struct Scratch {
+    n: usize,
+    stride: usize,
     ext: Vec<f32>,
     tpl: Vec<f32>,
     gx: Vec<f32>,
@@ -86,29 +93,66 @@ struct Scratch {
     cur: Vec<f32>,
 }
 
+/// Lane-wise sums `Σ f(a, b, c, d)` over four equally long slices whose length is a multiple of
+/// [`LANES`], returning three sums. Two interleaved accumulator sets halve the add latency chain.
+#[inline]
+fn lane_sums3(
+    a: &[f32],
+    b: &[f32],
+    c: &[f32],
+    d: &[f32],
+    f: impl Fn(f32, f32, f32, f32) -> (f32, f32, f32),
+) -> (f32, f32, f32) {
+    let mut acc = [[0.0f32; LANES]; 6];
+    let mut add = |set: usize, a: &[f32], b: &[f32], c: &[f32], d: &[f32]| {
+        for k in 0..LANES {
+            let (v0, v1, v2) = f(a[k], b[k], c[k], d[k]);
+            acc[set][k] += v0;
+            acc[set + 1][k] += v1;
+            acc[set + 2][k] += v2;
+        }
+    };
+    let pairs = a.len() / (2 * LANES) * 2 * LANES;
+    let mut i = 0;
+    while i < pairs {
+        let (j, k) = (i + LANES, i + 2 * LANES);
+        add(0, &a[i..j], &b[i..j], &c[i..j], &d[i..j]);
+        add(3, &a[j..k], &b[j..k], &c[j..k], &d[j..k]);
+        i = k;
+    }
+    if i < a.len() {
+        let j = i + LANES;
+        add(0, &a[i..j], &b[i..j], &c[i..j], &d[i..j]);
+    }
+    let sum = |s: usize| acc[s].iter().sum::<f32>() + acc[s + 3].iter().sum::<f32>();
+    (sum(0), sum(1), sum(2))
+}
+
 impl Scratch {
     fn new(n: usize) -> Self {
+        let stride = n.div_ceil(LANES) * LANES;
         Self {
+            n,
+            stride,
             ext: vec![0.0; (n + 2) * (n + 2)],
-            tpl: vec![0.0; n * n],
-            gx: vec![0.0; n * n],
-            gy: vec![0.0; n * n],
-            cur: vec![0.0; n * n],
+            tpl: vec![0.0; n * stride],
+            gx: vec![0.0; n * stride],
+            gy: vec![0.0; n * stride],
+            cur: vec![0.0; n * stride],
         }
     }
 
     /// Fills template values and Scharr gradients (intensity/pixel) from `ext`; returns the
     /// Hessian entries `(Σgx², Σgx·gy, Σgy²)`.
-    fn template_from_ext(&mut self, n: usize) -> (f32, f32, f32) {
-        let m = n + 2;
-        let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+    fn template_from_ext(&mut self) -> (f32, f32, f32) {
+        let (n, m, st) = (self.n, self.n + 2, self.stride);
         for j in 0..n {
             let up = &self.ext[j * m..(j + 1) * m];
             let mid = &self.ext[(j + 1) * m..(j + 2) * m];
             let down = &self.ext[(j + 2) * m..(j + 3) * m];
-            let tpl = &mut self.tpl[j * n..(j + 1) * n];
-            let gx = &mut self.gx[j * n..(j + 1) * n];
-            let gy = &mut self.gy[j * n..(j + 1) * n];
+            let tpl = &mut self.tpl[j * st..j * st + n];
+            let gx = &mut self.gx[j * st..j * st + n];
+            let gy = &mut self.gy[j * st..j * st + n];
             for i in 0..n {
                 tpl[i] = mid[i + 1];
                 let dx =
@@ -119,23 +163,64 @@ impl Scratch {
                 gx[i] = dx * (1.0 / 32.0);
                 gy[i] = dy * (1.0 / 32.0);
             }
-            for i in 0..n {
-                a += gx[i] * gx[i];
-                b += gx[i] * gy[i];
-                c += gy[i] * gy[i];
-            }
         }
-        (a, b, c)
+        lane_sums3(&self.gx, &self.gy, &self.gx, &self.gy, |gx, gy, _, _| (gx * gx, gx * gy, gy * gy))
     }
 
-    /// `(Σ gx·e, Σ gy·e)` with `e = cur − tpl`.
-    fn steepest_descent(&self) -> (f32, f32) {
-        let (mut bx, mut by) = (0.0f32, 0.0f32);
-        for (((&c, &t), &gx), &gy) in self.cur.iter().zip(&self.tpl).zip(&self.gx).zip(&self.gy) {
-            let e = c - t;
-            bx += gx * e;
-            by += gy * e;
+    /// `(Σ gx·e, Σ gy·e)` with `e = J − tpl` and `J` the next image sampled bilinearly on the
+    /// window whose top-left sample is at `(x0, y0)` pixels.
+    fn steepest_descent(&mut self, img: &GrayF32Image, x0: f32, y0: f32) -> (f32, f32) {
+        self.fused_steepest_descent(img, x0, y0).unwrap_or_else(|| {
+            sample_grid(img, (x0, y0), (self.n, self.n), &mut self.cur, self.stride);
+            self.sampled_steepest_descent()
+        })
+    }
+
+    /// [`Self::steepest_descent`] sampling and accumulating in one pass over full padded rows,
+    /// when the padded window lies inside the image (`None` otherwise). Padding columns are
+    /// sampled too, but their zero gradients drop them from the sums.
+    fn fused_steepest_descent(&self, img: &GrayF32Image, x0: f32, y0: f32) -> Option<(f32, f32)> {
+        let (n, st) = (self.n, self.stride);
+        let (fx, fy) = (x0.floor(), y0.floor());
+        let (w, h) = img.size();
+        if !(fx >= 0.0 && fy >= 0.0 && fx + (st as f32) < w as f32 && fy + (n as f32) < h as f32) {
+            return None;
         }
+        let (ix, iy) = (fx as usize, fy as usize);
+        let (ax, ay) = (x0 - fx, y0 - fy);
+        let (w00, w01, w10, w11) = ((1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay);
+        // One accumulator set per lane chunk of a row keeps the add chains short.
+        const SETS: usize = 4;
+        let (mut sx, mut sy) = ([[0.0f32; LANES]; SETS], [[0.0f32; LANES]; SETS]);
+        for j in 0..n {
+            let r0 = &img.row(iy + j)[ix..ix + st + 1];
+            let r1 = &img.row(iy + j + 1)[ix..ix + st + 1];
+            let row = j * st..(j + 1) * st;
+            let (t, gx, gy) = (&self.tpl[row.clone()], &self.gx[row.clone()], &self.gy[row]);
+            for (chunk, c) in (0..st).step_by(LANES).enumerate() {
+                let (sx, sy) = (&mut sx[chunk % SETS], &mut sy[chunk % SETS]);
+                let a0: &[f32; LANES] = r0[c..c + LANES].try_into().expect("lane chunk");
+                let a1: &[f32; LANES] = r0[c + 1..c + 1 + LANES].try_into().expect("lane chunk");
+                let b0: &[f32; LANES] = r1[c..c + LANES].try_into().expect("lane chunk");
+                let b1: &[f32; LANES] = r1[c + 1..c + 1 + LANES].try_into().expect("lane chunk");
+                let tc: &[f32; LANES] = t[c..c + LANES].try_into().expect("lane chunk");
+                let gxc: &[f32; LANES] = gx[c..c + LANES].try_into().expect("lane chunk");
+                let gyc: &[f32; LANES] = gy[c..c + LANES].try_into().expect("lane chunk");
+                for k in 0..LANES {
+                    let e = w00 * a0[k] + w01 * a1[k] + w10 * b0[k] + w11 * b1[k] - tc[k];
+                    sx[k] += gxc[k] * e;
+                    sy[k] += gyc[k] * e;
+                }
+            }
+        }
+        Some((sx.iter().flatten().sum(), sy.iter().flatten().sum()))
+    }
+
+    /// `(Σ gx·e, Σ gy·e)` with `e = cur − tpl` (padding contributes nothing: its gradients are 0).
+    fn sampled_steepest_descent(&self) -> (f32, f32) {
+        let (bx, by, _) = lane_sums3(&self.cur, &self.tpl, &self.gx, &self.gy, |c, t, gx, gy| {
+            ((c - t) * gx, (c - t) * gy, 0.0)
+        });
         (bx, by)
     }
 }
@@ -161,12 +246,12 @@ fn track_point(
         let pl = [p[0] * scale, p[1] * scale];
         let (img_t, img_j) = (prev.level(level), next.level(level));
         let template_inside =
-            sample_grid(img_t, pl[0] - half - 1.0, pl[1] - half - 1.0, n + 2, n + 2, &mut s.ext);
+            sample_grid(img_t, (pl[0] - half - 1.0, pl[1] - half - 1.0), (n + 2, n + 2), &mut s.ext, n + 2);
         if level == 0 && !template_inside {
             // Border pixels would bias the fit; coarser levels only guide the search.
             return None;
         }
-        let (a, b, c) = s.template_from_ext(n);
+        let (a, b, c) = s.template_from_ext();
         let det = a * c - b * b;
         let min_eig = 0.5 * ((a + c) - ((a - c) * (a - c) + 4.0 * b * b).sqrt()) / npix;
         if min_eig < params.min_eigen || det <= f32::EPSILON * (a * c).abs().max(1e-30) || !det.is_finite() {
@@ -186,8 +271,7 @@ fn track_point(
                 }
                 break;
             }
-            sample_grid(img_j, q[0] - half, q[1] - half, n, n, &mut s.cur);
-            let (bx, by) = s.steepest_descent();
+            let (bx, by) = s.steepest_descent(img_j, q[0] - half, q[1] - half);
             let delta = [-(c * bx - b * by) * inv_det, -(a * by - b * bx) * inv_det];
             q = [q[0] + delta[0], q[1] + delta[1]];
             if delta[0] * delta[0] + delta[1] * delta[1] < eps_sq {
@@ -226,17 +310,26 @@ pub fn track_points(
 ) -> Vec<Option<[f32; 2]>> {
     debug_assert!(params.validate().is_ok());
     debug_assert!(guesses.is_none_or(|g| g.len() == points.len()));
-    points
+    // Work in raster order of the points so neighbouring windows share cached image rows.
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_unstable_by(|&i, &j| {
+        points[i][1].total_cmp(&points[j][1]).then(points[i][0].total_cmp(&points[j][0]))
+    });
+    let found: Vec<Option<[f32; 2]>> = order
         .par_iter()
-        .enumerate()
         .map_init(
             || Scratch::new(params.window),
-            |s, (i, &p)| {
-                let guess = guesses.map_or(p, |g| g[i]);
-                track_point(prev, next, p, guess, params, s)
+            |s, &i| {
+                let guess = guesses.map_or(points[i], |g| g[i]);
+                track_point(prev, next, points[i], guess, params, s)
             },
         )
-        .collect()
+        .collect();
+    let mut out = vec![None; points.len()];
+    for (&i, q) in order.iter().zip(found) {
+        out[i] = q;
+    }
+    out
 }
 
 /// Forward–backward tracking: tracks `points` from `prev` into `next`, then the results back
@@ -263,4 +356,34 @@ pub fn track_points_fb(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use markerless_image::Image;
+
+    #[test]
+    fn fused_and_sampled_steepest_descent_agree() {
+        let img = Image::from_fn(64, 48, |x, y| ((x * 37 + y * 91 + x * y * 7) % 251) as f32);
+        let mut s = Scratch::new(21);
+        sample_grid(&img, (10.3, 8.6), (23, 23), &mut s.ext, 23);
+        s.template_from_ext();
+        let (x0, y0) = (12.7, 9.2);
+        let fused = s.fused_steepest_descent(&img, x0, y0).expect("window inside");
+        sample_grid(&img, (x0, y0), (21, 21), &mut s.cur, s.stride);
+        let sampled = s.sampled_steepest_descent();
+        assert!((fused.0 - sampled.0).abs() <= 1e-3 * sampled.0.abs().max(1.0), "{fused:?} vs {sampled:?}");
+        assert!((fused.1 - sampled.1).abs() <= 1e-3 * sampled.1.abs().max(1.0), "{fused:?} vs {sampled:?}");
+        // Too close to the right border for the padded rows: the fused path declines.
+        assert!(s.fused_steepest_descent(&img, 40.5, 9.0).is_none());
+    }
+
+    #[test]
+    fn bad_params_are_rejected() {
+        assert!(LkParams { window: 4, ..Default::default() }.validate().is_err());
+        assert!(LkParams { levels: 0, ..Default::default() }.validate().is_err());
+        assert!(LkParams { epsilon: f32::NAN, ..Default::default() }.validate().is_err());
+        assert!(LkParams::default().validate().is_ok());
+    }
 }

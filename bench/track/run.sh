@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# KLT front-end benchmark: markerless (crates/track) against OpenCV's goodFeaturesToTrack +
+# calcOpticalFlowPyrLK on the same frames with the same parameters (1100 corners, 21x21 window,
+# 4 pyramid levels = OpenCV maxLevel 3, forward-backward check <= 1 px), one thread on each side,
+# then all cores; plus endpoint error against exactly known warps of real images.
+# Writes bench/track/RESULTS.md. Usage: bench/track/run.sh   (env: REPS=3 FRAMES=41)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+DATA=../shared/data/opencv_samples
+OUT=bench/out/track
+VENV=bench/.venv
+REPS=${REPS:-3}
+FRAMES=${FRAMES:-41}
+mkdir -p "$OUT"
+
+if [ ! -d "$DATA" ]; then
+  echo "missing $DATA (the shared OpenCV sample data); nothing to benchmark" >&2
+  exit 1
+fi
+if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install -q opencv-python-headless numpy
+fi
+PY="$VENV/bin/python"
+
+# The first FRAMES frames of OpenCV's vtest.avi (768x576), grey, scaled to both sizes.
+for size in 1920x1080 960x540; do
+  dir="$OUT/frames_$size"
+  if [ "$(ls "$dir" 2>/dev/null | wc -l)" -ne "$FRAMES" ]; then
+    rm -rf "$dir" && mkdir -p "$dir"
+    ffmpeg -v error -y -i "$DATA/video/vtest.avi" -frames:v "$FRAMES" \
+      -vf "scale=${size/x/:}:flags=bicubic,format=gray" "$dir/%04d.png"
+  fi
+done
+
+# Native code generation on our side, as OpenCV's wheel dispatches to the CPU's SIMD at run time.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target}-bench-native"
+RUSTFLAGS="-C target-cpu=native" cargo build --release -q -p markerless-track --example bench_klt
+BIN="$CARGO_TARGET_DIR/release/examples/bench_klt"
+CORES=$(nproc)
+
+: > "$OUT/speed.jsonl"
+for rep in $(seq "$REPS"); do
+  for size in 1920x1080 960x540; do
+    "$BIN" speed --frames "$OUT/frames_$size" --threads 1 >> "$OUT/speed.jsonl"
+    "$PY" bench/track/bench_opencv.py speed "$OUT/frames_$size" 1 >> "$OUT/speed.jsonl"
+    "$BIN" speed --frames "$OUT/frames_$size" --threads "$CORES" >> "$OUT/speed.jsonl"
+    "$PY" bench/track/bench_opencv.py speed "$OUT/frames_$size" "$CORES" >> "$OUT/speed.jsonl"
+  done
+done
+
+pairs=()
+for img in graf_homography/graf1.png leuven_essential/leuvenA.jpg basketball_flow/basketball1.png \
+  rubberwhale_flow/rubberwhale1.png aloe_stereo/aloeL.jpg; do
+  while read -r d; do pairs+=("$d"); done < <("$BIN" accuracy --image "$DATA/$img" --out "$OUT/accuracy")
+done
+"$PY" bench/track/bench_opencv.py accuracy "${pairs[@]}" > "$OUT/accuracy.jsonl"
+
+"$PY" bench/track/bench_opencv.py report "$OUT/speed.jsonl" "$OUT/accuracy.jsonl" "$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $CORES cores" \
+  > bench/track/RESULTS.md
+cat bench/track/RESULTS.md
