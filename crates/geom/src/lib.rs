@@ -13,6 +13,7 @@ mod error;
 pub mod lie;
 mod linalg;
 mod poly;
+pub mod robust;
 pub mod triangulate;
 pub mod two_view;
 

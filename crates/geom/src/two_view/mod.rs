@@ -8,6 +8,7 @@
 mod essential;
 mod fundamental;
 mod homography;
+mod refine;
 
 pub use essential::{
     decompose_essential, essential_5point, essential_8point, relative_pose_5point,
@@ -15,6 +16,7 @@ pub use essential::{
 };
 pub use fundamental::{fundamental_7point, fundamental_8point};
 pub use homography::{homography_dlt, homography_transfer_error};
+pub use refine::{refine_relative_pose, spherical_sampson};
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 

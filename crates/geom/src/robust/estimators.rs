@@ -1,0 +1,287 @@
+//! [`Estimator`] implementations for the solvers of this crate.
+
+use super::{Background, Estimator};
+use crate::absolute_pose::{p3p, refine_pose};
+use crate::bearing::{tangent_basis, tangent_residual};
+use crate::error::{check_finite, check_pairs};
+use crate::lie::{hat, Se3};
+use crate::two_view::{
+    fundamental_7point, fundamental_8point, homography_dlt, homography_transfer_error, refine_relative_pose,
+    relative_pose_5point, sampson_error, spherical_sampson,
+};
+use crate::GeomError;
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+/// Image geometry that converts residuals to pixels and sizes the a contrario background.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageUnits {
+    /// Focal length in pixels: bearing residuals (radians on the tangent plane) are multiplied by
+    /// it, so thresholds are in pixels. Use 1 for radians.
+    pub focal_px: f64,
+    /// Image width in pixels (for AC-RANSAC).
+    pub width_px: f64,
+    /// Image height in pixels (for AC-RANSAC).
+    pub height_px: f64,
+}
+
+impl ImageUnits {
+    fn area(&self) -> f64 {
+        self.width_px * self.height_px
+    }
+
+    /// Background for point-to-point residuals: `P(e) = π e² / area`.
+    fn point_background(&self, models_per_sample: usize) -> Background {
+        Background {
+            log10_alpha0: (std::f64::consts::PI / self.area()).log10(),
+            exponent: 1.0,
+            models_per_sample,
+        }
+    }
+
+    /// Background for point-to-line residuals: `P(e) = 2 e · diagonal / area`.
+    fn line_background(&self, models_per_sample: usize) -> Background {
+        let diagonal = self.width_px.hypot(self.height_px);
+        Background { log10_alpha0: (2.0 * diagonal / self.area()).log10(), exponent: 0.5, models_per_sample }
+    }
+
+    fn check(&self, method: &'static str) -> Result<(), GeomError> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if ok(self.focal_px) && ok(self.width_px) && ok(self.height_px) {
+            Ok(())
+        } else {
+            Err(GeomError::InvalidParameter {
+                method,
+                name: "units",
+                requirement: "focal, width and height positive",
+            })
+        }
+    }
+}
+
+fn subset<T: Copy>(data: &[T], idx: &[usize]) -> Vec<T> {
+    idx.iter().map(|&i| data[i]).collect()
+}
+
+/// Absolute pose (`cam_from_world`) from bearings and world points: P3P samples, tangent-plane
+/// residuals in pixels, LM refit.
+pub struct AbsolutePoseEstimator<'a> {
+    points: &'a [Vector3<f64>],
+    bearings: Vec<Vector3<f64>>,
+    frames: Vec<(Vector3<f64>, Vector3<f64>)>,
+    units: ImageUnits,
+}
+
+impl<'a> AbsolutePoseEstimator<'a> {
+    /// Wraps paired `bearings` (camera frame) and world `points`.
+    pub fn new(
+        bearings: &[Vector3<f64>],
+        points: &'a [Vector3<f64>],
+        units: ImageUnits,
+    ) -> Result<Self, GeomError> {
+        const METHOD: &str = "AbsolutePoseEstimator";
+        check_pairs(METHOD, bearings.len(), points.len(), 3)?;
+        check_finite(METHOD, bearings.iter().chain(points))?;
+        units.check(METHOD)?;
+        let bearings: Vec<_> = bearings.iter().map(|b| b.normalize()).collect();
+        let frames = bearings.iter().map(tangent_basis).collect();
+        Ok(Self { points, bearings, frames, units })
+    }
+}
+
+impl Estimator for AbsolutePoseEstimator<'_> {
+    type Model = Se3;
+
+    fn sample_size(&self) -> usize {
+        3
+    }
+
+    fn num_data(&self) -> usize {
+        self.points.len()
+    }
+
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Se3>) {
+        let b = [self.bearings[sample[0]], self.bearings[sample[1]], self.bearings[sample[2]]];
+        let x = [self.points[sample[0]], self.points[sample[1]], self.points[sample[2]]];
+        if let Ok(poses) = p3p(&b, &x) {
+            models.extend(poses);
+        }
+    }
+
+    fn residual(&self, model: &Se3, i: usize) -> f64 {
+        let (e1, e2) = &self.frames[i];
+        tangent_residual(&model.act(&self.points[i]), &self.bearings[i], e1, e2)
+            .map_or(f64::INFINITY, |(r, _)| r.norm_squared() * self.units.focal_px * self.units.focal_px)
+    }
+
+    fn refine(&self, model: &Se3, inliers: &[usize]) -> Option<Se3> {
+        refine_pose(model, &subset(&self.bearings, inliers), &subset(self.points, inliers), 10).ok()
+    }
+
+    fn background(&self) -> Option<Background> {
+        Some(self.units.point_background(4))
+    }
+}
+
+/// A relative pose `cam2_from_cam1` (unit translation) with its essential matrix `[t]× R`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EssentialPose {
+    /// Relative pose.
+    pub pose: Se3,
+    /// `E = [t]× R`.
+    pub essential: Matrix3<f64>,
+}
+
+impl From<Se3> for EssentialPose {
+    fn from(pose: Se3) -> Self {
+        let essential = hat(&pose.translation) * pose.rotation.to_rotation_matrix().into_inner();
+        Self { pose, essential }
+    }
+}
+
+/// Relative pose from bearing pairs: 5-point samples, spherical Sampson residuals in pixels,
+/// LM refit.
+pub struct RelativePoseEstimator {
+    b1: Vec<Vector3<f64>>,
+    b2: Vec<Vector3<f64>>,
+    units: ImageUnits,
+}
+
+impl RelativePoseEstimator {
+    /// Wraps paired bearings of camera 1 and camera 2.
+    pub fn new(b1: &[Vector3<f64>], b2: &[Vector3<f64>], units: ImageUnits) -> Result<Self, GeomError> {
+        const METHOD: &str = "RelativePoseEstimator";
+        check_pairs(METHOD, b1.len(), b2.len(), 5)?;
+        check_finite(METHOD, b1.iter().chain(b2))?;
+        units.check(METHOD)?;
+        let unit = |v: &[Vector3<f64>]| v.iter().map(|b| b.normalize()).collect();
+        Ok(Self { b1: unit(b1), b2: unit(b2), units })
+    }
+}
+
+impl Estimator for RelativePoseEstimator {
+    type Model = EssentialPose;
+
+    fn sample_size(&self) -> usize {
+        5
+    }
+
+    fn num_data(&self) -> usize {
+        self.b1.len()
+    }
+
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<EssentialPose>) {
+        if let Ok(poses) = relative_pose_5point(&subset(&self.b1, sample), &subset(&self.b2, sample)) {
+            models.extend(poses.into_iter().map(EssentialPose::from));
+        }
+    }
+
+    fn residual(&self, model: &EssentialPose, i: usize) -> f64 {
+        (spherical_sampson(&model.essential, &self.b1[i], &self.b2[i]) * self.units.focal_px).powi(2)
+    }
+
+    fn refine(&self, model: &EssentialPose, inliers: &[usize]) -> Option<EssentialPose> {
+        refine_relative_pose(&model.pose, &subset(&self.b1, inliers), &subset(&self.b2, inliers), 10)
+            .ok()
+            .map(EssentialPose::from)
+    }
+
+    fn background(&self) -> Option<Background> {
+        Some(self.units.line_background(10))
+    }
+}
+
+/// Fundamental matrix from pixel pairs: 7-point samples, Sampson residuals (px²), 8-point refit.
+pub struct FundamentalEstimator<'a> {
+    x1: &'a [Vector2<f64>],
+    x2: &'a [Vector2<f64>],
+    units: ImageUnits,
+}
+
+impl<'a> FundamentalEstimator<'a> {
+    /// Wraps paired pixels of image 1 and image 2 (`units.focal_px` is unused).
+    pub fn new(x1: &'a [Vector2<f64>], x2: &'a [Vector2<f64>], units: ImageUnits) -> Result<Self, GeomError> {
+        const METHOD: &str = "FundamentalEstimator";
+        check_pairs(METHOD, x1.len(), x2.len(), 7)?;
+        check_finite(METHOD, x1.iter().chain(x2))?;
+        units.check(METHOD)?;
+        Ok(Self { x1, x2, units })
+    }
+}
+
+impl Estimator for FundamentalEstimator<'_> {
+    type Model = Matrix3<f64>;
+
+    fn sample_size(&self) -> usize {
+        7
+    }
+
+    fn num_data(&self) -> usize {
+        self.x1.len()
+    }
+
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Matrix3<f64>>) {
+        if let Ok(fs) = fundamental_7point(&subset(self.x1, sample), &subset(self.x2, sample)) {
+            models.extend(fs);
+        }
+    }
+
+    fn residual(&self, model: &Matrix3<f64>, i: usize) -> f64 {
+        sampson_error(model, &self.x1[i], &self.x2[i])
+    }
+
+    fn refine(&self, _model: &Matrix3<f64>, inliers: &[usize]) -> Option<Matrix3<f64>> {
+        fundamental_8point(&subset(self.x1, inliers), &subset(self.x2, inliers)).ok()
+    }
+
+    fn background(&self) -> Option<Background> {
+        Some(self.units.line_background(3))
+    }
+}
+
+/// Homography from pixel pairs: 4-point DLT samples, transfer residuals (px²), DLT refit.
+pub struct HomographyEstimator<'a> {
+    x1: &'a [Vector2<f64>],
+    x2: &'a [Vector2<f64>],
+    units: ImageUnits,
+}
+
+impl<'a> HomographyEstimator<'a> {
+    /// Wraps paired pixels of image 1 and image 2 (`units.focal_px` is unused).
+    pub fn new(x1: &'a [Vector2<f64>], x2: &'a [Vector2<f64>], units: ImageUnits) -> Result<Self, GeomError> {
+        const METHOD: &str = "HomographyEstimator";
+        check_pairs(METHOD, x1.len(), x2.len(), 4)?;
+        check_finite(METHOD, x1.iter().chain(x2))?;
+        units.check(METHOD)?;
+        Ok(Self { x1, x2, units })
+    }
+}
+
+impl Estimator for HomographyEstimator<'_> {
+    type Model = Matrix3<f64>;
+
+    fn sample_size(&self) -> usize {
+        4
+    }
+
+    fn num_data(&self) -> usize {
+        self.x1.len()
+    }
+
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Matrix3<f64>>) {
+        if let Ok(h) = homography_dlt(&subset(self.x1, sample), &subset(self.x2, sample)) {
+            models.push(h);
+        }
+    }
+
+    fn residual(&self, model: &Matrix3<f64>, i: usize) -> f64 {
+        homography_transfer_error(model, &self.x1[i], &self.x2[i])
+    }
+
+    fn refine(&self, _model: &Matrix3<f64>, inliers: &[usize]) -> Option<Matrix3<f64>> {
+        homography_dlt(&subset(self.x1, inliers), &subset(self.x2, inliers)).ok()
+    }
+
+    fn background(&self) -> Option<Background> {
+        Some(self.units.point_background(1))
+    }
+}

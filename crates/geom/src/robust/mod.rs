@@ -1,0 +1,89 @@
+//! Robust estimation: one [`Estimator`] trait (minimal solver + residual + optional
+//! non-minimal refit) driven by seeded RANSAC/MSAC with adaptive stopping and local
+//! optimization, or by AC-RANSAC (a contrario, NFA-based, adaptive threshold).
+
+mod acransac;
+mod estimators;
+mod ransac;
+
+pub use acransac::{ac_ransac, AcRansacOptions};
+pub use estimators::{
+    AbsolutePoseEstimator, EssentialPose, FundamentalEstimator, HomographyEstimator, ImageUnits,
+    RelativePoseEstimator,
+};
+pub use ransac::{ransac, RansacOptions, Scoring};
+
+/// A model family for robust estimation over `num_data()` correspondences.
+pub trait Estimator {
+    /// The estimated model.
+    type Model: Clone;
+    /// Size of a minimal sample.
+    fn sample_size(&self) -> usize;
+    /// Number of data (correspondences).
+    fn num_data(&self) -> usize;
+    /// Appends every model consistent with the minimal `sample` (indices into the data).
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Self::Model>);
+    /// Squared residual of datum `i` under `model`, in the squared units of the threshold.
+    fn residual(&self, model: &Self::Model, i: usize) -> f64;
+    /// Non-minimal refit on `inliers` starting from `model` (local optimization and final
+    /// polish); `None` when the estimator has none or the fit fails.
+    fn refine(&self, _model: &Self::Model, _inliers: &[usize]) -> Option<Self::Model> {
+        None
+    }
+    /// A contrario background model of the residuals (needed by [`ac_ransac`]).
+    fn background(&self) -> Option<Background> {
+        None
+    }
+}
+
+/// Probability law of a random (outlier) residual for AC-RANSAC: a datum falls within squared
+/// residual `e²` with probability `alpha0 · (e²)^exponent` (e.g. `π/area` and 1 for a point
+/// transfer error in an image, `2·diagonal/area` and 0.5 for a point-to-line error).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Background {
+    /// log10 of the probability at unit squared residual.
+    pub log10_alpha0: f64,
+    /// Exponent of the squared residual.
+    pub exponent: f64,
+    /// Largest number of models one minimal sample can produce.
+    pub models_per_sample: usize,
+}
+
+/// Outcome of a robust estimation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobustResult<M> {
+    /// Best model.
+    pub model: M,
+    /// Indices of its inliers, ascending.
+    pub inliers: Vec<usize>,
+    /// Inlier threshold used, in residual units (not squared).
+    pub threshold: f64,
+    /// Run statistics.
+    pub stats: RobustStats,
+}
+
+/// Statistics of a robust estimation run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobustStats {
+    /// Hypothesis iterations (minimal samples drawn).
+    pub iterations: usize,
+    /// Models scored.
+    pub models: usize,
+    /// Local optimizations that improved the best model.
+    pub local_optimizations: usize,
+    /// Inlier ratio of the result.
+    pub inlier_ratio: f64,
+    /// Final score: MSAC cost, inlier count (RANSAC) or log10 NFA (AC-RANSAC).
+    pub score: f64,
+}
+
+/// Draws `size` distinct indices uniformly from `0..n` into `out` (rejection sampling).
+pub(crate) fn draw_sample(rng: &mut impl rand::Rng, n: usize, size: usize, out: &mut Vec<usize>) {
+    out.clear();
+    while out.len() < size {
+        let i = rng.gen_range(0..n);
+        if !out.contains(&i) {
+            out.push(i);
+        }
+    }
+}

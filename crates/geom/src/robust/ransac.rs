@@ -1,0 +1,200 @@
+//! Seeded RANSAC / MSAC with adaptive stopping and local optimization (LO-RANSAC).
+
+use super::{draw_sample, Estimator, RobustResult, RobustStats};
+use crate::GeomError;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// How hypotheses are scored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scoring {
+    /// Count inliers (classic RANSAC); ties broken by MSAC cost.
+    InlierCount,
+    /// Truncated quadratic cost `Σ min(r², τ²)` (MSAC, Torr & Zisserman).
+    Msac,
+}
+
+/// Options of [`ransac`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RansacOptions {
+    /// Inlier threshold on the residual (not squared), in the estimator's units.
+    pub threshold: f64,
+    /// Desired probability of drawing at least one all-inlier sample, in (0, 1).
+    pub confidence: f64,
+    /// Fewest iterations.
+    pub min_iterations: usize,
+    /// Most iterations.
+    pub max_iterations: usize,
+    /// Scoring rule.
+    pub scoring: Scoring,
+    /// Run local optimization (iterated refits on the inliers) whenever the best model improves.
+    pub local_optimization: bool,
+    /// Seed of the ChaCha8 sampler.
+    pub seed: u64,
+}
+
+impl Default for RansacOptions {
+    fn default() -> Self {
+        Self {
+            threshold: 1.0,
+            confidence: 0.9999,
+            min_iterations: 10,
+            max_iterations: 10_000,
+            scoring: Scoring::Msac,
+            local_optimization: true,
+            seed: 0,
+        }
+    }
+}
+
+/// Score of a model: (primary, MSAC cost); lower is better for both.
+#[derive(Clone, Copy, Debug, PartialEq, PartialOrd)]
+struct Score(f64, f64);
+
+fn score<E: Estimator>(est: &E, model: &E::Model, th2: f64, scoring: Scoring) -> (Score, usize) {
+    let mut cost = 0.0;
+    let mut count = 0;
+    for i in 0..est.num_data() {
+        let r = est.residual(model, i);
+        if r <= th2 {
+            cost += r;
+            count += 1;
+        } else {
+            cost += th2;
+        }
+    }
+    let primary = match scoring {
+        Scoring::InlierCount => -(count as f64),
+        Scoring::Msac => cost,
+    };
+    (Score(primary, cost), count)
+}
+
+pub(crate) fn inliers_of<E: Estimator>(est: &E, model: &E::Model, th2: f64) -> Vec<usize> {
+    (0..est.num_data()).filter(|&i| est.residual(model, i) <= th2).collect()
+}
+
+/// Iterations needed so that an all-inlier sample is drawn with probability `confidence`.
+fn required_iterations(inlier_ratio: f64, sample_size: usize, confidence: f64) -> usize {
+    let p_good = inlier_ratio.powi(sample_size as i32);
+    if p_good >= 1.0 {
+        return 0;
+    }
+    if p_good <= 0.0 {
+        return usize::MAX;
+    }
+    let n = (1.0 - confidence).ln() / (1.0 - p_good).ln();
+    if n.is_finite() {
+        n.ceil().max(0.0) as usize
+    } else {
+        usize::MAX
+    }
+}
+
+/// RANSAC/MSAC over `est` with adaptive stopping and optional LO; fails on bad options, too few
+/// data, or when no hypothesis has a full minimal set of inliers.
+pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustResult<E::Model>, GeomError> {
+    const METHOD: &str = "ransac";
+    if !(options.threshold > 0.0 && options.threshold.is_finite()) {
+        return Err(GeomError::InvalidParameter {
+            method: METHOD,
+            name: "threshold",
+            requirement: "positive and finite",
+        });
+    }
+    if !(options.confidence > 0.0 && options.confidence < 1.0) {
+        return Err(GeomError::InvalidParameter {
+            method: METHOD,
+            name: "confidence",
+            requirement: "in (0, 1)",
+        });
+    }
+    let (n, s) = (est.num_data(), est.sample_size());
+    if n < s {
+        return Err(GeomError::TooFewPoints { method: METHOD, needed: s, got: n });
+    }
+    let th2 = options.threshold * options.threshold;
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let mut sample = Vec::with_capacity(s);
+    let mut models = Vec::new();
+    let mut best: Option<(Score, usize, E::Model)> = None;
+    let mut stats = RobustStats::default();
+    let mut needed = options.max_iterations;
+    while stats.iterations < needed.max(options.min_iterations).min(options.max_iterations) {
+        stats.iterations += 1;
+        draw_sample(&mut rng, n, s, &mut sample);
+        models.clear();
+        est.solve_minimal(&sample, &mut models);
+        for model in models.drain(..) {
+            stats.models += 1;
+            let (sc, count) = score(est, &model, th2, options.scoring);
+            if best.as_ref().is_some_and(|(b, _, _)| sc >= *b) {
+                continue;
+            }
+            let mut candidate = (sc, count, model);
+            if options.local_optimization {
+                if let Some(improved) = local_optimization(est, &candidate, th2, options.scoring) {
+                    candidate = improved;
+                    stats.local_optimizations += 1;
+                }
+            }
+            needed = required_iterations(candidate.1 as f64 / n as f64, s, options.confidence);
+            best = Some(candidate);
+        }
+    }
+    let Some((best_score, _, mut model)) = best.filter(|(_, count, _)| *count >= s) else {
+        return Err(GeomError::NoSolution { method: METHOD });
+    };
+    // Final polish on the inliers, kept when it scores better.
+    if let Some(refined) = est.refine(&model, &inliers_of(est, &model, th2)) {
+        if score(est, &refined, th2, options.scoring).0 < best_score {
+            model = refined;
+        }
+    }
+    let (final_score, _) = score(est, &model, th2, options.scoring);
+    let inliers = inliers_of(est, &model, th2);
+    stats.inlier_ratio = inliers.len() as f64 / n as f64;
+    stats.score = match options.scoring {
+        Scoring::InlierCount => inliers.len() as f64,
+        Scoring::Msac => final_score.1,
+    };
+    Ok(RobustResult { model, inliers, threshold: options.threshold, stats })
+}
+
+/// Iterated refits on the inliers while the score improves (at most 4 rounds); `None` when the
+/// first refit does not beat `start`.
+fn local_optimization<E: Estimator>(
+    est: &E,
+    start: &(Score, usize, E::Model),
+    th2: f64,
+    scoring: Scoring,
+) -> Option<(Score, usize, E::Model)> {
+    let mut best: Option<(Score, usize, E::Model)> = None;
+    for _ in 0..4 {
+        let current = best.as_ref().unwrap_or(start);
+        let inliers = inliers_of(est, &current.2, th2);
+        if inliers.len() < est.sample_size() {
+            break;
+        }
+        let Some(model) = est.refine(&current.2, &inliers) else { break };
+        let (sc, count) = score(est, &model, th2, scoring);
+        if sc >= current.0 {
+            break;
+        }
+        best = Some((sc, count, model));
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::required_iterations;
+
+    #[test]
+    fn adaptive_iteration_count_matches_formula() {
+        // 50% inliers, 4-point samples, 99%: log(0.01)/log(1 − 1/16) ≈ 71.4.
+        assert_eq!(required_iterations(0.5, 4, 0.99), 72);
+        assert_eq!(required_iterations(1.0, 4, 0.99), 0);
+        assert_eq!(required_iterations(0.0, 4, 0.99), usize::MAX);
+    }
+}

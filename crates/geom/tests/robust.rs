@@ -1,0 +1,212 @@
+//! RANSAC/MSAC/LO-RANSAC and AC-RANSAC with every estimator, on data with known inliers.
+
+mod common;
+
+use common::*;
+use markerless_geom::robust::*;
+use markerless_geom::*;
+use nalgebra::{Matrix3, Vector2, Vector3};
+use rand_chacha::ChaCha8Rng;
+
+const F: f64 = 500.0;
+const UNITS: ImageUnits = ImageUnits { focal_px: F, width_px: 640.0, height_px: 480.0 };
+
+fn k() -> Matrix3<f64> {
+    Matrix3::new(F, 0.0, 320.0, 0.0, F, 240.0, 0.0, 0.0, 1.0)
+}
+
+/// Adds 1 px noise to a bearing (through the normalized image plane).
+fn noisy_bearing(r: &mut ChaCha8Rng, p: &Vector3<f64>) -> Vector3<f64> {
+    let n = Vector2::new(p.x / p.z, p.y / p.z) + gauss2(r) / F;
+    Vector3::new(n.x, n.y, 1.0).normalize()
+}
+
+fn random_bearing(r: &mut ChaCha8Rng) -> Vector3<f64> {
+    Vector3::new(uniform(r, -0.6, 0.6), uniform(r, -0.45, 0.45), 1.0).normalize()
+}
+
+/// Precision and recall of the found inliers against the truth mask.
+fn precision_recall(found: &[usize], truth: &[bool]) -> (f64, f64) {
+    let tp = found.iter().filter(|&&i| truth[i]).count() as f64;
+    (tp / found.len().max(1) as f64, tp / truth.iter().filter(|&&t| t).count() as f64)
+}
+
+struct AbsProblem {
+    pose: Se3,
+    bearings: Vec<Vector3<f64>>,
+    points: Vec<Vector3<f64>>,
+    inlier: Vec<bool>,
+}
+
+fn absolute_problem(r: &mut ChaCha8Rng, n: usize, outlier_ratio: f64) -> AbsProblem {
+    let pose = looking_at_origin(r, 6.0);
+    let points = ball_points(r, n, 2.0);
+    let inlier: Vec<bool> = (0..n).map(|i| (i as f64) >= outlier_ratio * n as f64).collect();
+    let bearings = points
+        .iter()
+        .zip(&inlier)
+        .map(|(x, &ok)| if ok { noisy_bearing(r, &pose.act(x)) } else { random_bearing(r) })
+        .collect();
+    AbsProblem { pose, bearings, points, inlier }
+}
+
+#[test]
+fn lo_msac_absolute_pose_at_10_50_80_percent_outliers() {
+    let mut r = rng(50);
+    for outliers in [0.1, 0.5, 0.8] {
+        let p = absolute_problem(&mut r, 300, outliers);
+        let est = AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS).unwrap();
+        let res = ransac(&est, &RansacOptions { threshold: 3.0, seed: 7, ..Default::default() }).unwrap();
+        let rot = rotation_distance(&res.model.rotation, &p.pose.rotation);
+        let (precision, recall) = precision_recall(&res.inliers, &p.inlier);
+        // Oracle: the least-squares pose on the true inliers, started from the truth.
+        let true_idx: Vec<usize> = (0..p.points.len()).filter(|&i| p.inlier[i]).collect();
+        let pick = |v: &[Vector3<f64>]| true_idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let oracle = absolute_pose::refine_pose(&p.pose, &pick(&p.bearings), &pick(&p.points), 20).unwrap();
+        let oracle_rot = rotation_distance(&oracle.rotation, &p.pose.rotation);
+        assert!(rot < 1.5 * oracle_rot + 2e-4, "{outliers}: rot {rot} vs oracle {oracle_rot}");
+        assert!(precision > 0.95 && recall > 0.95, "{outliers}: precision {precision} recall {recall}");
+        assert_eq!(res.threshold, 3.0);
+        assert!(res.stats.iterations < 10_000 && res.stats.models >= res.stats.iterations / 2);
+    }
+}
+
+#[test]
+fn ransac_is_deterministic_per_seed_and_plain_counting_works() {
+    let mut r = rng(51);
+    let p = absolute_problem(&mut r, 200, 0.5);
+    let est = AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS).unwrap();
+    let options = RansacOptions {
+        threshold: 3.0,
+        seed: 11,
+        scoring: Scoring::InlierCount,
+        local_optimization: false,
+        ..Default::default()
+    };
+    let a = ransac(&est, &options).unwrap();
+    let b = ransac(&est, &options).unwrap();
+    assert_eq!(a, b);
+    assert!(rotation_distance(&a.model.rotation, &p.pose.rotation) < 5e-3);
+    assert!(precision_recall(&a.inliers, &p.inlier).1 > 0.9);
+}
+
+#[test]
+fn ac_ransac_absolute_pose_finds_an_adaptive_threshold() {
+    let mut r = rng(52);
+    for outliers in [0.1, 0.5] {
+        let p = absolute_problem(&mut r, 300, outliers);
+        let est = AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS).unwrap();
+        let res = ac_ransac(&est, &AcRansacOptions { seed: 3, ..Default::default() }).unwrap();
+        let rot = rotation_distance(&res.model.rotation, &p.pose.rotation);
+        let (precision, recall) = precision_recall(&res.inliers, &p.inlier);
+        // 1 px Gaussian noise: the a contrario threshold lands at a few pixels.
+        assert!(res.threshold > 1.0 && res.threshold < 10.0, "{outliers}: threshold {} px", res.threshold);
+        assert!(rot < 3e-3 && precision > 0.9 && recall > 0.9, "{outliers}: {rot} {precision} {recall}");
+        assert!(res.stats.score < 0.0);
+    }
+}
+
+#[test]
+fn relative_pose_with_outliers_ransac_and_ac_ransac() {
+    let mut r = rng(53);
+    let rel = Se3::new(rotation_by(&mut r, 0.2), Vector3::new(1.0, 0.2, 0.1).normalize());
+    let n = 300;
+    let (mut b1, mut b2, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        let x =
+            Vector3::new(uniform(&mut r, -3.0, 3.0), uniform(&mut r, -2.0, 2.0), uniform(&mut r, 4.0, 10.0));
+        let inlier = i >= n / 2;
+        b1.push(noisy_bearing(&mut r, &x));
+        b2.push(if inlier { noisy_bearing(&mut r, &rel.act(&x)) } else { random_bearing(&mut r) });
+        truth.push(inlier);
+    }
+    let est = RelativePoseEstimator::new(&b1, &b2, UNITS).unwrap();
+    let res = ransac(&est, &RansacOptions { threshold: 2.0, seed: 5, ..Default::default() }).unwrap();
+    let rot = rotation_distance(&res.model.pose.rotation, &rel.rotation);
+    let dir = angle_between(&res.model.pose.translation, &rel.translation);
+    let (precision, recall) = precision_recall(&res.inliers, &truth);
+    let true_idx: Vec<usize> = (0..n).filter(|&i| truth[i]).collect();
+    let pick = |v: &[Vector3<f64>]| true_idx.iter().map(|&i| v[i]).collect::<Vec<_>>();
+    let oracle = two_view::refine_relative_pose(&rel, &pick(&b1), &pick(&b2), 20).unwrap();
+    let oracle_rot = rotation_distance(&oracle.rotation, &rel.rotation);
+    let oracle_dir = angle_between(&oracle.translation, &rel.translation);
+    let cost = |pose: &Se3, idx: &[usize]| {
+        let e =
+            markerless_geom::lie::hat(&pose.translation) * pose.rotation.to_rotation_matrix().into_inner();
+        idx.iter().map(|&i| two_view::spherical_sampson(&e, &b1[i], &b2[i]).powi(2)).sum::<f64>()
+    };
+    // Converged: on its own inliers the result is at least as good as the oracle pose.
+    assert!(cost(&res.model.pose, &res.inliers) <= cost(&oracle, &res.inliers) * (1.0 + 1e-6));
+    // A few outliers near their epipolar lines pass the threshold and bias the fit slightly.
+    assert!(
+        rot < 2.0 * oracle_rot + 3e-3 && dir < 3.0 * oracle_dir + 2e-2,
+        "rot {rot} ({oracle_rot}) dir {dir} ({oracle_dir})"
+    );
+    assert!(precision > 0.9 && recall > 0.9, "{precision} {recall}");
+    let ac = ac_ransac(&est, &AcRansacOptions { seed: 5, ..Default::default() }).unwrap();
+    assert!(rotation_distance(&ac.model.pose.rotation, &rel.rotation) < 2.0 * oracle_rot + 3e-3);
+    assert!(ac.threshold > 0.5 && ac.threshold < 10.0, "threshold {}", ac.threshold);
+}
+
+#[test]
+fn homography_and_fundamental_with_outliers() {
+    let mut r = rng(54);
+    let rel = Se3::new(rotation_by(&mut r, 0.15), Vector3::new(0.6, 0.1, 0.1));
+    let project = |p: &Vector3<f64>| (k() * (p / p.z)).xy();
+    let n = 200;
+    // Plane z = 6 for the homography; a 3D cloud for F.
+    let (mut x1h, mut x2h, mut x1f, mut x2f, mut truth) = (vec![], vec![], vec![], vec![], vec![]);
+    for i in 0..n {
+        let inlier = i >= n / 2;
+        let plane = Vector3::new(uniform(&mut r, -3.0, 3.0), uniform(&mut r, -2.0, 2.0), 6.0);
+        let cloud =
+            Vector3::new(uniform(&mut r, -3.0, 3.0), uniform(&mut r, -2.0, 2.0), uniform(&mut r, 4.0, 10.0));
+        let outlier_px = Vector2::new(uniform(&mut r, 0.0, 640.0), uniform(&mut r, 0.0, 480.0));
+        x1h.push(project(&plane) + gauss2(&mut r));
+        x2h.push(if inlier { project(&rel.act(&plane)) + gauss2(&mut r) } else { outlier_px });
+        x1f.push(project(&cloud) + gauss2(&mut r));
+        x2f.push(if inlier { project(&rel.act(&cloud)) + gauss2(&mut r) } else { outlier_px });
+        truth.push(inlier);
+    }
+    let h_est = HomographyEstimator::new(&x1h, &x2h, UNITS).unwrap();
+    let h = ransac(&h_est, &RansacOptions { threshold: 4.0, seed: 1, ..Default::default() }).unwrap();
+    let (precision, recall) = precision_recall(&h.inliers, &truth);
+    assert!(precision > 0.95 && recall > 0.9, "H: {precision} {recall}");
+    let h_ac = ac_ransac(&h_est, &AcRansacOptions { seed: 1, ..Default::default() }).unwrap();
+    assert!(precision_recall(&h_ac.inliers, &truth).0 > 0.95 && h_ac.threshold < 10.0);
+    let f_est = FundamentalEstimator::new(&x1f, &x2f, UNITS).unwrap();
+    let f = ransac(&f_est, &RansacOptions { threshold: 2.0, seed: 2, ..Default::default() }).unwrap();
+    let (precision, recall) = precision_recall(&f.inliers, &truth);
+    // Random outliers can fall near their epipolar line by chance; precision stays high.
+    assert!(precision > 0.9 && recall > 0.9, "F: {precision} {recall}");
+    let f_ac = ac_ransac(&f_est, &AcRansacOptions { seed: 2, ..Default::default() }).unwrap();
+    assert!(precision_recall(&f_ac.inliers, &truth).1 > 0.85);
+}
+
+#[test]
+fn robust_estimation_rejects_bad_input() {
+    let mut r = rng(55);
+    let p = absolute_problem(&mut r, 50, 0.0);
+    let est = AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS).unwrap();
+    for bad in [0.0, -1.0, f64::NAN] {
+        assert!(matches!(
+            ransac(&est, &RansacOptions { threshold: bad, ..Default::default() }),
+            Err(GeomError::InvalidParameter { .. })
+        ));
+    }
+    assert!(matches!(
+        ransac(&est, &RansacOptions { confidence: 1.0, ..Default::default() }),
+        Err(GeomError::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        AbsolutePoseEstimator::new(&p.bearings[..2], &p.points[..2], UNITS),
+        Err(GeomError::TooFewPoints { .. })
+    ));
+    let bad_units = ImageUnits { focal_px: 0.0, ..UNITS };
+    assert!(AbsolutePoseEstimator::new(&p.bearings, &p.points, bad_units).is_err());
+    // Pure noise: no meaningful model.
+    let bearings: Vec<_> = (0..100).map(|_| random_bearing(&mut r)).collect();
+    let points = ball_points(&mut r, 100, 2.0);
+    let noise = AbsolutePoseEstimator::new(&bearings, &points, UNITS).unwrap();
+    assert!(matches!(ac_ransac(&noise, &AcRansacOptions::default()), Err(GeomError::NoSolution { .. })));
+}
