@@ -42,6 +42,18 @@ pub enum Material {
     Solid([f32; 3]),
 }
 
+/// One value-noise octave of wavelength `scale` (m) centred on 0 (in [−0.5, 0.5]), faded by
+/// [`lod`]; not evaluated when fully faded.
+#[inline]
+fn octave(p: &Point3<f32>, scale: f32, seed: u32, fp: f32) -> f32 {
+    let w = lod(scale, fp);
+    if w == 0.0 {
+        0.0
+    } else {
+        w * (value_noise(scaled(p, 1.0 / scale), seed) - 0.5)
+    }
+}
+
 /// Weight in [0, 1] of a texture octave with wavelength `scale` (m) at pixel footprint `fp` (m):
 /// full contrast above four pixels per wavelength, none below 1.5.
 #[inline]
@@ -68,16 +80,19 @@ fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
 
 /// One layer of stones: (albedo, how much of the point is stone rather than crevice).
 fn stone_layer(p: &Point3<f32>, size: f32, seed: u32, fp: f32) -> ([f32; 3], f32) {
-    let c = worley(scaled(p, 1.0 / size), seed);
     let w = lod(size, fp);
+    let mean = [0.2, 0.19, 0.18];
+    if w == 0.0 {
+        return (mean, 1.0);
+    }
+    let c = worley(scaled(p, 1.0 / size), seed);
     // Each stone: a grey level and a slight warm/cool cast from its cell hash.
     let tone = 0.16 + 0.22 * unit(c.id);
-    let cast = (unit(c.id.rotate_left(13)) - 0.5) * 0.25;
+    let cast = (unit(c.id.rotate_left(13)) - 0.5) * 0.12;
     // Rounded look: brighter towards the stone centre.
     let dome = 1.0 - 0.45 * (c.f1 * c.f1).min(1.0);
     let stone = [tone * (1.0 + cast) * dome, tone * dome, tone * (1.0 - cast) * dome];
     let solid = smoothstep(0.02, 0.18, c.f2 - c.f1);
-    let mean = [0.2, 0.19, 0.18];
     (mix(mean, stone, w), 1.0 - w * (1.0 - solid))
 }
 
@@ -91,19 +106,24 @@ impl Material {
                 let (big, solid) = stone_layer(p, stone_size, seed, fp);
                 let (small, small_solid) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
                 let crevice = mix([0.03, 0.028, 0.025], small, 0.4 + 0.6 * small_solid);
-                let g = 1.0 + 0.3 * lod(0.006, fp) * (value_noise(scaled(p, 1.0 / 0.006), seed) - 0.5);
+                let g = 1.0 + 0.3 * octave(p, 0.006, seed, fp);
                 mix(crevice, big, solid).map(|v| v * g)
             }
             Material::Ground { seed } => {
-                let octave = |s: f32, k: u32| lod(s, fp) * (value_noise(scaled(p, 1.0 / s), seed + k) - 0.5);
+                let octave = |s: f32, k: u32| octave(p, s, seed.wrapping_add(k), fp);
                 let patch = 0.5 + octave(1.7, 0) + 0.6 * octave(0.45, 1);
                 let grass = smoothstep(0.45, 0.65, patch);
                 let dirt = 1.0 + 0.9 * octave(0.12, 2) + 0.7 * octave(0.035, 3) + 0.5 * octave(0.011, 4);
                 mix([0.2, 0.14, 0.08], [0.1, 0.16, 0.05], grass).map(|v| v * dirt)
             }
             Material::Concrete { seed } => {
-                let octave = |s: f32, k: u32| lod(s, fp) * (value_noise(scaled(p, 1.0 / s), seed + k) - 0.5);
-                let pits = lod(0.01, fp) * smoothstep(0.12, 0.04, worley(scaled(p, 1.0 / 0.01), seed).f1);
+                let octave = |s: f32, k: u32| octave(p, s, seed.wrapping_add(k), fp);
+                let wp = lod(0.01, fp);
+                let pits = if wp > 0.0 {
+                    wp * smoothstep(0.12, 0.04, worley(scaled(p, 1.0 / 0.01), seed).f1)
+                } else {
+                    0.0
+                };
                 let v = 0.24
                     * (1.0 + 0.6 * octave(0.3, 0) + 0.5 * octave(0.06, 1) + 0.4 * octave(0.015, 2))
                     * (1.0 - 0.5 * pits);

@@ -23,6 +23,13 @@ pub(crate) fn unit(h: u32) -> f32 {
     (h >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
+/// Floor of a float as an integer (faster than `f32::floor`, which is a libm call without SSE4.1).
+#[inline]
+fn floor_i(x: f32) -> i32 {
+    let i = x as i32;
+    i - i32::from((i as f32) > x)
+}
+
 /// Quintic fade 6t⁵ − 15t⁴ + 10t³ (C² continuous interpolation weight).
 #[inline]
 fn fade(t: f32) -> f32 {
@@ -32,8 +39,8 @@ fn fade(t: f32) -> f32 {
 /// Smooth value noise in [0, 1] with unit lattice spacing: random values at integer points,
 /// blended with quintic weights.
 pub fn value_noise(p: [f32; 3], seed: u32) -> f32 {
-    let f = p.map(f32::floor);
-    let i = f.map(|v| v as i32);
+    let i = p.map(floor_i);
+    let f = i.map(|v| v as f32);
     let w = [fade(p[0] - f[0]), fade(p[1] - f[1]), fade(p[2] - f[2])];
     let v = |dx: i32, dy: i32, dz: i32| unit(hash(i[0] + dx, i[1] + dy, i[2] + dz, seed));
     let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
@@ -57,13 +64,24 @@ pub struct WorleyCell {
 
 /// Cellular (Worley) noise with one jittered feature point per unit lattice cell.
 pub fn worley(p: [f32; 3], seed: u32) -> WorleyCell {
-    let f = p.map(f32::floor);
-    let i = f.map(|v| v as i32);
-    let local = [p[0] - f[0], p[1] - f[1], p[2] - f[2]];
+    let i = p.map(floor_i);
+    let local = [p[0] - i[0] as f32, p[1] - i[1] as f32, p[2] - i[2] as f32];
+    // Lower bound of the squared distance to any point of the neighbour cell at offset -1, 0, +1,
+    // per axis; cells that cannot beat the second-nearest point so far are skipped. The centre
+    // cell goes first so the bounds prune early.
+    let bound = local.map(|l| [0.0, l * l, (1.0 - l) * (1.0 - l)]);
+    const ORDER: [i32; 3] = [0, -1, 1];
     let (mut d1, mut d2, mut id) = (f32::MAX, f32::MAX, 0);
-    for dz in -1..=1 {
-        for dy in -1..=1 {
-            for dx in -1..=1 {
+    for (kz, dz) in ORDER.into_iter().enumerate() {
+        for (ky, dy) in ORDER.into_iter().enumerate() {
+            let byz = bound[2][kz] + bound[1][ky];
+            if byz >= d2 {
+                continue;
+            }
+            for (kx, dx) in ORDER.into_iter().enumerate() {
+                if byz + bound[0][kx] >= d2 {
+                    continue;
+                }
                 let h = hash(i[0] + dx, i[1] + dy, i[2] + dz, seed);
                 let jx = dx as f32 + unit(h) - local[0];
                 let jy = dy as f32 + unit(h.rotate_left(11)) - local[1];

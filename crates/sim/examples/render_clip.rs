@@ -1,0 +1,42 @@
+//! Times rendering of a simulated clip (default: the standard 960×540, 30 fps, 20 s clip).
+//!
+//! `cargo run --release -p markerless-sim --example render_clip -- [seed] [out_dir]`: renders
+//! every frame in memory (no PNG encoding), prints the wall time, and with `out_dir` also writes
+//! the whole dataset there.
+
+use std::time::Instant;
+
+use markerless_sim::{Config, PileSim};
+use rayon::prelude::*;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let seed = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1);
+    let config = Config { seed, ..Config::default() };
+    let start = Instant::now();
+    let sim = PileSim::new(&config)?;
+    let setup = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let n = sim.frame_count();
+    let checksum: u64 = (0..n)
+        .into_par_iter()
+        .map(|i| sim.render_frame(i).map(|img| img.as_slice().iter().map(|p| p[1] as u64).sum::<u64>()))
+        .sum::<Result<u64, _>>()?;
+    let render = start.elapsed().as_secs_f64();
+    let gt = sim.ground_truth();
+    println!(
+        "seed {seed}: setup {setup:.2} s, {n} frames {}x{} rendered in {render:.1} s ({:.1} ms/frame, {} threads), volume {:.2} m³, checksum {checksum}",
+        config.width,
+        config.height,
+        1e3 * render / n as f64,
+        rayon::current_num_threads(),
+        gt.volume_m3
+    );
+    if let Some(dir) = args.next() {
+        let start = Instant::now();
+        sim.write_metadata(dir.as_ref())?;
+        sim.write_frames(dir.as_ref(), &|_| {})?;
+        println!("wrote {dir} in {:.1} s", start.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
