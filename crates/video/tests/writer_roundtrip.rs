@@ -80,3 +80,27 @@ fn writer_rejects_bad_arguments() {
     let empty = Mp4Writer::create(&path, 64, 48, 30.0).unwrap();
     assert!(empty.finish().unwrap_err().to_string().contains("no video frames"));
 }
+
+#[test]
+fn ntsc_rate_container_times_are_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ntsc.mp4");
+    let fps = 30_000.0 / 1001.0;
+    let mut writer = Mp4Writer::create(&path, 64, 48, fps).unwrap();
+    for k in 0..5 {
+        writer.write_frame(&frame(k, 64, 48)).unwrap();
+    }
+    let expected: Vec<f64> = (0..5).map(|k| writer.frame_time(k)).collect();
+    writer.finish().unwrap();
+    assert_eq!(expected[3], 3.0 * 1001.0 / 30_000.0);
+    let mut backends = vec![Backend::PureMp4];
+    if ffmpeg_or_skip("ntsc_rate_container_times_are_exact (ffmpeg part)") {
+        backends.push(Backend::Ffmpeg);
+    }
+    for backend in backends {
+        let source = open(&path, &OpenOptions { backend, ..OpenOptions::default() }).unwrap();
+        assert!((source.info().fps - fps).abs() < 1e-9, "{backend:?}: fps {}", source.info().fps);
+        let times: Vec<f64> = decode_all(source).iter().map(|f| f.t).collect();
+        assert_eq!(times, expected, "{backend:?}");
+    }
+}
