@@ -1,10 +1,27 @@
 //! IMU logs and, built on them, the visual-inertial estimation of metric scale, gravity and the
 //! IMU–video time offset.
 
+pub mod alignment;
+pub mod baseline;
 pub mod check;
 pub mod log;
 pub mod preintegration;
+pub mod time_offset;
 
+pub use alignment::{align, AlignError, Alignment, AlignmentConfig, ImuNoise};
+pub use baseline::{integrate_scale, BaselineError, RatioEstimate};
 pub use check::{check, LogCheck};
 pub use log::{ImuLog, ImuLogError, ImuSample, LogFormat};
 pub use preintegration::Preintegrated;
+pub use time_offset::{estimate_time_offset, TimeOffset, TimeOffsetError};
+
+use nalgebra::Isometry3;
+
+/// A reconstructed camera pose at a video time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimedPose {
+    /// Video time of the frame, s (container or `frames.csv` time).
+    pub t: f64,
+    /// `x_cam = R·X + t` in the reconstruction's (up-to-scale) world frame.
+    pub cam_from_world: Isometry3<f64>,
+}
