@@ -11,7 +11,7 @@ use crate::noise::{unit, value_noise, worley};
 #[derive(Debug, Clone, PartialEq)]
 pub enum Material {
     /// Loose stones: cellular stones of `stone_size` metres, each with its own grey-brown tone,
-    /// dark crevices filled with finer gravel (a third of the size), and surface grain.
+    /// dark crevices filled with finer gravel (a third of the size), surface grain and patchy tone.
     Gravel {
         /// Typical stone diameter in metres.
         stone_size: f32,
@@ -55,10 +55,10 @@ fn octave(p: &Point3<f32>, scale: f32, seed: u32, fp: f32) -> f32 {
 }
 
 /// Weight in [0, 1] of a texture octave with wavelength `scale` (m) at pixel footprint `fp` (m):
-/// full contrast above four pixels per wavelength, none below 1.5.
+/// full contrast from three pixels per wavelength, none below one.
 #[inline]
 fn lod(scale: f32, fp: f32) -> f32 {
-    let t = ((scale / fp - 1.5) / 2.5).clamp(0.0, 1.0);
+    let t = ((scale / fp - 1.0) / 2.0).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
@@ -106,7 +106,9 @@ impl Material {
                 let (big, solid) = stone_layer(p, stone_size, seed, fp);
                 let (small, small_solid) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
                 let crevice = mix([0.03, 0.028, 0.025], small, 0.4 + 0.6 * small_solid);
-                let g = 1.0 + 0.3 * octave(p, 0.006, seed, fp);
+                // Grain on the stones and patchy tone over the pile (visible from afar).
+                let g = (1.0 + 0.3 * octave(p, 0.006, seed, fp))
+                    * (1.0 + 0.5 * octave(p, 0.35, seed ^ 0x77, fp) + 0.35 * octave(p, 1.2, seed ^ 0x78, fp));
                 mix(crevice, big, solid).map(|v| v * g)
             }
             Material::Ground { seed } => {

@@ -86,7 +86,7 @@ fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f3
     }
     // Metres per pixel on the surface, widened at grazing angles.
     let z = z.max(NEAR as f32);
-    let footprint = z / rc.cam.fx as f32 / cos.abs().max(0.25);
+    let footprint = z / rc.cam.fx as f32 / cos.abs().max(0.5);
     let albedo = obj.material.albedo(&p, footprint);
     scene.lighting.haze(scene.lighting.lambert(albedo, &n), z * ray_len)
 }
