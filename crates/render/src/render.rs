@@ -193,6 +193,46 @@ mod tests {
     }
 
     #[test]
+    fn texture_positions_are_perspective_correct_on_an_oblique_plane() {
+        // A 10 m bar painted on the ground (red for its first and last metre) seen obliquely
+        // from 1.5 m up: the red/white boundary at x = 1 m and x = 9 m must fall on the pixel
+        // rows where those ground points project (screen-affine interpolation would misplace
+        // them by many rows).
+        let ruler = Material::Ruler {
+            a: Point3::new(0.0, 0.0, 0.0),
+            b: Point3::new(10.0, 0.0, 0.0),
+            end_length: 1.0,
+        };
+        let scene = Scene {
+            objects: vec![Object { mesh: Mesh::ground_grid(5.0, 0.0, 6.0, 0.0, 1), material: ruler }],
+            lighting: Lighting::default(),
+        };
+        let k = Pinhole::new(40, 120, 100.0, 100.0, 19.5, 59.5).unwrap();
+        // Camera at (-1, 0, 1.5) looking along +x, pitched down 20°.
+        let pitch = 20f64.to_radians();
+        let look = nalgebra::Matrix3::new(0., -1., 0., 0., 0., -1., 1., 0., 0.);
+        let tilt = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), pitch);
+        let r = UnitQuaternion::from_matrix(&(tilt.matrix() * look));
+        let centre = Vector3::new(-1.0, 0.0, 1.5);
+        let pose = Isometry3::from_parts(Translation3::from(-(r * centre)), r);
+        let img = render(&scene, &k, &pose);
+        let row_of = |x: f64| (pose * Point3::new(x, 0.0, 0.0)).coords;
+        let red = |y: usize| {
+            let p = img.get(20, y).map(u32::from);
+            p[0] > 2 * p[1].max(10)
+        };
+        for boundary in [1.0, 9.0] {
+            let q = row_of(boundary);
+            let v = k.fy * q.y / q.z + k.cy;
+            let (near, far) = (v.ceil() as usize + 1, v.floor() as usize - 1);
+            // Rows below the boundary are nearer (smaller x), above are farther.
+            let (red_near, red_far) = (red(near), red(far));
+            assert_ne!(red_near, red_far, "no colour change across row {v:.2} for x = {boundary}");
+            assert_eq!(red_near, boundary < 5.0, "wrong side red at x = {boundary}");
+        }
+    }
+
+    #[test]
     fn looking_up_shows_sky() {
         let scene = Scene::default();
         let k = Pinhole::new(8, 6, 5.0, 5.0, 3.5, 2.5).unwrap();

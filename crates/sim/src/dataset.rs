@@ -395,6 +395,11 @@ impl PileSim {
         Ok(img)
     }
 
+    /// Renders the frames in order, one at a time (for streaming into a video encoder).
+    pub fn frames(&self) -> impl Iterator<Item = Result<RgbImage, SimError>> + '_ {
+        (0..self.frame_count()).map(|i| self.render_frame(i))
+    }
+
     /// The hidden truth of the recording.
     pub fn ground_truth(&self) -> GroundTruth {
         let pile = &self.site.pile;

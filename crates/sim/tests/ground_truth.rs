@@ -182,4 +182,7 @@ fn bad_settings_are_rejected_by_name() {
     let sim =
         PileSim::new(&Config { seconds: 0.5, fps: 4.0, width: 32, height: 18, ..Config::default() }).unwrap();
     assert!(matches!(sim.render_frame(2), Err(SimError::Frame { index: 2, count: 2 })));
+    let frames: Vec<_> = sim.frames().collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), 2);
+    assert_eq!(frames[1], sim.render_frame(1).unwrap());
 }
