@@ -10,8 +10,8 @@
 //!
 //! The rasterizer itself is pinhole (straight lines stay straight). Other projections implement
 //! [`Projection`] and are produced by [`resample`]ing a pinhole rendering: radial distortion now,
-//! fisheye (from a wide pinhole or cube faces) later. The depth pass is kept separate from shading
-//! so shadow maps for point lights can reuse it.
+//! fisheye (from a wide pinhole or cube faces) later. The depth pass is kept separate from shading:
+//! [`ShadowMap`] runs it from a light (the sun now; a point light is the same pinhole view).
 //!
 //! Frames: world coordinates in metres; the camera pose is `cam_from_world` (x_cam = R·X + t),
 //! camera x right, y down, z forward; pixel (0, 0) is the centre of the top-left pixel.
@@ -23,6 +23,7 @@ mod projection;
 mod raster;
 mod render;
 mod shade;
+mod shadow;
 
 pub use material::Material;
 pub use mesh::{Mesh, MeshError};
@@ -30,3 +31,4 @@ pub use noise::{value_noise, worley, WorleyCell};
 pub use projection::{resample, Pinhole, Projection, ProjectionError};
 pub use render::{render, Object, Scene};
 pub use shade::Lighting;
+pub use shadow::ShadowMap;

@@ -9,6 +9,7 @@ use crate::mesh::Mesh;
 use crate::projection::Pinhole;
 use crate::raster::{Raster, BAND, NEAR, NONE};
 use crate::shade::{to_srgb8, Lighting};
+use crate::shadow::ShadowMap;
 
 /// A mesh with the material painted on it.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +27,8 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// Sun, ambient and sky.
     pub lighting: Lighting,
+    /// Sun shadows, when built (see [`ShadowMap::sun`]); without it nothing casts shadows.
+    pub shadow: Option<ShadowMap>,
 }
 
 /// Samples per pixel along each axis (2 × 2 supersampled coverage).
@@ -88,7 +91,11 @@ fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f3
     let z = z.max(NEAR as f32);
     let footprint = z / rc.cam.fx as f32 / cos.abs().max(0.5);
     let albedo = obj.material.albedo(&p, footprint);
-    scene.lighting.haze(scene.lighting.lambert(albedo, &n), z * ray_len)
+    let sun_visible = match &scene.shadow {
+        Some(map) if n.dot(&scene.lighting.sun_direction) > 0.0 => map.lit(&p),
+        _ => 1.0,
+    };
+    scene.lighting.haze(scene.lighting.lambert(albedo, &n, sun_visible), z * ray_len)
 }
 
 /// Renders `scene` through a pinhole `camera` at pose `cam_from_world` into an sRGB image.
@@ -178,13 +185,14 @@ mod tests {
                 },
             ],
             lighting: lighting.clone(),
+            shadow: None,
         };
         let k = Pinhole::new(80, 60, 60.0, 60.0, 40.0, 29.5).unwrap();
         let img = render(&scene, &k, &look_down(3.0));
-        let expect = lighting.lambert([0.5, 0.0, 0.0], &Vector3::z()).map(to_srgb8);
+        let expect = lighting.lambert([0.5, 0.0, 0.0], &Vector3::z(), 1.0).map(to_srgb8);
         assert_eq!(img.get(40, 30), expect);
         // Box top spans ±0.5 m at 2 m: ±15 px around the centre; the floor beyond ±10 px at 3 m.
-        let floor = lighting.lambert([0.2; 3], &Vector3::z()).map(to_srgb8);
+        let floor = lighting.lambert([0.2; 3], &Vector3::z(), 1.0).map(to_srgb8);
         assert_eq!(img.get(40 + 20, 30), floor);
         assert_eq!(img.get(40 + 13, 30), expect);
         // The edge at x = 40 + 15 cuts pixel 55 in half: its red lies between box and floor.
@@ -206,6 +214,7 @@ mod tests {
         let scene = Scene {
             objects: vec![Object { mesh: Mesh::ground_grid(5.0, 0.0, 6.0, 0.0, 1), material: ruler }],
             lighting: Lighting::default(),
+            shadow: None,
         };
         let k = Pinhole::new(40, 120, 100.0, 100.0, 19.5, 59.5).unwrap();
         // Camera at (-1, 0, 1.5) looking along +x, pitched down 20°.

@@ -40,10 +40,11 @@ impl Default for Lighting {
 }
 
 impl Lighting {
-    /// Reflected linear radiance of a Lambert surface with `albedo` and unit `normal` (world).
+    /// Reflected linear radiance of a Lambert surface with `albedo` and unit `normal` (world),
+    /// `sun_visible` (0–1) being the fraction of the sun not shadowed.
     #[inline]
-    pub(crate) fn lambert(&self, albedo: [f32; 3], normal: &Vector3<f32>) -> [f32; 3] {
-        let sun = normal.dot(&self.sun_direction).max(0.0);
+    pub(crate) fn lambert(&self, albedo: [f32; 3], normal: &Vector3<f32>, sun_visible: f32) -> [f32; 3] {
+        let sun = normal.dot(&self.sun_direction).max(0.0) * sun_visible;
         let up = 0.5 + 0.5 * normal.z;
         std::array::from_fn(|c| {
             albedo[c] * (self.sun[c] * sun + self.ambient_up[c] * up + self.ambient_down[c] * (1.0 - up))
@@ -100,12 +101,13 @@ mod tests {
     #[test]
     fn lambert_follows_the_cosine_law() {
         let l = Lighting { ambient_up: [0.0; 3], ambient_down: [0.0; 3], ..Lighting::default() };
-        let facing = l.lambert([0.5; 3], &l.sun_direction);
+        let facing = l.lambert([0.5; 3], &l.sun_direction, 1.0);
         let tilted_axis = l.sun_direction.cross(&Vector3::z()).normalize();
         let n = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(tilted_axis), 1.0)
             * l.sun_direction;
-        let tilted = l.lambert([0.5; 3], &n);
+        let tilted = l.lambert([0.5; 3], &n, 1.0);
         assert!((tilted[0] / facing[0] - 1f32.cos()).abs() < 1e-5);
-        assert_eq!(l.lambert([0.5; 3], &-l.sun_direction), [0.0; 3]);
+        assert_eq!(l.lambert([0.5; 3], &-l.sun_direction, 1.0), [0.0; 3]);
+        assert_eq!(l.lambert([0.5; 3], &l.sun_direction, 0.0), [0.0; 3]);
     }
 }

@@ -310,7 +310,8 @@ impl PileSim {
         let pile = Pile::random(&mut rng, target_volume);
         let walk = Walk::random(&mut rng, pile.centroid(), pile.radius(), pile.max_height(), config.seconds);
         let site = Site::random(&mut rng, pile, walk.radius());
-        let scene = site.scene(rng.gen());
+        // Shadow texels about the pixel footprint at the pile from the walk.
+        let scene = site.scene(rng.gen(), walk.radius() / (0.8 * config.width as f64));
         let offset = imu::random_lead(&mut rng);
         let mut imu_rng = ChaCha8Rng::seed_from_u64(config.seed);
         imu_rng.set_stream(1);

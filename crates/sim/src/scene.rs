@@ -2,7 +2,7 @@
 
 use std::f64::consts::{PI, TAU};
 
-use markerless_render::{Lighting, Material, Mesh, Object, Scene};
+use markerless_render::{Lighting, Material, Mesh, Object, Scene, ShadowMap};
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -98,8 +98,9 @@ impl Site {
         Self { pile, ruler, distractors }
     }
 
-    /// The render scene: ground, pile, ruler, distractors, default sunlight.
-    pub fn scene(&self, seed: u32) -> Scene {
+    /// The render scene: ground, pile, ruler, distractors, default sunlight with shadows whose
+    /// map texels are about `texel` metres (clamped to 256–2048 texels a side).
+    pub fn scene(&self, seed: u32, texel: f64) -> Scene {
         let mut objects = vec![
             Object {
                 mesh: Mesh::ground_grid(0.0, 0.0, GROUND_HALF, 0.0, 30),
@@ -112,6 +113,19 @@ impl Site {
             self.ruler.object(),
         ];
         objects.extend(self.distractors.iter().cloned());
-        Scene { objects, lighting: Lighting::default() }
+        let lighting = Lighting::default();
+        // The shadow map covers every object standing on the ground.
+        let [cx, cy] = self.pile.centroid();
+        let centre = Point3::new(cx, cy, 0.0);
+        let reach = objects[1..]
+            .iter()
+            .flat_map(|o| o.mesh.positions())
+            .map(|p| (p.cast::<f64>() - centre).norm())
+            .fold(0.0, f64::max)
+            + 0.5;
+        let resolution = ((2.0 * reach / texel) as usize).clamp(256, 2048);
+        let sun = lighting.sun_direction.cast::<f64>();
+        let shadow = ShadowMap::sun(&objects, &sun, &centre, reach, resolution);
+        Scene { objects, lighting, shadow: Some(shadow) }
     }
 }
