@@ -9,7 +9,6 @@ use crate::mesh::Mesh;
 use crate::projection::Pinhole;
 use crate::raster::{Raster, BAND, NEAR, NONE};
 use crate::shade::{to_srgb8, Lighting};
-use crate::shadow::ShadowMap;
 
 /// A mesh with the material painted on it.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,10 +24,8 @@ pub struct Object {
 pub struct Scene {
     /// The objects; pixels that see none of them show the sky.
     pub objects: Vec<Object>,
-    /// Sun, ambient and sky.
+    /// Sun, ambient, sky and sun shadows.
     pub lighting: Lighting,
-    /// Sun shadows, when built (see [`ShadowMap::sun`]); without it nothing casts shadows.
-    pub shadow: Option<ShadowMap>,
 }
 
 /// Samples per pixel along each axis (2 × 2 supersampled coverage).
@@ -91,7 +88,7 @@ fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f3
     let z = z.max(NEAR as f32);
     let footprint = z / rc.cam.fx as f32 / cos.abs().max(0.5);
     let albedo = obj.material.albedo(&p, footprint);
-    let sun_visible = match &scene.shadow {
+    let sun_visible = match &scene.lighting.sun_shadow {
         Some(map) if n.dot(&scene.lighting.sun_direction) > 0.0 => map.lit(&p),
         _ => 1.0,
     };
@@ -185,7 +182,6 @@ mod tests {
                 },
             ],
             lighting: lighting.clone(),
-            shadow: None,
         };
         let k = Pinhole::new(80, 60, 60.0, 60.0, 40.0, 29.5).unwrap();
         let img = render(&scene, &k, &look_down(3.0));
@@ -214,7 +210,6 @@ mod tests {
         let scene = Scene {
             objects: vec![Object { mesh: Mesh::ground_grid(5.0, 0.0, 6.0, 0.0, 1), material: ruler }],
             lighting: Lighting::default(),
-            shadow: None,
         };
         let k = Pinhole::new(40, 120, 100.0, 100.0, 19.5, 59.5).unwrap();
         // Camera at (-1, 0, 1.5) looking along +x, pitched down 20°.

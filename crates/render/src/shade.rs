@@ -4,6 +4,8 @@ use std::sync::OnceLock;
 
 use nalgebra::Vector3;
 
+use crate::shadow::ShadowMap;
+
 /// Outdoor lighting and sky, all colours linear RGB.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lighting {
@@ -21,6 +23,9 @@ pub struct Lighting {
     pub sky_horizon: [f32; 3],
     /// Distance (m) over which haze covers 63 % of a surface's colour.
     pub haze_distance: f32,
+    /// Sun shadows, when built for the scene (see [`ShadowMap::sun`]); `None`: nothing casts
+    /// shadows.
+    pub sun_shadow: Option<ShadowMap>,
 }
 
 impl Default for Lighting {
@@ -35,6 +40,7 @@ impl Default for Lighting {
             sky_zenith: [0.18, 0.32, 0.7],
             sky_horizon: [0.62, 0.7, 0.8],
             haze_distance: 600.0,
+            sun_shadow: None,
         }
     }
 }

@@ -113,7 +113,7 @@ impl Site {
             self.ruler.object(),
         ];
         objects.extend(self.distractors.iter().cloned());
-        let lighting = Lighting::default();
+        let mut lighting = Lighting::default();
         // The shadow map covers every object standing on the ground.
         let [cx, cy] = self.pile.centroid();
         let centre = Point3::new(cx, cy, 0.0);
@@ -125,7 +125,7 @@ impl Site {
             + 0.5;
         let resolution = ((2.0 * reach / texel) as usize).clamp(256, 2048);
         let sun = lighting.sun_direction.cast::<f64>();
-        let shadow = ShadowMap::sun(&objects, &sun, &centre, reach, resolution);
-        Scene { objects, lighting, shadow: Some(shadow) }
+        lighting.sun_shadow = Some(ShadowMap::sun(&objects, &sun, &centre, reach, resolution));
+        Scene { objects, lighting }
     }
 }
