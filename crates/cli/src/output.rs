@@ -30,7 +30,6 @@ impl Output {
         Ok(())
     }
 
-    #[allow(dead_code)] // the long-running commands (simulate, track, reconstruct) use it
     /// A progress bar of `len` steps on stderr, hidden under `--json` or when stderr is not a terminal.
     pub fn progress(&self, len: u64, message: &str) -> ProgressBar {
         if self.json {

@@ -60,7 +60,9 @@ pub struct AlignmentConfig {
 impl Default for AlignmentConfig {
     fn default() -> Self {
         Self {
-            cam_from_imu: Rotation3::from_matrix_unchecked(Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0))),
+            cam_from_imu: Rotation3::from_matrix_unchecked(Matrix3::from_diagonal(&Vector3::new(
+                1.0, -1.0, -1.0,
+            ))),
             time_offset_s: 0.0,
             gravity: 9.81,
             noise: ImuNoise::default(),
@@ -163,8 +165,13 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
         (0..keyframes.len().saturating_sub(1))
             .filter_map(|a| {
                 let (t0, t1) = (poses[keyframes[a]].t, poses[keyframes[a + 1]].t);
-                let pre =
-                    Preintegrated::between(log, t0 + config.time_offset_s, t1 + config.time_offset_s, bg, ba)?;
+                let pre = Preintegrated::between(
+                    log,
+                    t0 + config.time_offset_s,
+                    t1 + config.time_offset_s,
+                    bg,
+                    ba,
+                )?;
                 let n = &config.noise;
                 let dt = pre.dt;
                 Some(Pair {
@@ -173,7 +180,8 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
                     r_bw_i: r_wb[a].inverse().into_inner(),
                     r_ij: r_wb[a].inverse() * r_wb[a + 1],
                     dc: centres[a + 1] - centres[a],
-                    sigma_r: (n.gyro_density.powi(2) * dt + 2.0 * config.camera_rotation_sigma_rad.powi(2)).sqrt(),
+                    sigma_r: (n.gyro_density.powi(2) * dt + 2.0 * config.camera_rotation_sigma_rad.powi(2))
+                        .sqrt(),
                     sigma_v: n.accel_density * dt.sqrt(),
                     sigma_p: n.accel_density * (dt.powi(3) / 3.0).sqrt(),
                     sigma_p_visual: (n.accel_density.powi(2) * dt.powi(3) / 3.0
@@ -200,13 +208,14 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
         pairs = make_pairs(bias_gyro, Vector3::zeros());
     }
     let n = keyframes.len();
-    let (mut velocities, gravity, scale) = linear_alignment(&pairs, n)?;
+    let LinearSolution { mut velocities, gravity, scale } = linear_alignment(&pairs, n)?;
     let mut gravity_dir = gravity.normalize();
     let mut log_scale = scale.ln();
     refine_gravity(&pairs, n, config.gravity, &mut gravity_dir, &mut velocities, &mut log_scale);
 
     let positions = centres.iter().map(|c| c * log_scale.exp()).collect();
-    let mut state = State { velocities, positions, gravity_dir, log_scale, bias_gyro, bias_accel: Vector3::zeros() };
+    let mut state =
+        State { velocities, positions, gravity_dir, log_scale, bias_gyro, bias_accel: Vector3::zeros() };
     let mut covariance_scale = 0.0;
     for _ in 0..2 {
         covariance_scale = refine_jointly(&pairs, &centres, config, &mut state);
@@ -229,7 +238,10 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
     let scale_std = scale * covariance_scale.sqrt();
     if !(scale.is_finite() && scale_std.is_finite()) || scale_std > 0.2 * scale {
         return Err(AlignError::Unobservable {
-            reason: format!("the scale's standard deviation is {:.0}% of its value", 100.0 * scale_std / scale),
+            reason: format!(
+                "the scale's standard deviation is {:.0}% of its value",
+                100.0 * scale_std / scale
+            ),
         });
     }
     Ok(Alignment {
@@ -320,8 +332,15 @@ fn accumulate(h: &mut DMatrix<f64>, g: &mut DVector<f64>, terms: &[Term], b: &Ve
     }
 }
 
+/// Velocities (m/s), gravity (m/s²) and scale (m per unit) from the linear stage.
+struct LinearSolution {
+    velocities: Vec<Vector3<f64>>,
+    gravity: Vector3<f64>,
+    scale: f64,
+}
+
 /// Linear solve for velocities (3n), gravity (3) and scale (1), gravity's magnitude free.
-fn linear_alignment(pairs: &[Pair], n: usize) -> Result<(Vec<Vector3<f64>>, Vector3<f64>, f64), AlignError> {
+fn linear_alignment(pairs: &[Pair], n: usize) -> Result<LinearSolution, AlignError> {
     let dim = 3 * n + 4;
     let (cg, cs) = (3 * n, 3 * n + 3);
     let mut h = DMatrix::zeros(dim, dim);
@@ -338,7 +357,7 @@ fn linear_alignment(pairs: &[Pair], n: usize) -> Result<(Vec<Vector3<f64>>, Vect
     })?;
     let gravity = Vector3::new(x[cg], x[cg + 1], x[cg + 2]);
     let scale = x[cs];
-    if !(scale > 0.0) || !(5.0..15.0).contains(&gravity.norm()) {
+    if scale.is_nan() || scale <= 0.0 || !(5.0..15.0).contains(&gravity.norm()) {
         return Err(AlignError::Unobservable {
             reason: format!(
                 "the linear solve gives scale {scale:.4} and |g| = {:.2} m/s² (expected about 9.81); the accelerations are too weak or the IMU-to-camera rotation or time offset is wrong",
@@ -346,7 +365,8 @@ fn linear_alignment(pairs: &[Pair], n: usize) -> Result<(Vec<Vector3<f64>>, Vect
             ),
         });
     }
-    Ok(((0..n).map(|k| Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2])).collect(), gravity, scale))
+    let velocities = (0..n).map(|k| Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2])).collect();
+    Ok(LinearSolution { velocities, gravity, scale })
 }
 
 /// Two unit vectors orthogonal to `d` and each other.
@@ -377,9 +397,23 @@ fn refine_gravity(
             let (r, dt) = (p.r_bw_i, p.pre.dt);
             let pos_w = -0.5 * r * basis * dt * dt;
             let vel_w = -r * basis * dt;
-            let pos = [block(3 * p.i, -r * dt), columns(cw, &[pos_w.column(0).into(), pos_w.column(1).into()]), columns(cs, &[r * p.dc])];
-            accumulate(&mut h, &mut g, &pos, &(p.pre.delta_p + 0.5 * r * g0 * dt * dt), 1.0 / p.sigma_p_visual);
-            let vel = [block(3 * p.i, -r), block(3 * p.j, r), columns(cw, &[vel_w.column(0).into(), vel_w.column(1).into()])];
+            let pos = [
+                block(3 * p.i, -r * dt),
+                columns(cw, &[pos_w.column(0).into(), pos_w.column(1).into()]),
+                columns(cs, &[r * p.dc]),
+            ];
+            accumulate(
+                &mut h,
+                &mut g,
+                &pos,
+                &(p.pre.delta_p + 0.5 * r * g0 * dt * dt),
+                1.0 / p.sigma_p_visual,
+            );
+            let vel = [
+                block(3 * p.i, -r),
+                block(3 * p.j, r),
+                columns(cw, &[vel_w.column(0).into(), vel_w.column(1).into()]),
+            ];
             accumulate(&mut h, &mut g, &vel, &(p.pre.delta_v + r * g0 * dt), 1.0 / p.sigma_v);
         }
         let Some(x) = h.cholesky().map(|c| c.solve(&g)) else { return };
@@ -410,7 +444,12 @@ struct State {
 /// The metric keyframe positions are unknowns tied to the reconstruction by a prior of
 /// [`AlignmentConfig::camera_position_sigma_m`], rather than fixed at `s·C`: treating the noisy
 /// visual positions as exact would bias the scale low (errors in the regressor).
-fn refine_jointly(pairs: &[Pair], centres: &[Vector3<f64>], config: &AlignmentConfig, state: &mut State) -> f64 {
+fn refine_jointly(
+    pairs: &[Pair],
+    centres: &[Vector3<f64>],
+    config: &AlignmentConfig,
+    state: &mut State,
+) -> f64 {
     let n = state.velocities.len();
     let cp = 3 * n;
     let (cw, cs, cbg, cba) = (6 * n, 6 * n + 2, 6 * n + 3, 6 * n + 6);
@@ -432,7 +471,8 @@ fn refine_jointly(pairs: &[Pair], centres: &[Vector3<f64>], config: &AlignmentCo
             // Rotation: Log(ΔR(bg)ᵀ·R_ij) ≈ r0 − dr_dbg·δbg.
             let res_r = (p.pre.delta_r_at(&bg).inverse() * p.r_ij).scaled_axis();
             accumulate(&mut h, &mut grad, &[block(cbg, -p.pre.dr_dbg)], &-res_r, 1.0 / p.sigma_r);
-            let res_v = r * (state.velocities[p.j] - state.velocities[p.i] - gvec * dt) - p.pre.delta_v_at(&bg, &ba);
+            let res_v =
+                r * (state.velocities[p.j] - state.velocities[p.i] - gvec * dt) - p.pre.delta_v_at(&bg, &ba);
             let gw_v = -r * basis * dt;
             let vel = [
                 block(3 * p.i, -r),
@@ -443,7 +483,10 @@ fn refine_jointly(pairs: &[Pair], centres: &[Vector3<f64>], config: &AlignmentCo
             ];
             accumulate(&mut h, &mut grad, &vel, &-res_v, 1.0 / p.sigma_v);
             let res_p = r
-                * (state.positions[p.j] - state.positions[p.i] - state.velocities[p.i] * dt - 0.5 * gvec * dt * dt)
+                * (state.positions[p.j]
+                    - state.positions[p.i]
+                    - state.velocities[p.i] * dt
+                    - 0.5 * gvec * dt * dt)
                 - p.pre.delta_p_at(&bg, &ba);
             let gw_p = -0.5 * r * basis * dt * dt;
             let pos = [

@@ -94,7 +94,8 @@ pub fn integrate_scale(
     Ok(match estimate {
         RatioEstimate::MeanRatio => pairs.iter().map(|(dc, dp)| dp / dc).sum::<f64>() / pairs.len() as f64,
         RatioEstimate::LeastSquares => {
-            pairs.iter().map(|(dc, dp)| dc * dp).sum::<f64>() / pairs.iter().map(|(dc, _)| dc * dc).sum::<f64>()
+            pairs.iter().map(|(dc, dp)| dc * dp).sum::<f64>()
+                / pairs.iter().map(|(dc, _)| dc * dc).sum::<f64>()
         }
     })
 }

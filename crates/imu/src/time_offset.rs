@@ -84,7 +84,8 @@ pub fn estimate_time_offset(
         let mut sum = 0.0;
         let mut n = 0;
         for &(t0, t1, angle) in &turns {
-            if let Some(pre) = Preintegrated::between(log, t0 + offset, t1 + offset, Vector3::zeros(), Vector3::zeros())
+            if let Some(pre) =
+                Preintegrated::between(log, t0 + offset, t1 + offset, Vector3::zeros(), Vector3::zeros())
             {
                 sum += (rotation_angle(&pre.delta_r) - angle).powi(2);
                 n += 1;

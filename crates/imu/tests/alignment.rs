@@ -35,7 +35,8 @@ fn simulate(seed: u64, seconds: f64, position_noise_m: f64, rotation_noise_rad: 
     let shift = Vector3::new(1.0, -2.0, 0.5);
     let pos = Normal::new(0.0, position_noise_m.max(1e-300)).unwrap();
     let rot = Normal::new(0.0, rotation_noise_rad.max(1e-300)).unwrap();
-    let mut noise3 = |n: &Normal<f64>| Vector3::new(n.sample(&mut rng), n.sample(&mut rng), n.sample(&mut rng));
+    let mut noise3 =
+        |n: &Normal<f64>| Vector3::new(n.sample(&mut rng), n.sample(&mut rng), n.sample(&mut rng));
     let poses = (0..(seconds * 30.0) as usize)
         .step_by(3)
         .map(|frame| {
@@ -46,7 +47,10 @@ fn simulate(seed: u64, seconds: f64, position_noise_m: f64, rotation_noise_rad: 
             // Reconstruction frame: X_rec = rotation·X / scale + shift.
             let r_rec = r_cw * UnitQuaternion::from_rotation_matrix(&rotation.inverse());
             let c_rec = rotation * centre / scale + shift;
-            TimedPose { t, cam_from_world: Isometry3::from_parts(Translation3::from(-(r_rec * c_rec)), r_rec) }
+            TimedPose {
+                t,
+                cam_from_world: Isometry3::from_parts(Translation3::from(-(r_rec * c_rec)), r_rec),
+            }
         })
         .collect();
     Case { poses, log, scale, rotation, offset }
@@ -72,7 +76,11 @@ fn scale_and_gravity_are_recovered_on_five_walks() {
         // True gravity in reconstruction axes: the similarity's rotation applied to −z.
         let g_true = case.rotation * Vector3::new(0.0, 0.0, -1.0);
         let g_err = a.gravity_world.normalize().angle(&g_true).to_degrees();
-        eprintln!("seed {seed}: scale error {:.3}% (σ {:.3}%), gravity {g_err:.3}°", 100.0 * scale_err, 100.0 * a.scale_std / a.scale);
+        eprintln!(
+            "seed {seed}: scale error {:.3}% (σ {:.3}%), gravity {g_err:.3}°",
+            100.0 * scale_err,
+            100.0 * a.scale_std / a.scale
+        );
         assert!(scale_err < 0.01, "seed {seed}: scale {} vs {}", a.scale, case.scale);
         assert!(g_err < 0.2, "seed {seed}: gravity off by {g_err}°");
         assert!(scale_err < 4.0 * a.scale_std / a.scale + 1e-4, "seed {seed}: σ understates the error");
@@ -104,9 +112,15 @@ fn the_published_baseline_is_much_worse_than_the_default() {
     for seed in 1..=3 {
         let case = simulate(seed, 20.0, 0.001, 1e-4);
         // Published: still first second, the first 100 keyframes (here every 3rd frame at 30 fps).
-        let s = integrate_scale(&case.poses, &case.log, case.offset, 0.8, 100, RatioEstimate::MeanRatio).unwrap();
-        let ls = integrate_scale(&case.poses, &case.log, case.offset, 0.8, 100, RatioEstimate::LeastSquares).unwrap();
-        eprintln!("seed {seed}: baseline scale error {:.1}% (least squares {:.1}%)", 100.0 * (s / case.scale - 1.0), 100.0 * (ls / case.scale - 1.0));
+        let s =
+            integrate_scale(&case.poses, &case.log, case.offset, 0.8, 100, RatioEstimate::MeanRatio).unwrap();
+        let ls = integrate_scale(&case.poses, &case.log, case.offset, 0.8, 100, RatioEstimate::LeastSquares)
+            .unwrap();
+        eprintln!(
+            "seed {seed}: baseline scale error {:.1}% (least squares {:.1}%)",
+            100.0 * (s / case.scale - 1.0),
+            100.0 * (ls / case.scale - 1.0)
+        );
         assert!(s.is_finite() && s > 0.0 && ls.is_finite());
         worst = worst.max((s / case.scale - 1.0).abs());
     }

@@ -1,6 +1,8 @@
 //! One module per subcommand; each exposes `Args` and `run`.
 
+mod demo;
 mod imu_check;
+mod simulate;
 
 use clap::Subcommand;
 
@@ -9,6 +11,10 @@ use crate::output::Output;
 /// The subcommands.
 #[derive(Subcommand)]
 pub enum Command {
+    /// Simulate the default synthetic pile and measure it, printing the estimate against the truth.
+    Demo(demo::Args),
+    /// Write a synthetic recording (video, frames, IMU log, camera, exact ground truth).
+    Simulate(simulate::Args),
     /// Read an IMU log (markerless CSV, EuRoC, Sensor Logger) and check its rate, gaps and units.
     ImuCheck(imu_check::Args),
 }
@@ -16,6 +22,8 @@ pub enum Command {
 /// Runs one subcommand.
 pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
     match command {
+        Command::Demo(args) => demo::run(args, out),
+        Command::Simulate(args) => simulate::run(args, out),
         Command::ImuCheck(args) => imu_check::run(args, out),
     }
 }

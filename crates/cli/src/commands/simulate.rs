@@ -1,0 +1,171 @@
+//! `markerless simulate pile`: a synthetic recording with exact ground truth.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use markerless_sim::{Config, GroundTruth, PileSim};
+use markerless_video::Mp4Writer;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::output::Output;
+
+/// The scenes that can be simulated.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Scene {
+    /// A gravel pile on flat ground, filmed walking once around it with a phone (video + IMU).
+    Pile,
+}
+
+/// Which image outputs to write.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// `video.mp4` (H.264) and `frames/*.png`.
+    Both,
+    /// `video.mp4` only.
+    Mp4,
+    /// `frames/*.png` only.
+    Png,
+}
+
+/// Arguments of `simulate`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// What to simulate.
+    scene: Scene,
+    /// Folder to write the recording into (created if needed).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the pile's shape, the site, the walk, the IMU noise and the image noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 960)]
+    width: usize,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 540)]
+    height: usize,
+    /// Clip length, seconds.
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
+    /// Frame rate, Hz.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Radial lens distortion `k1,k2` (OpenCV model); ideal pinhole when omitted.
+    #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["K1", "K2"])]
+    distortion: Option<Vec<f64>>,
+    /// Standard deviation of Gaussian image noise, 8-bit grey levels.
+    #[arg(long, default_value_t = 1.0)]
+    noise: f64,
+    /// Image outputs to write.
+    #[arg(long, value_enum, default_value_t = Format::Both)]
+    format: Format,
+}
+
+impl Args {
+    /// The simulator configuration these arguments ask for.
+    pub fn config(&self) -> Config {
+        Config {
+            seed: self.seed,
+            width: self.width,
+            height: self.height,
+            seconds: self.seconds,
+            fps: self.fps,
+            distortion: self.distortion.as_ref().map(|d| [d[0], d[1]]),
+            noise_sigma: self.noise,
+            ..Config::default()
+        }
+    }
+}
+
+/// What `simulate` wrote, as printed under `--json`.
+#[derive(Serialize)]
+pub struct Summary {
+    /// The recording's folder.
+    pub out: PathBuf,
+    /// Frames rendered.
+    pub frames: usize,
+    /// True pile volume above the ground, m³.
+    pub volume_m3: f64,
+    /// True IMU–video offset, s (`t_imu = t_video + offset`).
+    pub time_offset_s: f64,
+    /// Files written, relative to `out`.
+    pub files: Vec<String>,
+}
+
+/// Writes the recording and prints a summary.
+pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let Scene::Pile = args.scene;
+    let (summary, _) = write_recording(&args.config(), &args.out, args.format, out)?;
+    let human = format!(
+        "wrote {} frames of a {:.2} m³ pile to {} ({})",
+        summary.frames,
+        summary.volume_m3,
+        summary.out.display(),
+        summary.files.join(", ")
+    );
+    out.emit(&summary, &human)
+}
+
+/// Frames rendered in parallel before they are written in order.
+const BATCH: usize = 16;
+
+/// Simulates `config` into `dir`, rendering each frame once and writing it as PNG and/or MP4.
+pub fn write_recording(
+    config: &Config,
+    dir: &Path,
+    format: Format,
+    out: &Output,
+) -> anyhow::Result<(Summary, GroundTruth)> {
+    let sim = PileSim::new(config)?;
+    sim.write_metadata(dir)?;
+    let count = sim.frame_count();
+    let frames_dir = dir.join("frames");
+    if format != Format::Mp4 {
+        std::fs::create_dir_all(&frames_dir)
+            .with_context(|| format!("cannot create {}", frames_dir.display()))?;
+    }
+    let mut video = match format {
+        Format::Png => None,
+        _ => Some(Mp4Writer::create(&dir.join("video.mp4"), config.width, config.height, config.fps)?),
+    };
+    let bar = out.progress(count as u64, "rendering");
+    for start in (0..count).step_by(BATCH) {
+        let images = (start..(start + BATCH).min(count))
+            .into_par_iter()
+            .map(|i| {
+                let image = sim.render_frame(i)?;
+                if format != Format::Mp4 {
+                    markerless_image::save_rgb(&image, &frames_dir.join(format!("{i:06}.png")))?;
+                }
+                Ok(image)
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        if let Some(video) = video.as_mut() {
+            for image in &images {
+                video.write_frame(image)?;
+            }
+        }
+        bar.inc(images.len() as u64);
+    }
+    bar.finish_and_clear();
+    if let Some(video) = video {
+        video.finish()?;
+    }
+    let mut files: Vec<String> = ["frames.csv", "imu.csv", "camera.json", "gt.json"].map(String::from).into();
+    if format != Format::Png {
+        files.push("video.mp4".into());
+    }
+    if format != Format::Mp4 {
+        files.push("frames/".into());
+    }
+    let truth = sim.ground_truth();
+    let summary = Summary {
+        out: dir.to_owned(),
+        frames: count,
+        volume_m3: truth.volume_m3,
+        time_offset_s: truth.time_offset_s,
+        files,
+    };
+    Ok((summary, truth))
+}
