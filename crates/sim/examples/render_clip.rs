@@ -1,8 +1,8 @@
 //! Times rendering of a simulated clip (default: the standard 960×540, 30 fps, 20 s clip).
 //!
-//! `cargo run --release -p markerless-sim --example render_clip -- [seed] [out_dir]`: renders
-//! every frame in memory (no PNG encoding), prints the wall time, and with `out_dir` also writes
-//! the whole dataset there.
+//! `cargo run --release -p markerless-sim --example render_clip -- [seed] [out_dir] [seconds]`:
+//! renders every frame in memory (no PNG encoding) and prints the wall time; with `out_dir` it
+//! then also writes the whole dataset (PNG frames included) there and times that.
 
 use std::time::Instant;
 
@@ -12,7 +12,9 @@ use rayon::prelude::*;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let seed = args.next().map(|s| s.parse()).transpose()?.unwrap_or(1);
-    let config = Config { seed, ..Config::default() };
+    let out_dir = args.next();
+    let seconds = args.next().map(|s| s.parse()).transpose()?.unwrap_or(Config::default().seconds);
+    let config = Config { seed, seconds, ..Config::default() };
     let start = Instant::now();
     let sim = PileSim::new(&config)?;
     let setup = start.elapsed().as_secs_f64();
@@ -32,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rayon::current_num_threads(),
         gt.volume_m3
     );
-    if let Some(dir) = args.next() {
+    if let Some(dir) = out_dir {
         let start = Instant::now();
         sim.write_metadata(dir.as_ref())?;
         sim.write_frames(dir.as_ref(), &|_| {})?;

@@ -263,7 +263,7 @@ mod tests {
             }
             let numeric = sum * step * step;
             let rel = (pile.volume() - numeric).abs() / numeric;
-            assert!(rel < 0.004, "seed {seed}: mesh {} vs numeric {numeric} m³ ({rel})", pile.volume());
+            assert!(rel < 1e-4, "seed {seed}: mesh {} vs numeric {numeric} m³ ({rel})", pile.volume());
             assert!((pile.volume() - 12.0).abs() < 1e-3, "target volume {}", pile.volume());
         }
     }
