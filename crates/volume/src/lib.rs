@@ -1,0 +1,29 @@
+//! Stockpile volume from posed keyframes: the ground (base) surface, the pile's toe, a dense
+//! height field of the pile from multi-view stereo, the volume with a 95 % interval, and the
+//! report writers (`report.json` fields, a self-contained `report.html`, PLY files).
+//!
+//! Frames: the input world frame is metric with `gravity_up` pointing away from gravity; poses
+//! are `cam_from_world` (x_cam = R·X + t). Heights are measured along `gravity_up` in metres,
+//! horizontal grid coordinates along two unit vectors orthogonal to it ([`GravityFrame`]).
+
+mod base;
+mod error;
+mod frame;
+mod heightfield;
+mod input;
+mod ply;
+mod report;
+mod stereo;
+mod toe;
+mod volume;
+
+pub use base::{fit_ground_plane, BaseChoice, GroundPlane, PlaneFitParams};
+pub use error::VolumeError;
+pub use frame::GravityFrame;
+pub use heightfield::HeightField;
+pub use input::{View, Views};
+pub use ply::{write_points_ply, write_surface_ply};
+pub use report::{write_report_html, VolumeReport};
+pub use stereo::{dense_points, DensePoint, StereoParams};
+pub use toe::{select_pile, PileRegion};
+pub use volume::{estimate_volume, VolumeEstimate, VolumeParams, Warning};

@@ -1,0 +1,320 @@
+//! Dense multi-view stereo: per-keyframe depth maps by plane sweep with windowed ZNCC against
+//! neighbouring keyframes on a downscaled pyramid level, then cross-view consistency filtering.
+//!
+//! Depth is the range along the unit bearing of a pixel (m), so any lens model works. Sweep
+//! planes are spheres of constant range around the reference centre, spaced uniformly in inverse
+//! range between bounds taken from the sparse points seen by the view.
+
+use markerless_image::{pyr_down, sample_bilinear, GrayF32Image, RgbImage};
+use nalgebra::{Isometry3, Point3, Vector2, Vector3};
+use rayon::prelude::*;
+
+use crate::error::VolumeError;
+use crate::input::Views;
+
+/// Settings of the plane sweep and its filters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoParams {
+    /// Halve the images until they are at most this wide (px).
+    pub max_width: usize,
+    /// Number of range hypotheses per pixel.
+    pub planes: usize,
+    /// ZNCC window radius (px at the working level; window is `2r+1` square).
+    pub window: usize,
+    /// Neighbouring keyframes matched against each reference.
+    pub neighbours: usize,
+    /// Minimum mean ZNCC of the winning hypothesis.
+    pub min_zncc: f32,
+    /// Minimum grey-level standard deviation in the window (0–255 scale).
+    pub min_std: f32,
+    /// Relative range tolerance of the cross-view consistency check.
+    pub consistency_rel: f64,
+    /// Neighbour depth maps that must agree for a pixel to be kept.
+    pub min_consistent: usize,
+}
+
+impl Default for StereoParams {
+    fn default() -> Self {
+        Self {
+            max_width: 480,
+            planes: 64,
+            window: 3,
+            neighbours: 2,
+            min_zncc: 0.6,
+            min_std: 3.0,
+            consistency_rel: 0.015,
+            min_consistent: 1,
+        }
+    }
+}
+
+/// A fused dense surface point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DensePoint {
+    /// World position (m).
+    pub position: Vector3<f64>,
+    /// Colour sampled from its reference keyframe.
+    pub colour: [u8; 3],
+    /// Index of the reference keyframe.
+    pub view: usize,
+}
+
+/// One keyframe at the working pyramid level.
+struct LevelView {
+    gray: GrayF32Image,
+    /// World-frame unit ray per working-level pixel (row-major); zero where unprojection fails.
+    rays: Vec<Vector3<f32>>,
+    pose: Isometry3<f64>,
+    centre: Point3<f64>,
+    /// Range bounds (m) of the sweep, `None` when too few sparse points are seen.
+    range: Option<(f64, f64)>,
+}
+
+/// A depth map at the working level: range along the ray (m), 0 where invalid.
+struct DepthMap {
+    range: Vec<f32>,
+}
+
+fn level_of(width: usize, max_width: usize) -> u32 {
+    let mut l = 0;
+    while (width >> l) > max_width.max(16) {
+        l += 1;
+    }
+    l
+}
+
+fn range_bounds(views: &Views, pose: &Isometry3<f64>) -> Option<(f64, f64)> {
+    let cam = &views.camera;
+    let mut r: Vec<f64> = views
+        .points
+        .iter()
+        .filter_map(|p| {
+            let x = pose * Point3::from(*p);
+            let px = cam.project(&x.coords)?;
+            cam.contains(&px).then(|| x.coords.norm())
+        })
+        .collect();
+    if r.len() < 10 {
+        return None;
+    }
+    r.sort_by(|a, b| a.total_cmp(b));
+    let lo = r[r.len() / 50];
+    let hi = r[r.len() - 1 - r.len() / 50];
+    Some((lo * 0.8, hi * 1.25))
+}
+
+fn build_level(views: &Views, i: usize, level: u32) -> LevelView {
+    let v = &views.views[i];
+    let mut gray = v.image.to_gray_f32();
+    for _ in 0..level {
+        gray = pyr_down(&gray);
+    }
+    let f = (1u32 << level) as f64;
+    let world_from_cam = v.cam_from_world.rotation.inverse();
+    let (w, h) = gray.size();
+    let rays = (0..w * h)
+        .map(|k| {
+            let px = Vector2::new((k % w) as f64 * f, (k / w) as f64 * f);
+            views.camera.unproject(&px).map_or(Vector3::zeros(), |b| (world_from_cam * b.normalize()).cast())
+        })
+        .collect();
+    LevelView {
+        gray,
+        rays,
+        pose: v.cam_from_world,
+        centre: v.centre(),
+        range: range_bounds(views, &v.cam_from_world),
+    }
+}
+
+/// Sum over the `(2r+1)²` window of each pixel; NaN where the window leaves the image or holds NaN.
+fn box_sum(src: &[f32], w: usize, h: usize, r: usize, tmp: &mut [f32], out: &mut [f32]) {
+    for y in 0..h {
+        let row = &src[y * w..(y + 1) * w];
+        let t = &mut tmp[y * w..(y + 1) * w];
+        for x in 0..w {
+            t[x] = if x < r || x + r >= w { f32::NAN } else { row[x - r..=x + r].iter().sum() };
+        }
+    }
+    for y in 0..h {
+        let o = &mut out[y * w..(y + 1) * w];
+        if y < r || y + r >= h {
+            o.fill(f32::NAN);
+            continue;
+        }
+        o.copy_from_slice(&tmp[(y - r) * w..(y - r + 1) * w]);
+        for yy in y - r + 1..=y + r {
+            for (a, b) in o.iter_mut().zip(&tmp[yy * w..(yy + 1) * w]) {
+                *a += b;
+            }
+        }
+    }
+}
+
+fn neighbours_of(levels: &[LevelView], i: usize, k: usize) -> Vec<usize> {
+    let c = levels[i].centre;
+    let mut others: Vec<(f64, usize)> =
+        (0..levels.len()).filter(|&j| j != i).map(|j| ((levels[j].centre - c).norm(), j)).collect();
+    others.sort_by(|a, b| a.0.total_cmp(&b.0));
+    others.into_iter().filter(|(d, _)| *d > 1e-3).take(k).map(|(_, j)| j).collect()
+}
+
+/// Plane-sweep depth map of reference `r` against `nbs`.
+fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &StereoParams, f: f64) -> DepthMap {
+    let rv = &levels[r];
+    let (w, h) = rv.gray.size();
+    let n = w * h;
+    let Some((dmin, dmax)) = rv.range.filter(|_| !nbs.is_empty()) else {
+        return DepthMap { range: vec![0.0; n] };
+    };
+    let win = ((2 * p.window + 1) * (2 * p.window + 1)) as f32;
+    let refi = rv.gray.as_slice();
+    let mut tmp = vec![0.0f32; n];
+    let (mut s_r, mut s_rr) = (vec![0.0f32; n], vec![0.0f32; n]);
+    box_sum(refi, w, h, p.window, &mut tmp, &mut s_r);
+    let sq: Vec<f32> = refi.iter().map(|v| v * v).collect();
+    box_sum(&sq, w, h, p.window, &mut tmp, &mut s_rr);
+    let mu_r: Vec<f32> = s_r.iter().map(|s| s / win).collect();
+    let sd_r: Vec<f32> = s_rr.iter().zip(&mu_r).map(|(s, m)| (s / win - m * m).max(0.0).sqrt()).collect();
+    // Per neighbour: x_nb = b + range · a_p (camera frame of the neighbour).
+    let geo: Vec<(Vector3<f32>, Vec<Vector3<f32>>)> = nbs
+        .iter()
+        .map(|&j| {
+            let rot = levels[j].pose.rotation.to_rotation_matrix().matrix().cast::<f32>();
+            let b = (levels[j].pose * rv.centre).coords.cast::<f32>();
+            (b, rv.rays.iter().map(|ray| rot * ray).collect())
+        })
+        .collect();
+    let planes = p.planes.max(3);
+    let mut cost = vec![f32::NAN; planes * n];
+    let (mut warp, mut prod) = (vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut s_w, mut s_ww, mut s_rw) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut agg, mut cnt) = (vec![0.0f32; n], vec![0u8; n]);
+    let inv = |k: usize| 1.0 / dmax + (1.0 / dmin - 1.0 / dmax) * k as f64 / (planes - 1) as f64;
+    for k in 0..planes {
+        let d = (1.0 / inv(k)) as f32;
+        agg.fill(0.0);
+        cnt.fill(0);
+        for ((b, a), &j) in geo.iter().zip(nbs) {
+            let nb = &levels[j].gray;
+            for (px, wv) in warp.iter_mut().enumerate() {
+                let x = b + a[px] * d;
+                *wv = match views.camera.project(&x.cast::<f64>()) {
+                    Some(q) if rv.rays[px] != Vector3::zeros() => {
+                        sample_bilinear(nb, (q.x / f) as f32, (q.y / f) as f32).unwrap_or(f32::NAN)
+                    }
+                    _ => f32::NAN,
+                };
+            }
+            box_sum(&warp, w, h, p.window, &mut tmp, &mut s_w);
+            for (o, v) in prod.iter_mut().zip(&warp) {
+                *o = v * v;
+            }
+            box_sum(&prod, w, h, p.window, &mut tmp, &mut s_ww);
+            for ((o, v), r) in prod.iter_mut().zip(&warp).zip(refi) {
+                *o = v * r;
+            }
+            box_sum(&prod, w, h, p.window, &mut tmp, &mut s_rw);
+            for px in 0..n {
+                let mu_w = s_w[px] / win;
+                let sd_w = (s_ww[px] / win - mu_w * mu_w).max(0.0).sqrt();
+                if !(sd_w >= p.min_std && sd_r[px] >= p.min_std) {
+                    continue;
+                }
+                let z = (s_rw[px] / win - mu_r[px] * mu_w) / (sd_r[px] * sd_w);
+                if z.is_finite() {
+                    agg[px] += z;
+                    cnt[px] += 1;
+                }
+            }
+        }
+        for px in 0..n {
+            if cnt[px] as usize == nbs.len() {
+                cost[px * planes + k] = agg[px] / cnt[px] as f32;
+            }
+        }
+    }
+    let range = (0..n)
+        .map(|px| {
+            let c = &cost[px * planes..(px + 1) * planes];
+            let (kb, sb) = c.iter().enumerate().filter(|(_, s)| s.is_finite()).fold(
+                (0, f32::NEG_INFINITY),
+                |acc, (k, &s)| {
+                    if s > acc.1 {
+                        (k, s)
+                    } else {
+                        acc
+                    }
+                },
+            );
+            if sb < p.min_zncc
+                || kb == 0
+                || kb + 1 == planes
+                || !c[kb - 1].is_finite()
+                || !c[kb + 1].is_finite()
+            {
+                return 0.0;
+            }
+            let (l, m, rr) = (c[kb - 1], sb, c[kb + 1]);
+            let den = l - 2.0 * m + rr;
+            let off = if den < 0.0 { (0.5 * (l - rr) / den).clamp(-0.5, 0.5) } else { 0.0 };
+            let ik = inv(kb) + (inv(kb + 1) - inv(kb)) * off as f64;
+            (1.0 / ik) as f32
+        })
+        .collect();
+    DepthMap { range }
+}
+
+fn colour_at(img: &RgbImage, x: f64, y: f64) -> [u8; 3] {
+    let (w, h) = img.size();
+    img.get((x.round().max(0.0) as usize).min(w - 1), (y.round().max(0.0) as usize).min(h - 1))
+}
+
+/// Dense world points of all keyframes: plane-sweep depth maps against the `neighbours` nearest
+/// keyframes, kept where at least `min_consistent` neighbour depth maps agree within
+/// `consistency_rel`.
+pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, VolumeError> {
+    views.validate()?;
+    if p.planes < 3 || p.neighbours == 0 {
+        return Err(VolumeError::BadInput("stereo needs at least 3 planes and 1 neighbour".into()));
+    }
+    let level = level_of(views.camera.width() as usize, p.max_width);
+    let f = (1u32 << level) as f64;
+    let levels: Vec<LevelView> =
+        (0..views.views.len()).into_par_iter().map(|i| build_level(views, i, level)).collect();
+    let nbs: Vec<Vec<usize>> = (0..levels.len()).map(|i| neighbours_of(&levels, i, p.neighbours)).collect();
+    let maps: Vec<DepthMap> =
+        (0..levels.len()).into_par_iter().map(|r| sweep(views, &levels, r, &nbs[r], p, f)).collect();
+    let pts = (0..levels.len())
+        .into_par_iter()
+        .flat_map_iter(|r| {
+            let rv = &levels[r];
+            let w = rv.gray.width();
+            let (levels, maps, nbs) = (&levels, &maps, &nbs);
+            maps[r].range.iter().enumerate().filter(|(_, d)| **d > 0.0).filter_map(move |(px, &d)| {
+                let x = rv.centre + rv.rays[px].cast::<f64>() * d as f64;
+                let agree = nbs[r]
+                    .iter()
+                    .filter(|&&j| {
+                        let xc = levels[j].pose * x;
+                        let Some(q) = views.camera.project(&xc.coords) else { return false };
+                        let (qx, qy) = ((q.x / f).round(), (q.y / f).round());
+                        let (lw, lh) = levels[j].gray.size();
+                        if qx < 0.0 || qy < 0.0 || qx >= lw as f64 || qy >= lh as f64 {
+                            return false;
+                        }
+                        let dj = maps[j].range[qy as usize * lw + qx as usize] as f64;
+                        let rho = xc.coords.norm();
+                        dj > 0.0 && (dj - rho).abs() < p.consistency_rel * rho
+                    })
+                    .count();
+                (agree >= p.min_consistent).then(|| DensePoint {
+                    position: x.coords,
+                    colour: colour_at(&views.views[r].image, (px % w) as f64 * f, (px / w) as f64 * f),
+                    view: r,
+                })
+            })
+        })
+        .collect();
+    Ok(pts)
+}

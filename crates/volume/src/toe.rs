@@ -1,0 +1,242 @@
+//! The pile's footprint: cells standing above the base, the component the walk circles, its toe
+//! ring (the cells just outside the foot) and a toe outline for display.
+
+use serde::Serialize;
+
+use crate::error::VolumeError;
+use crate::heightfield::HeightField;
+
+/// The selected pile's footprint on a [`HeightField`] grid.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PileRegion {
+    /// Per cell: inside the pile's toe line.
+    pub mask: Vec<bool>,
+    /// Cells just outside the mask (4-neighbours), i.e. along the toe line.
+    pub toe_ring: Vec<usize>,
+    /// Toe outline `(a, b)` (m): the convex hull of the footprint, counter-clockwise.
+    pub toe_polygon: Vec<[f64; 2]>,
+    /// How many times the camera path winds around the footprint's centroid (1 = full circle).
+    pub winding: f64,
+    /// Other candidate piles found (count), not measured.
+    pub other_piles: usize,
+}
+
+/// 8-connected components of `cells`, each as a list of indices.
+fn components(field: &HeightField, cells: &[bool]) -> Vec<Vec<usize>> {
+    let (nx, ny) = (field.nx as isize, field.ny as isize);
+    let mut label = vec![false; cells.len()];
+    let mut out = Vec::new();
+    for s in 0..cells.len() {
+        if !cells[s] || label[s] {
+            continue;
+        }
+        let mut comp = vec![s];
+        label[s] = true;
+        let mut q = 0;
+        while q < comp.len() {
+            let k = comp[q];
+            q += 1;
+            let (i, j) = ((k % field.nx) as isize, (k / field.nx) as isize);
+            for dj in -1..=1 {
+                for di in -1..=1 {
+                    let (x, y) = (i + di, j + dj);
+                    if x < 0 || y < 0 || x >= nx || y >= ny {
+                        continue;
+                    }
+                    let n = (y * nx + x) as usize;
+                    if cells[n] && !label[n] {
+                        label[n] = true;
+                        comp.push(n);
+                    }
+                }
+            }
+        }
+        out.push(comp);
+    }
+    out
+}
+
+/// Signed turns (1 = one full circle) the path `(a, b)` makes around `c`.
+fn winding(path: &[[f64; 2]], c: [f64; 2]) -> f64 {
+    let ang: Vec<f64> = path.iter().map(|p| (p[1] - c[1]).atan2(p[0] - c[0])).collect();
+    let mut total = 0.0;
+    for w in ang.windows(2) {
+        let mut d = w[1] - w[0];
+        while d > std::f64::consts::PI {
+            d -= std::f64::consts::TAU;
+        }
+        while d < -std::f64::consts::PI {
+            d += std::f64::consts::TAU;
+        }
+        total += d;
+    }
+    total / std::f64::consts::TAU
+}
+
+/// Counter-clockwise convex hull (monotone chain) of points.
+fn convex_hull(mut p: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross =
+        |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
+            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        for &q in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Picks the pile: cells whose height above the base (`above`, NaN unseen) exceeds
+/// `threshold_m`, grouped into 8-connected components of at least `min_area_m2`; the component
+/// the camera path (`path`, horizontal `(a, b)` of the keyframe centres in walk order) winds
+/// around most is chosen (ties: the larger). Its footprint is grown by one cell and closed
+/// (enclosed unseen or low cells belong to the pile).
+pub fn select_pile(
+    field: &HeightField,
+    above: &[f64],
+    threshold_m: f64,
+    min_area_m2: f64,
+    path: &[[f64; 2]],
+) -> Result<PileRegion, VolumeError> {
+    let cells: Vec<bool> = above.iter().map(|h| *h > threshold_m).collect();
+    let area = field.cell_m * field.cell_m;
+    let comps: Vec<Vec<usize>> =
+        components(field, &cells).into_iter().filter(|c| c.len() as f64 * area >= min_area_m2).collect();
+    let scored: Vec<(f64, usize)> = comps
+        .iter()
+        .map(|c| {
+            let (sa, sb) = c.iter().fold((0.0, 0.0), |(sa, sb), &k| {
+                let p = field.centre(k);
+                (sa + p[0], sb + p[1])
+            });
+            let n = c.len() as f64;
+            (winding(path, [sa / n, sb / n]).abs(), c.len())
+        })
+        .collect();
+    let best = (0..comps.len()).max_by(|&i, &j| {
+        let (wi, ni) = scored[i];
+        let (wj, nj) = scored[j];
+        if (wi - wj).abs() > 0.25 {
+            wi.total_cmp(&wj)
+        } else {
+            ni.cmp(&nj)
+        }
+    });
+    let Some(best) = best else {
+        return Err(VolumeError::NoPile(format!(
+            "no area of at least {min_area_m2} m² stands more than {threshold_m} m above the base"
+        )));
+    };
+    let mut mask = vec![false; cells.len()];
+    for &k in &comps[best] {
+        mask[k] = true;
+    }
+    // Grow by one cell so the toe wedge below the threshold is included.
+    let grown: Vec<usize> =
+        (0..mask.len()).filter(|&k| !mask[k] && field.neighbours4(k).any(|q| mask[q])).collect();
+    for k in grown {
+        mask[k] = true;
+    }
+    // Close: every cell not reachable from the grid border without crossing the mask is inside.
+    let mut outside = vec![false; mask.len()];
+    let mut stack: Vec<usize> = (0..mask.len())
+        .filter(|&k| {
+            let (i, j) = (k % field.nx, k / field.nx);
+            (i == 0 || j == 0 || i + 1 == field.nx || j + 1 == field.ny) && !mask[k]
+        })
+        .collect();
+    for &k in &stack {
+        outside[k] = true;
+    }
+    while let Some(k) = stack.pop() {
+        for q in field.neighbours4(k) {
+            if !mask[q] && !outside[q] {
+                outside[q] = true;
+                stack.push(q);
+            }
+        }
+    }
+    for k in 0..mask.len() {
+        mask[k] = !outside[k];
+    }
+    let toe_ring: Vec<usize> =
+        (0..mask.len()).filter(|&k| !mask[k] && field.neighbours4(k).any(|q| mask[q])).collect();
+    let half = 0.5 * field.cell_m;
+    let corners: Vec<[f64; 2]> = (0..mask.len())
+        .filter(|&k| mask[k])
+        .flat_map(|k| {
+            let [a, b] = field.centre(k);
+            [[a - half, b - half], [a + half, b - half], [a + half, b + half], [a - half, b + half]]
+        })
+        .collect();
+    Ok(PileRegion {
+        mask,
+        toe_ring,
+        toe_polygon: convex_hull(corners),
+        winding: scored[best].0,
+        other_piles: comps.len() - 1,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_piles() -> (HeightField, Vec<f64>) {
+        let mut pts = Vec::new();
+        for i in 0..200 {
+            for j in 0..100 {
+                let (a, b) = (i as f64 * 0.1 - 10.0, j as f64 * 0.1 - 5.0);
+                let p1 = 1.0 - ((a + 5.0).powi(2) + b * b).sqrt() / 2.0;
+                let p2 = 1.0 - ((a - 5.0).powi(2) + b * b).sqrt() / 1.5;
+                pts.push([a, b, p1.max(p2).max(0.0)]);
+            }
+        }
+        let f = HeightField::from_points(&pts, [-10.05, 9.95, -5.05, 4.95], 0.1, 1);
+        let above = f.height.clone();
+        (f, above)
+    }
+
+    #[test]
+    fn picks_the_pile_the_walk_circles() {
+        let (f, above) = two_piles();
+        for (centre, radius) in [(-5.0, 2.0), (5.0, 1.5)] {
+            let path: Vec<[f64; 2]> = (0..=36)
+                .map(|k| {
+                    let t = k as f64 * std::f64::consts::TAU / 36.0;
+                    [centre + 4.0 * t.cos(), 4.0 * t.sin()]
+                })
+                .collect();
+            let r = select_pile(&f, &above, 0.05, 0.5, &path).unwrap();
+            assert!((r.winding - 1.0).abs() < 0.05, "{}", r.winding);
+            assert_eq!(r.other_piles, 1);
+            let area = r.mask.iter().filter(|m| **m).count() as f64 * 0.01;
+            let truth = std::f64::consts::PI * radius * radius;
+            assert!((area - truth).abs() / truth < 0.1, "area {area} vs {truth}");
+            let inside = r.mask[f.index(centre, 0.0).unwrap()];
+            assert!(inside);
+        }
+    }
+
+    #[test]
+    fn flat_ground_has_no_pile() {
+        let (f, above) = two_piles();
+        let flat: Vec<f64> = above.iter().map(|_| 0.0).collect();
+        assert!(matches!(
+            select_pile(&f, &flat, 0.05, 0.5, &[[0.0, 0.0], [1.0, 1.0]]),
+            Err(VolumeError::NoPile(_))
+        ));
+    }
+}
