@@ -3,6 +3,7 @@
 mod demo;
 mod imu_check;
 mod simulate;
+mod track;
 
 use clap::Subcommand;
 
@@ -17,6 +18,8 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Read an IMU log (markerless CSV, EuRoC, Sensor Logger) and check its rate, gaps and units.
     ImuCheck(imu_check::Args),
+    /// Track features through a video (KLT, keyframes) and write DIR/tracks.bin.
+    Track(track::Args),
 }
 
 /// Runs one subcommand.
@@ -25,5 +28,6 @@ pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(args, out),
         Command::Simulate(args) => simulate::run(args, out),
         Command::ImuCheck(args) => imu_check::run(args, out),
+        Command::Track(args) => track::run(args, out),
     }
 }

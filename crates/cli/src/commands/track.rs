@@ -1,0 +1,111 @@
+//! `markerless track`: KLT tracks and keyframes of a video, written to `DIR/tracks.bin`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use markerless_geom::Camera;
+use markerless_track::{Tracker, TrackerConfig};
+use markerless_video::OpenOptions;
+use serde::Serialize;
+
+use crate::output::Output;
+
+/// Arguments of `track`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The video: an MP4/MOV file or a folder of images (sorted by name).
+    #[arg(long)]
+    video: PathBuf,
+    /// Camera intrinsics (`camera.json`); its width and height must match the video's.
+    #[arg(long)]
+    camera: PathBuf,
+    /// Frame timestamps (`frames.csv`, header `frame,t`) replacing the video's own.
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// Workspace folder; receives `tracks.bin`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of live tracks aimed for.
+    #[arg(long, default_value_t = 1100)]
+    max_corners: usize,
+}
+
+/// What `track` prints (`--json`).
+#[derive(Serialize)]
+struct Summary {
+    frames: usize,
+    width: u32,
+    height: u32,
+    keyframes: usize,
+    tracks: usize,
+    tracks_alive: usize,
+    mean_track_length: f64,
+    seconds: f64,
+    frames_per_second: f64,
+    tracks_file: PathBuf,
+}
+
+/// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.
+pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let camera = Camera::from_json_file(&args.camera)?;
+    let options = OpenOptions { frames_csv: args.frames.clone(), ..OpenOptions::default() };
+    let mut source = markerless_video::open(&args.video, &options)?;
+    let info = source.info().clone();
+    if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
+        bail!(
+            "{}: camera is {}x{} but {} is {}x{}; pass the camera.json calibrated for this video",
+            args.camera.display(),
+            camera.width(),
+            camera.height(),
+            args.video.display(),
+            info.width,
+            info.height
+        );
+    }
+    let mut config = TrackerConfig::default();
+    config.detector.max_corners = args.max_corners;
+    let mut tracker = Tracker::new(config)?;
+    let bar = out.progress(info.frame_count.unwrap_or(0) as u64, "tracking");
+    let start = Instant::now();
+    while let Some(frame) = source.next_frame()? {
+        let stats = tracker
+            .push(&frame.image.to_gray_f32(), frame.t)
+            .with_context(|| format!("{}: frame {}", args.video.display(), frame.index))?;
+        bar.inc(1);
+        bar.set_message(format!("{} tracks", stats.tracked + stats.started));
+    }
+    bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    let alive = tracker.alive();
+    let tracks = tracker.into_tracks();
+    if tracks.timestamps.is_empty() {
+        bail!("{}: the video has no frames", args.video.display());
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let tracks_file = args.out.join("tracks.bin");
+    tracks.save(&tracks_file)?;
+    let summary = Summary {
+        frames: tracks.timestamps.len(),
+        width: tracks.width,
+        height: tracks.height,
+        keyframes: tracks.keyframes.len(),
+        tracks: tracks.tracks.len(),
+        tracks_alive: alive,
+        mean_track_length: tracks.mean_track_length(),
+        seconds,
+        frames_per_second: tracks.timestamps.len() as f64 / seconds.max(1e-9),
+        tracks_file,
+    };
+    let human = format!(
+        "{} frames at {:.1} frames/s: {} tracks ({} alive at the end), mean length {:.1} frames, {} keyframes -> {}",
+        summary.frames,
+        summary.frames_per_second,
+        summary.tracks,
+        summary.tracks_alive,
+        summary.mean_track_length,
+        summary.keyframes,
+        summary.tracks_file.display()
+    );
+    out.emit(&summary, &human)
+}
