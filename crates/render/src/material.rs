@@ -104,8 +104,13 @@ impl Material {
         match *self {
             Material::Gravel { stone_size, seed } => {
                 let (big, solid) = stone_layer(p, stone_size, seed, fp);
-                let (small, small_solid) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
-                let crevice = mix([0.03, 0.028, 0.025], small, 0.4 + 0.6 * small_solid);
+                // Finer gravel shows only in the crevices between big stones.
+                let crevice = if solid < 1.0 {
+                    let (small, small_solid) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
+                    mix([0.03, 0.028, 0.025], small, 0.4 + 0.6 * small_solid)
+                } else {
+                    big
+                };
                 // Grain on the stones and patchy tone over the pile (visible from afar).
                 let g = (1.0 + 0.3 * octave(p, 0.006, seed, fp))
                     * (1.0 + 0.5 * octave(p, 0.35, seed ^ 0x77, fp) + 0.35 * octave(p, 1.2, seed ^ 0x78, fp));

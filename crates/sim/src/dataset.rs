@@ -384,12 +384,14 @@ impl PileSim {
             img = resample(&img, &self.raster_camera, &LensProjection(&self.camera));
         }
         if self.config.noise_sigma > 0.0 {
-            let noise = Normal::new(0.0, self.config.noise_sigma).expect("sigma checked finite and >= 0");
+            let noise =
+                Normal::new(0.0, self.config.noise_sigma as f32).expect("sigma checked finite and >= 0");
             let w = img.width();
             img.as_mut_slice().par_chunks_mut(w).enumerate().for_each(|(y, row)| {
                 let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(self.config.seed, i, y));
                 for px in row {
-                    *px = px.map(|c| (c as f64 + noise.sample(&mut rng)).round().clamp(0.0, 255.0) as u8);
+                    // Rounded to nearest: +0.5, then truncation of the clamped non-negative value.
+                    *px = px.map(|c| (c as f32 + noise.sample(&mut rng) + 0.5).clamp(0.0, 255.0) as u8);
                 }
             });
         }
