@@ -179,6 +179,9 @@ fn bad_settings_are_rejected_by_name() {
     assert!(matches!(err, SimError::Config { field: "width", .. }), "{err}");
     let err = PileSim::new(&Config { fps: f64::NAN, ..Config::default() }).err().unwrap();
     assert!(err.to_string().contains("fps"), "{err}");
+    // Barrel distortion this strong folds back before the image corners: not a usable lens.
+    let err = PileSim::new(&Config { distortion: Some([-0.5, 0.0]), ..Config::default() }).err().unwrap();
+    assert!(matches!(err, SimError::Config { field: "distortion", .. }), "{err}");
     let sim =
         PileSim::new(&Config { seconds: 0.5, fps: 4.0, width: 32, height: 18, ..Config::default() }).unwrap();
     assert!(matches!(sim.render_frame(2), Err(SimError::Frame { index: 2, count: 2 })));
