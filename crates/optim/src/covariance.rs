@@ -59,7 +59,7 @@ pub fn covariance(problem: &Problem, blocks: &[BlockId]) -> Result<Covariance, O
     eval::linearize(problem, &st, &problem.values, &mut res, &mut jac)
         .map_err(|residual| OptimError::NonFiniteResidual { residual })?;
     let mut normal = Normal::default();
-    normal.build(problem, &st, &jac, &res);
+    normal.build(&st, &jac, &res);
     // Unit diagonal on constant components decouples them; their output is zeroed below.
     let fixed_diag = |blocks: &[usize], offsets: &[usize]| -> Vec<f64> {
         let mut d = vec![0.0; *offsets.last().unwrap_or(&0)];

@@ -1,8 +1,7 @@
 //! Normal equations JᵀJ δ = −Jᵀr in block form and their Schur complement on the points:
 //! S = U − W V⁻¹ Wᵀ over the cameras, assembled in parallel row by row (no locks).
 
-use crate::problem::Problem;
-use crate::structure::{slot_jacobian, Structure, Var, POINT_CHUNK};
+use crate::structure::{Structure, Var, POINT_CHUNK};
 use rayon::prelude::*;
 
 /// Block pieces of JᵀJ and Jᵀr at one linearisation point.
@@ -54,33 +53,55 @@ fn point_chunks(st: &Structure) -> Vec<(usize, usize)> {
     (0..np.div_ceil(POINT_CHUNK)).map(|c| (c * POINT_CHUNK, ((c + 1) * POINT_CHUNK).min(np))).collect()
 }
 
-/// a (r×k, row-major) transposed times b (r×n) accumulated into out (k×n): out += aᵀ b.
-#[inline]
+/// out (k×n) += aᵀ b for a (r×k) and b (r×n), row-major, trip counts fixed at compile time.
+#[inline(always)]
+fn add_atb_fixed<const R: usize, const K: usize, const N: usize>(a: &[f64], b: &[f64], out: &mut [f64]) {
+    let (a, b, out) = (&a[..R * K], &b[..R * N], &mut out[..K * N]);
+    for row in 0..R {
+        for i in 0..K {
+            let ai = a[row * K + i];
+            for j in 0..N {
+                out[i * N + j] += ai * b[row * N + j];
+            }
+        }
+    }
+}
+
+/// out (k×n) += aᵀ b for a (r×k) and b (r×n), row-major; common shapes use fixed-size code.
 fn add_atb(a: &[f64], b: &[f64], r: usize, k: usize, n: usize, out: &mut [f64]) {
-    for row in 0..r {
-        let ar = &a[row * k..(row + 1) * k];
-        let br = &b[row * n..(row + 1) * n];
-        for (i, &ai) in ar.iter().enumerate() {
-            let o = &mut out[i * n..(i + 1) * n];
-            o.iter_mut().zip(br).for_each(|(o, &bj)| *o += ai * bj);
+    match (r, k, n) {
+        (2, 9, 9) => add_atb_fixed::<2, 9, 9>(a, b, out),
+        (2, 9, 3) => add_atb_fixed::<2, 9, 3>(a, b, out),
+        (2, 9, 1) => add_atb_fixed::<2, 9, 1>(a, b, out),
+        (2, 3, 3) => add_atb_fixed::<2, 3, 3>(a, b, out),
+        (2, 3, 1) => add_atb_fixed::<2, 3, 1>(a, b, out),
+        (2, 6, 6) => add_atb_fixed::<2, 6, 6>(a, b, out),
+        (2, 6, 3) => add_atb_fixed::<2, 6, 3>(a, b, out),
+        (2, 6, 1) => add_atb_fixed::<2, 6, 1>(a, b, out),
+        _ => {
+            for row in 0..r {
+                let br = &b[row * n..(row + 1) * n];
+                for (i, &ai) in a[row * k..(row + 1) * k].iter().enumerate() {
+                    out[i * n..(i + 1) * n].iter_mut().zip(br).for_each(|(o, &bj)| *o += ai * bj);
+                }
+            }
         }
     }
 }
 
 impl Normal {
     /// Assembles V, W, U and the gradient from the corrected Jacobian `jac` and residuals `res`.
-    pub(crate) fn build(&mut self, problem: &Problem, st: &Structure, jac: &[f64], res: &[f64]) {
+    pub(crate) fn build(&mut self, st: &Structure, jac: &[f64], res: &[f64]) {
         let nc = st.num_cameras();
-        self.v.clear();
-        self.v.resize(*st.v_offset.last().unwrap_or(&0), 0.0);
-        self.w.clear();
-        self.w.resize(*st.w_offset.last().unwrap_or(&0), 0.0);
-        self.u.clear();
-        self.u.resize(*st.s_val.last().unwrap_or(&0), 0.0);
-        self.gc.clear();
-        self.gc.resize(st.reduced_dim(), 0.0);
-        self.gp.clear();
-        self.gp.resize(st.point_dim(), 0.0);
+        let zeroed = |v: &mut Vec<f64>, n: usize| {
+            v.clear();
+            v.resize(n, 0.0);
+        };
+        zeroed(&mut self.v, *st.v_offset.last().unwrap_or(&0));
+        zeroed(&mut self.w, *st.w_offset.last().unwrap_or(&0));
+        zeroed(&mut self.u, *st.s_val.last().unwrap_or(&0));
+        zeroed(&mut self.gc, st.reduced_dim());
+        zeroed(&mut self.gp, st.point_dim());
         let chunks = point_chunks(st);
         let vs = split_at_ends(&mut self.v, 0, chunks.iter().map(|c| st.v_offset[c.1]));
         let ws = split_at_ends(&mut self.w, 0, chunks.iter().map(|c| st.w_offset[st.link_start[c.1]]));
@@ -93,20 +114,21 @@ impl Normal {
                 let gpp = &mut g[st.point_offset[p] - g0..st.point_offset[p + 1] - g0];
                 let links = &st.link_cam[st.link_start[p]..st.link_start[p + 1]];
                 for &r in &st.point_res[st.point_res_start[p]..st.point_res_start[p + 1]] {
-                    let (_, slot) = st.res_point[r].expect("point residual has a point slot");
                     let m = st.res_offset[r + 1] - st.res_offset[r];
-                    let (eo, _) = slot_jacobian(problem, st, r, slot);
-                    let e = &jac[eo..eo + m * n];
+                    let slots = st.slots(r);
+                    let Some(e_slot) = slots.iter().find(|s| matches!(s.var, Var::Point(_))) else {
+                        continue;
+                    };
+                    let e = &jac[e_slot.jac..e_slot.jac + m * n];
                     let rr = &res[st.res_offset[r]..st.res_offset[r + 1]];
                     add_atb(e, e, m, n, n, vp);
                     add_atb(e, rr, m, n, 1, gpp);
-                    for (s2, &b) in problem.residuals[r].blocks.iter().enumerate() {
-                        if let Var::Camera(c) = st.var[b] {
-                            let l =
-                                st.link_start[p] + links.iter().position(|&x| x == c).expect("link exists");
-                            let (fo, fs) = slot_jacobian(problem, st, r, s2);
+                    for slot in slots {
+                        if let Var::Camera(c) = slot.var {
+                            let l = st.link_start[p]
+                                + links.iter().position(|&x| x == c).unwrap_or_else(|| unreachable!());
                             let wl = &mut w[st.w_offset[l] - w0..st.w_offset[l + 1] - w0];
-                            add_atb(&jac[fo..fo + m * fs], e, m, fs, n, wl);
+                            add_atb(&jac[slot.jac..slot.jac + m * slot.size], e, m, slot.size, n, wl);
                         }
                     }
                 }
@@ -116,24 +138,19 @@ impl Normal {
         let gcs = split_at_ends(&mut self.gc, 0, (0..nc).map(|c| st.cam_offset[c + 1]));
         us.into_par_iter().zip(gcs).enumerate().for_each(|(c, (u, g))| {
             let u0 = st.s_val[st.s_row_start[c]];
+            let diag = st.s_block(c, c);
             for &(r, slot) in &st.cam_res[st.cam_res_start[c]..st.cam_res_start[c + 1]] {
                 let m = st.res_offset[r + 1] - st.res_offset[r];
-                let (fo, fs) = slot_jacobian(problem, st, r, slot);
-                let f = &jac[fo..fo + m * fs];
+                let slots = st.slots(r);
+                let fs = slots[slot].size;
+                let f = &jac[slots[slot].jac..slots[slot].jac + m * fs];
                 add_atb(f, &res[st.res_offset[r]..st.res_offset[r + 1]], m, fs, 1, g);
-                for (s2, &b) in problem.residuals[r].blocks.iter().enumerate() {
-                    if let Var::Camera(c2) = st.var[b] {
+                for other in slots {
+                    if let Var::Camera(c2) = other.var {
                         if c2 >= c {
-                            let k = st.s_block(c, c2);
-                            let (go, gs) = slot_jacobian(problem, st, r, s2);
-                            add_atb(
-                                f,
-                                &jac[go..go + m * gs],
-                                m,
-                                fs,
-                                gs,
-                                &mut u[st.s_val[k] - u0..st.s_val[k + 1] - u0],
-                            );
+                            let k = if c2 == c { diag } else { st.s_block(c, c2) };
+                            let gj = &jac[other.jac..other.jac + m * other.size];
+                            add_atb(f, gj, m, fs, other.size, &mut u[st.s_val[k] - u0..st.s_val[k + 1] - u0]);
                         }
                     }
                 }
@@ -203,6 +220,26 @@ pub(crate) fn small_solve(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
+/// y (n×c) = V⁻¹ (n×n) · Wᵀ for W (c×n), row-major.
+#[inline]
+fn vinv_wt(vinv: &[f64], w: &[f64], y: &mut [f64], n: usize, c: usize) {
+    if n == 3 && c == 9 {
+        let (vinv, w, y) = (&vinv[..9], &w[..27], &mut y[..27]);
+        for i in 0..3 {
+            for j in 0..9 {
+                y[i * 9 + j] =
+                    vinv[i * 3] * w[j * 3] + vinv[i * 3 + 1] * w[j * 3 + 1] + vinv[i * 3 + 2] * w[j * 3 + 2];
+            }
+        }
+        return;
+    }
+    for i in 0..n {
+        for j in 0..c {
+            y[i * c + j] = (0..n).map(|k| vinv[i * n + k] * w[j * n + k]).sum();
+        }
+    }
+}
+
 /// out −= a (r×n) · b (n×c), all row-major, with the trip counts fixed at compile time so the
 /// loops unroll and vectorise.
 #[inline(always)]
@@ -250,21 +287,21 @@ impl Reduced {
         dp: &[f64],
     ) -> Result<(), usize> {
         let nc = st.num_cameras();
-        let ny: usize = (0..st.link_cam.len()).map(|l| st.w_offset[l + 1] - st.w_offset[l]).sum();
-        self.y.clear();
+        let ny = *st.w_offset.last().unwrap_or(&0);
+        // Every entry of y and z is overwritten below: resize without clearing.
         self.y.resize(ny, 0.0);
-        self.z.clear();
         self.z.resize(st.point_dim(), 0.0);
         let chunks = point_chunks(st);
         let ys = split_at_ends(&mut self.y, 0, chunks.iter().map(|c| st.w_offset[st.link_start[c.1]]));
         let zs = split_at_ends(&mut self.z, 0, chunks.iter().map(|c| st.point_offset[c.1]));
+        const M: usize = crate::problem::MAX_POINT_SIZE;
         let bad: Vec<Option<usize>> = chunks
             .par_iter()
             .zip(ys)
             .zip(zs)
             .map(|((&(p0, p1), y), z)| {
                 let (y0, z0) = (st.w_offset[st.link_start[p0]], st.point_offset[p0]);
-                let mut vl = [0.0; crate::problem::MAX_POINT_SIZE * crate::problem::MAX_POINT_SIZE];
+                let (mut vl, mut vinv) = ([0.0; M * M], [0.0; M * M]);
                 for p in p0..p1 {
                     let n = st.point_offset[p + 1] - st.point_offset[p];
                     let vl = &mut vl[..n * n];
@@ -275,21 +312,24 @@ impl Reduced {
                     if !small_cholesky(vl, n) {
                         return Some(p);
                     }
+                    let vinv = &mut vinv[..n * n];
+                    for j in 0..n {
+                        let mut e = [0.0; M];
+                        e[j] = 1.0;
+                        small_solve(vl, n, &mut e[..n]);
+                        for i in 0..n {
+                            vinv[i * n + j] = e[i];
+                        }
+                    }
                     let zp = &mut z[st.point_offset[p] - z0..st.point_offset[p + 1] - z0];
-                    zp.copy_from_slice(&normal.gp[st.point_offset[p]..st.point_offset[p + 1]]);
-                    small_solve(vl, n, zp);
+                    let gp = &normal.gp[st.point_offset[p]..st.point_offset[p + 1]];
+                    for i in 0..n {
+                        zp[i] = (0..n).map(|k| vinv[i * n + k] * gp[k]).sum();
+                    }
                     for l in st.link_start[p]..st.link_start[p + 1] {
                         let w = &normal.w[st.w_offset[l]..st.w_offset[l + 1]];
-                        let cs = w.len() / n;
                         let yl = &mut y[st.w_offset[l] - y0..st.w_offset[l + 1] - y0];
-                        let mut col = [0.0; crate::problem::MAX_POINT_SIZE];
-                        for j in 0..cs {
-                            col[..n].copy_from_slice(&w[j * n..(j + 1) * n]);
-                            small_solve(vl, n, &mut col[..n]);
-                            for i in 0..n {
-                                yl[i * cs + j] = col[i];
-                            }
-                        }
+                        vinv_wt(vinv, w, yl, n, w.len() / n);
                     }
                 }
                 None
@@ -313,7 +353,8 @@ impl Reduced {
             for i in 0..rn {
                 s[d0 + i * rn + i] += dc[st.cam_offset[c] + i];
             }
-            for &(p, l) in &st.cam_links[st.cam_link_start[c]..st.cam_link_start[c + 1]] {
+            for e in st.cam_link_start[c]..st.cam_link_start[c + 1] {
+                let (p, l) = st.cam_links[e];
                 let n = st.point_offset[p + 1] - st.point_offset[p];
                 let w = &normal.w[st.w_offset[l]..st.w_offset[l + 1]];
                 // rhs += W z
@@ -321,14 +362,9 @@ impl Reduced {
                 for i in 0..rn {
                     rhs[i] += (0..n).map(|k| w[i * n + k] * zp[k]).sum::<f64>();
                 }
-                for l2 in st.link_start[p]..st.link_start[p + 1] {
-                    let c2 = st.link_cam[l2];
-                    if c2 < c {
-                        continue;
-                    }
-                    let cn = st.cam_offset[c2 + 1] - st.cam_offset[c2];
+                for &(l2, k) in &st.pairs[st.pair_start[e]..st.pair_start[e + 1]] {
                     let yl = &y[st.w_offset[l2]..st.w_offset[l2 + 1]];
-                    let k = st.s_block(c, c2);
+                    let cn = yl.len() / n;
                     let blk = &mut s[st.s_val[k] - s0..st.s_val[k + 1] - s0];
                     sub_product(w, yl, blk, rn, n, cn);
                 }

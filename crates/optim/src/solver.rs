@@ -275,7 +275,7 @@ impl Minimizer {
         }
         let t = Instant::now();
         let mut normal = Normal::default();
-        normal.build(problem, &st, &jac, &res);
+        normal.build(&st, &jac, &res);
         times.schur += t.elapsed().as_secs_f64();
         let (d0c, d0p) = normal.diagonal(&st);
         // Squared Jacobi scales s² per variable (1 when scaling is off).
@@ -394,7 +394,7 @@ impl Minimizer {
                     times.jacobian_evaluation += t.elapsed().as_secs_f64();
                     cost = lin.map_err(|residual| OptimError::NonFiniteResidual { residual })?;
                     let t = Instant::now();
-                    normal.build(problem, &st, &jac, &res);
+                    normal.build(&st, &jac, &res);
                     times.schur += t.elapsed().as_secs_f64();
                     (diag_c, diag_p) = normal.diagonal(&st);
                     if grad_max(&normal) <= options.gradient_tolerance {

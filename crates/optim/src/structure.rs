@@ -29,8 +29,9 @@ pub(crate) struct Structure {
     pub v_offset: Vec<usize>,
     pub res_offset: Vec<usize>,
     pub jac_offset: Vec<usize>,
-    /// Variable point of each residual and the slot that reads it.
-    pub res_point: Vec<Option<(usize, usize)>>,
+    /// Per residual (CSR over `slot_start`): Jacobian offset, block size and role of each slot.
+    pub slot_start: Vec<usize>,
+    pub slots: Vec<Slot>,
     pub point_res_start: Vec<usize>,
     pub point_res: Vec<usize>,
     /// Per camera: (residual, slot) pairs reading it.
@@ -49,6 +50,18 @@ pub(crate) struct Structure {
     pub s_col: Vec<usize>,
     /// Value offsets of the S blocks (row-major camera-row size × camera-col size).
     pub s_val: Vec<usize>,
+    /// For each entry of `cam_links` (CSR over `pair_start`): the S block of every link of the
+    /// same point whose camera is ≥ the row camera, as (link, block).
+    pub pair_start: Vec<usize>,
+    pub pairs: Vec<(usize, usize)>,
+}
+
+/// One parameter slot of a residual: where its Jacobian is and how it enters the system.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Slot {
+    pub jac: usize,
+    pub size: usize,
+    pub var: Var,
 }
 
 impl Structure {
@@ -81,8 +94,8 @@ impl Structure {
         let (nc, np) = (cam_block.len(), point_block.len());
         let mut res_offset = vec![0];
         let mut jac_offset = vec![0];
-        let mut res_point = Vec::with_capacity(problem.residuals.len());
         let mut point_count = vec![0usize; np + 1];
+        let (mut slot_start, mut slots) = (vec![0], Vec::new());
         let mut cam_count = vec![0usize; nc + 1];
         for (r, rb) in problem.residuals.iter().enumerate() {
             let m = rb.residual.dim();
@@ -90,6 +103,13 @@ impl Structure {
             let cols: usize = rb.blocks.iter().map(|&b| problem.blocks[b].size).sum();
             jac_offset.push(jac_offset[r] + m * cols);
             let mut point = None;
+            let mut jac = jac_offset[r];
+            for &b in &rb.blocks {
+                let size = problem.blocks[b].size;
+                slots.push(Slot { jac, size, var: var[b] });
+                jac += m * size;
+            }
+            slot_start.push(slots.len());
             for (slot, &b) in rb.blocks.iter().enumerate() {
                 match var[b] {
                     Var::Point(p) => {
@@ -109,7 +129,6 @@ impl Structure {
                     Var::Constant => {}
                 }
             }
-            res_point.push(point);
         }
         let point_res_start = prefix(&point_count);
         let cam_res_start = prefix(&cam_count);
@@ -194,6 +213,22 @@ impl Structure {
             }
             s_row_start.push(s_col.len());
         }
+        let find = |row: usize, col: usize| -> usize {
+            let cols = &s_col[s_row_start[row]..s_row_start[row + 1]];
+            s_row_start[row]
+                + cols.binary_search(&col).unwrap_or_else(|_| unreachable!("S pattern covers linked cameras"))
+        };
+        let (mut pair_start, mut pairs) = (vec![0], Vec::new());
+        for (c, &(p, _)) in (0..nc)
+            .flat_map(|c| cam_links[cam_link_start[c]..cam_link_start[c + 1]].iter().map(move |e| (c, e)))
+        {
+            for l2 in link_start[p]..link_start[p + 1] {
+                if link_cam[l2] >= c {
+                    pairs.push((l2, find(c, link_cam[l2])));
+                }
+            }
+            pair_start.push(pairs.len());
+        }
         Ok(Self {
             var,
             cam_block,
@@ -203,7 +238,8 @@ impl Structure {
             v_offset,
             res_offset,
             jac_offset,
-            res_point,
+            slot_start,
+            slots,
             point_res_start,
             point_res,
             cam_res_start,
@@ -216,6 +252,8 @@ impl Structure {
             s_row_start,
             s_col,
             s_val,
+            pair_start,
+            pairs,
         })
     }
 
@@ -242,7 +280,13 @@ impl Structure {
     /// Index of the S block (row, col) with row ≤ col.
     pub(crate) fn s_block(&self, row: usize, col: usize) -> usize {
         let cols = &self.s_col[self.s_row_start[row]..self.s_row_start[row + 1]];
-        self.s_row_start[row] + cols.binary_search(&col).expect("S pattern covers every camera pair")
+        self.s_row_start[row]
+            + cols.binary_search(&col).unwrap_or_else(|_| unreachable!("S pattern covers every camera pair"))
+    }
+
+    /// The slots of residual `r`.
+    pub(crate) fn slots(&self, r: usize) -> &[Slot] {
+        &self.slots[self.slot_start[r]..self.slot_start[r + 1]]
     }
 }
 
@@ -253,12 +297,4 @@ fn prefix(counts: &[usize]) -> Vec<usize> {
         out[i] += out[i - 1];
     }
     out
-}
-
-/// Offset of slot `slot`'s Jacobian inside residual `r`'s Jacobian, and that block's size.
-pub(crate) fn slot_jacobian(problem: &Problem, st: &Structure, r: usize, slot: usize) -> (usize, usize) {
-    let rb = &problem.residuals[r];
-    let m = rb.residual.dim();
-    let before: usize = rb.blocks[..slot].iter().map(|&b| problem.blocks[b].size).sum();
-    (st.jac_offset[r] + m * before, problem.blocks[rb.blocks[slot]].size)
 }
