@@ -15,6 +15,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Rotation3, SMatrix, Vector3};
 
+use crate::preintegration::gyro_bias_from_rotations;
 use crate::time_offset::rotation_angle;
 use crate::{ImuLog, Preintegrated, TimedPose};
 
@@ -288,16 +289,7 @@ fn check_excitation(pairs: &[Pair]) -> Result<(), AlignError> {
 
 /// Gyroscope bias minimising the difference between preintegrated and visual rotations.
 fn gyro_bias(pairs: &[Pair]) -> Vector3<f64> {
-    let mut h = Matrix3::zeros();
-    let mut b = Vector3::zeros();
-    for p in pairs {
-        let r = (p.pre.delta_r.inverse() * p.r_ij).scaled_axis();
-        let j = p.pre.dr_dbg;
-        h += j.transpose() * j;
-        b += j.transpose() * r;
-    }
-    let delta = h.cholesky().map(|c| c.solve(&b)).unwrap_or_else(Vector3::zeros);
-    pairs[0].pre.bias_gyro + delta
+    gyro_bias_from_rotations(pairs.iter().map(|p| (&p.pre, p.r_ij)))
 }
 
 /// Columns `A` of one 3-row block of the Jacobian, starting at a parameter index.

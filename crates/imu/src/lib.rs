@@ -4,6 +4,7 @@
 pub mod alignment;
 pub mod baseline;
 pub mod check;
+pub mod extrinsics;
 pub mod log;
 pub mod preintegration;
 pub mod time_offset;
@@ -11,6 +12,7 @@ pub mod time_offset;
 pub use alignment::{align, AlignError, Alignment, AlignmentConfig, ImuNoise};
 pub use baseline::{integrate_scale, BaselineError, RatioEstimate};
 pub use check::{check, LogCheck};
+pub use extrinsics::{estimate_cam_from_imu, ExtrinsicsError, ImuToCamera, ImuToCameraError};
 pub use log::{ImuLog, ImuLogError, ImuSample, LogFormat};
 pub use preintegration::Preintegrated;
 pub use time_offset::{estimate_time_offset, TimeOffset, TimeOffsetError};

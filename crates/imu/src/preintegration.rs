@@ -8,25 +8,15 @@
 //! `R_wb(t1) = R_wb(t0)·ΔR`, `v(t1) = v(t0) + g·Δt + R_wb(t0)·Δv`,
 //! `p(t1) = p(t0) + v(t0)·Δt + ½·g·Δt² + R_wb(t0)·Δp`.
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use markerless_geom::lie::{hat, so3_left_jacobian, so3_log};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::ImuLog;
 
-/// Skew-symmetric matrix `[v]×` with `[v]×·u = v × u`.
-pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
-}
-
 /// Right Jacobian of SO(3) at the rotation vector `phi`:
-/// `Exp(φ + δ) ≈ Exp(φ)·Exp(Jr(φ)·δ)`.
+/// `Exp(φ + δ) ≈ Exp(φ)·Exp(Jr(φ)·δ)`; it equals the left Jacobian at `−φ`.
 pub fn right_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
-    let theta2 = phi.norm_squared();
-    let k = skew(phi);
-    if theta2 < 1e-10 {
-        return Matrix3::identity() - 0.5 * k;
-    }
-    let theta = theta2.sqrt();
-    Matrix3::identity() - (1.0 - theta.cos()) / theta2 * k + (theta - theta.sin()) / (theta2 * theta) * k * k
+    so3_left_jacobian(&-phi)
 }
 
 /// Preintegrated IMU motion over `[t0, t0 + dt]`, linearised at the biases it was integrated with.
@@ -80,7 +70,7 @@ impl Preintegrated {
         let w = gyro - self.bias_gyro;
         let a = accel - self.bias_accel;
         let r = *self.delta_r.matrix();
-        let ra_skew = r * skew(&a);
+        let ra_skew = r * hat(&a);
         // The specific force is rotated by the attitude at mid-interval (second-order accurate);
         // the bias Jacobians keep Forster's first-order form.
         let a_mid = self.delta_r * Rotation3::from_scaled_axis(0.5 * w * dt) * a;
@@ -143,17 +133,35 @@ impl Preintegrated {
     }
 }
 
+/// Gyroscope bias, rad/s, that best explains visual relative body rotations `R_bi_bj` by the
+/// preintegrated ones (one Gauss–Newton step from the bias they were integrated at, which must be
+/// the same for all).
+pub fn gyro_bias_from_rotations<'a>(
+    pairs: impl Iterator<Item = (&'a Preintegrated, Rotation3<f64>)>,
+) -> Vector3<f64> {
+    let mut h = Matrix3::zeros();
+    let mut b = Vector3::zeros();
+    let mut bias = Vector3::zeros();
+    for (pre, r_ij) in pairs {
+        let r = so3_log(&UnitQuaternion::from_rotation_matrix(&(pre.delta_r.inverse() * r_ij)));
+        let j = pre.dr_dbg;
+        h += j.transpose() * j;
+        b += j.transpose() * r;
+        bias = pre.bias_gyro;
+    }
+    bias + h.cholesky().map(|c| c.solve(&b)).unwrap_or_else(Vector3::zeros)
+}
+
 #[cfg(test)]
 mod tests {
-    use nalgebra::UnitQuaternion;
+    use markerless_geom::lie::rotation_distance;
 
     use super::*;
     use crate::{ImuSample, LogFormat};
 
-    /// Angle of `a⁻¹·b`, rad, accurate for tiny angles (unlike an arccos of the trace).
+    /// Angle of `a⁻¹·b`, rad.
     fn angle(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-        let q = UnitQuaternion::from_rotation_matrix(&(a.inverse() * b));
-        2.0 * q.vector().norm().atan2(q.w.abs())
+        rotation_distance(&UnitQuaternion::from_rotation_matrix(a), &UnitQuaternion::from_rotation_matrix(b))
     }
 
     /// A body spinning at constant rate `w` (body frame) and accelerating at constant `a_world`
@@ -220,10 +228,7 @@ mod tests {
     fn right_jacobian_matches_finite_differences() {
         let phi = Vector3::new(0.3, -0.7, 0.4);
         let jr = right_jacobian(&phi);
-        let log = |r: Rotation3<f64>| {
-            let q = UnitQuaternion::from_rotation_matrix(&r);
-            q.vector() * (2.0 * q.vector().norm().atan2(q.w) / q.vector().norm())
-        };
+        let log = |r: Rotation3<f64>| so3_log(&UnitQuaternion::from_rotation_matrix(&r));
         let h = 1e-5;
         for i in 0..3 {
             let mut d = Vector3::zeros();

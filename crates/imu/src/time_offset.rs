@@ -7,6 +7,7 @@
 //! gyroscope integrated over the same interval shifted by the offset (`t_imu = t_video + offset`):
 //! a grid search over the admissible range, then golden-section refinement below a millisecond.
 
+use markerless_geom::lie::so3_log;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
 use crate::{ImuLog, Preintegrated, TimedPose};
@@ -47,8 +48,7 @@ pub enum TimeOffsetError {
 
 /// Angle of a rotation, rad, accurate near zero.
 pub(crate) fn rotation_angle(r: &Rotation3<f64>) -> f64 {
-    let q = UnitQuaternion::from_rotation_matrix(r);
-    2.0 * q.vector().norm().atan2(q.w.abs())
+    so3_log(&UnitQuaternion::from_rotation_matrix(r)).norm()
 }
 
 /// Grid step of the coarse search, s (the cost is smooth on the scale of a frame interval).

@@ -127,3 +127,16 @@ fn the_published_baseline_is_much_worse_than_the_default() {
     // The method drifts with the unmodelled accelerometer bias: errors of several percent at least.
     assert!(worst > 0.03, "baseline worst error {worst}");
 }
+
+#[test]
+fn the_imu_to_camera_rotation_is_estimated_to_a_fifth_of_a_degree() {
+    use markerless_geom::lie::rotation_distance;
+    let case = simulate(11, 12.0, 0.001, 1e-4);
+    let r = markerless_imu::estimate_cam_from_imu(&case.poses, &case.log, case.offset, 0.2).unwrap();
+    let truth = Rotation3::from_matrix_unchecked(sim_imu::r_cam_imu());
+    let err = rotation_distance(
+        &UnitQuaternion::from_rotation_matrix(&r),
+        &UnitQuaternion::from_rotation_matrix(&truth),
+    );
+    assert!(err.to_degrees() < 0.2, "off by {}°", err.to_degrees());
+}
