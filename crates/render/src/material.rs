@@ -78,12 +78,13 @@ fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
     [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
 }
 
-/// One layer of stones: (albedo, how much of the point is stone rather than crevice).
-fn stone_layer(p: &Point3<f32>, size: f32, seed: u32, fp: f32) -> ([f32; 3], f32) {
+/// One layer of stones: (albedo, how much of the point is stone rather than crevice, the vector
+/// from the stone's centre to the point in stone-size units, faded like the albedo).
+fn stone_layer(p: &Point3<f32>, size: f32, seed: u32, fp: f32) -> ([f32; 3], f32, Vector3<f32>) {
     let w = lod(size, fp);
     let mean = [0.2, 0.19, 0.18];
     if w == 0.0 {
-        return (mean, 1.0);
+        return (mean, 1.0, Vector3::zeros());
     }
     let c = worley(scaled(p, 1.0 / size), seed);
     // Each stone: a grey level and a slight warm/cool cast from its cell hash.
@@ -93,20 +94,36 @@ fn stone_layer(p: &Point3<f32>, size: f32, seed: u32, fp: f32) -> ([f32; 3], f32
     let dome = 1.0 - 0.45 * (c.f1 * c.f1).min(1.0);
     let stone = [tone * (1.0 + cast) * dome, tone * dome, tone * (1.0 - cast) * dome];
     let solid = smoothstep(0.02, 0.18, c.f2 - c.f1);
-    (mix(mean, stone, w), 1.0 - w * (1.0 - solid))
+    let from_centre = -Vector3::from(c.to_nearest) * w;
+    (mix(mean, stone, w), 1.0 - w * (1.0 - solid), from_centre)
 }
 
 impl Material {
     /// Linear-RGB albedo in [0, 1] at world point `p` (m), for a pixel footprint of `footprint`
     /// metres (octaves smaller than a few pixels are faded out).
     pub fn albedo(&self, p: &Point3<f32>, footprint: f32) -> [f32; 3] {
+        self.surface(p, &Vector3::z(), footprint).0
+    }
+
+    /// Albedo (as [`Material::albedo`]) and shading normal at world point `p` on a surface with
+    /// unit geometric `normal` (world): gravel tilts it over each rounded stone, so stones have a
+    /// lit and a shaded side; other materials keep it.
+    pub fn surface(
+        &self,
+        p: &Point3<f32>,
+        normal: &Vector3<f32>,
+        footprint: f32,
+    ) -> ([f32; 3], Vector3<f32>) {
         let fp = footprint.max(1e-5);
-        match *self {
+        let mut shading_normal = *normal;
+        let albedo = match *self {
             Material::Gravel { stone_size, seed } => {
-                let (big, solid) = stone_layer(p, stone_size, seed, fp);
+                let (big, solid, from_centre) = stone_layer(p, stone_size, seed, fp);
+                let tangential = from_centre - normal * from_centre.dot(normal);
+                shading_normal = (normal + tangential * (1.1 * solid)).normalize();
                 // Finer gravel shows only in the crevices between big stones.
                 let crevice = if solid < 1.0 {
-                    let (small, small_solid) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
+                    let (small, small_solid, _) = stone_layer(p, stone_size / 3.0, seed ^ 0x5bd1, fp);
                     mix([0.03, 0.028, 0.025], small, 0.4 + 0.6 * small_solid)
                 } else {
                     big
@@ -154,7 +171,8 @@ impl Material {
                 }
             }
             Material::Solid(c) => c,
-        }
+        };
+        (albedo, shading_normal)
     }
 }
 

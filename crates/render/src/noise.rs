@@ -60,6 +60,8 @@ pub struct WorleyCell {
     pub f2: f32,
     /// Hash identifying the nearest feature point's cell (one value per "stone").
     pub id: u32,
+    /// Vector from the point to the nearest feature point, in lattice units.
+    pub to_nearest: [f32; 3],
 }
 
 /// Cellular (Worley) noise with one jittered feature point per unit lattice cell.
@@ -71,7 +73,7 @@ pub fn worley(p: [f32; 3], seed: u32) -> WorleyCell {
     // cell goes first so the bounds prune early.
     let bound = local.map(|l| [0.0, l * l, (1.0 - l) * (1.0 - l)]);
     const ORDER: [i32; 3] = [0, -1, 1];
-    let (mut d1, mut d2, mut id) = (f32::MAX, f32::MAX, 0);
+    let (mut d1, mut d2, mut id, mut near) = (f32::MAX, f32::MAX, 0, [0.0; 3]);
     for (kz, dz) in ORDER.into_iter().enumerate() {
         for (ky, dy) in ORDER.into_iter().enumerate() {
             let byz = bound[2][kz] + bound[1][ky];
@@ -88,14 +90,14 @@ pub fn worley(p: [f32; 3], seed: u32) -> WorleyCell {
                 let jz = dz as f32 + unit(h.rotate_left(22)) - local[2];
                 let d = jx * jx + jy * jy + jz * jz;
                 if d < d1 {
-                    (d2, d1, id) = (d1, d, h);
+                    (d2, d1, id, near) = (d1, d, h, [jx, jy, jz]);
                 } else if d < d2 {
                     d2 = d;
                 }
             }
         }
     }
-    WorleyCell { f1: d1.sqrt(), f2: d2.sqrt(), id }
+    WorleyCell { f1: d1.sqrt(), f2: d2.sqrt(), id, to_nearest: near }
 }
 
 #[cfg(test)]
@@ -140,6 +142,8 @@ mod tests {
             }
             d.sort_by(f32::total_cmp);
             assert!((c.f1 - d[0]).abs() < 1e-4, "{p:?}");
+            let n = c.to_nearest;
+            assert!(((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - c.f1).abs() < 1e-4);
             assert!(c.f1 <= c.f2);
         }
     }

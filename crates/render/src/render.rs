@@ -87,12 +87,12 @@ fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f3
     // Metres per pixel on the surface, widened at grazing angles.
     let z = z.max(NEAR as f32);
     let footprint = z / rc.cam.fx as f32 / cos.abs().max(0.5);
-    let albedo = obj.material.albedo(&p, footprint);
+    let (albedo, shading_normal) = obj.material.surface(&p, &n, footprint);
     let sun_visible = match &scene.lighting.sun_shadow {
         Some(map) if n.dot(&scene.lighting.sun_direction) > 0.0 => map.lit(&p),
         _ => 1.0,
     };
-    scene.lighting.haze(scene.lighting.lambert(albedo, &n, sun_visible), z * ray_len)
+    scene.lighting.haze(scene.lighting.lambert(albedo, &shading_normal, sun_visible), z * ray_len)
 }
 
 /// Renders `scene` through a pinhole `camera` at pose `cam_from_world` into an sRGB image.
