@@ -7,6 +7,7 @@ pub mod check;
 pub mod extrinsics;
 pub mod log;
 pub mod preintegration;
+pub mod scale;
 pub mod time_offset;
 
 pub use alignment::{align, AlignError, Alignment, AlignmentConfig, ImuNoise};
@@ -15,6 +16,7 @@ pub use check::{check, LogCheck};
 pub use extrinsics::{estimate_cam_from_imu, ExtrinsicsError, ImuToCamera, ImuToCameraError};
 pub use log::{ImuLog, ImuLogError, ImuSample, LogFormat};
 pub use preintegration::Preintegrated;
+pub use scale::{estimate_scale, MetricScale, ScaleError, ScaleMethod, ScaleOptions};
 pub use time_offset::{estimate_time_offset, TimeOffset, TimeOffsetError};
 
 use nalgebra::Isometry3;

@@ -140,3 +140,14 @@ fn the_imu_to_camera_rotation_is_estimated_to_a_fifth_of_a_degree() {
     );
     assert!(err.to_degrees() < 0.2, "off by {}°", err.to_degrees());
 }
+
+#[test]
+fn the_scale_stage_estimates_offset_rotation_and_scale_together() {
+    use markerless_imu::{estimate_scale, ImuToCamera, ScaleOptions};
+    let case = simulate(21, 15.0, 0.001, 1e-4);
+    let options = ScaleOptions { imu_to_camera: ImuToCamera::Estimate, ..ScaleOptions::default() };
+    let m = estimate_scale(&case.poses, &case.log, &options).unwrap();
+    assert!((m.time_offset_s - case.offset).abs() < 0.002);
+    assert!((m.metres_per_unit / case.scale - 1.0).abs() < 0.01, "{} vs {}", m.metres_per_unit, case.scale);
+    assert!(m.std.unwrap() > 0.0);
+}
