@@ -221,3 +221,34 @@ fn degenerate_two_view_inputs_are_typed_errors() {
     let rep = vec![s.b1[0]; 5];
     assert!(matches!(essential_5point(&rep, &s.b2[..5]), Err(GeomError::Degenerate { .. })));
 }
+
+#[test]
+fn relative_pose_refinement_reaches_the_maximum_likelihood() {
+    let mut r = rng(37);
+    let s = scene(&mut r, 200);
+    let noisy = |bs: &[Vector3<f64>], r: &mut ChaCha8Rng| -> Vec<Vector3<f64>> {
+        bs.iter().map(|b| (b + gauss3(r) * 1e-3).normalize()).collect()
+    };
+    let (b1, b2) = (noisy(&s.b1, &mut r), noisy(&s.b2, &mut r));
+    let cost = |pose: &Se3| -> f64 {
+        let e = essential_of(pose);
+        b1.iter().zip(&b2).map(|(p, q)| spherical_sampson(&e, p, q).powi(2)).sum()
+    };
+    let start = Se3::new(
+        rotation_by(&mut r, 0.02) * s.rel.rotation,
+        (s.rel.translation + gauss3(&mut r) * 0.05).normalize(),
+    );
+    let refined = refine_relative_pose(&start, &b1, &b2, 30).unwrap();
+    assert!(cost(&refined) <= cost(&s.rel) * (1.0 + 1e-9), "{} > truth {}", cost(&refined), cost(&s.rel));
+    assert!(rotation_distance(&refined.rotation, &s.rel.rotation) < 5e-3);
+    assert!((refined.translation.norm() - 1.0).abs() < 1e-12);
+    // Exact data: the truth is recovered.
+    let exact = refine_relative_pose(&start, &s.b1, &s.b2, 50).unwrap();
+    assert!(rotation_distance(&exact.rotation, &s.rel.rotation) < 1e-9);
+    assert!(angle_between(&exact.translation, &s.rel.translation) < 1e-8);
+    // The spherical Sampson error is the angle to the epipolar plane for a small offset.
+    let e = essential_of(&s.rel);
+    let off = (s.b2[0] + e * s.b1[0] / (e * s.b1[0]).norm() * 1e-6).normalize();
+    let d = spherical_sampson(&e, &s.b1[0], &off).abs();
+    assert!(d > 0.3e-6 && d < 1.01e-6, "{d}");
+}
