@@ -1,0 +1,124 @@
+//! Choice of the initial keyframe pair: a relative pose by 5-point RANSAC on bearings with
+//! enough inliers, a median triangulation angle above the minimum, and a homography that does
+//! not explain the matches as well (which flags pure rotation and planar ambiguity).
+
+use markerless_geom::robust::{
+    ransac, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
+};
+use markerless_geom::triangulate::{triangulate_optimal, triangulation_angle};
+use markerless_geom::Se3;
+use nalgebra::Vector2;
+
+use super::state::Map;
+use super::MapperOptions;
+
+/// An accepted initial pair.
+#[derive(Clone, Debug)]
+pub(super) struct InitialPair {
+    /// First view (pose identity).
+    pub first: usize,
+    /// Second view.
+    pub second: usize,
+    /// `cam2_from_cam1`, unit baseline.
+    pub relative: Se3,
+    /// Median triangulation angle of the inliers, radians.
+    pub median_angle: f64,
+}
+
+/// Evaluates views `a`, `b`: the pair and its score, or why it was rejected.
+fn evaluate(
+    map: &Map,
+    a: usize,
+    b: usize,
+    opts: &MapperOptions,
+    units: ImageUnits,
+) -> Result<(InitialPair, f64), String> {
+    let (mut b1, mut b2) = (Vec::new(), Vec::new());
+    for o in &map.views[a].obs {
+        if let Some(ob) = map.obs_in(o.track, b as u32) {
+            b1.push(o.bearing);
+            b2.push(map.views[b].obs[ob as usize].bearing);
+        }
+    }
+    if b1.len() < opts.min_initial_inliers {
+        return Err(format!("{} common tracks (need {})", b1.len(), opts.min_initial_inliers));
+    }
+    let ransac_opts = |threshold| RansacOptions { threshold, seed: opts.seed, ..RansacOptions::default() };
+    let est = RelativePoseEstimator::new(&b1, &b2, units).map_err(|e| e.to_string())?;
+    let e = ransac(&est, &ransac_opts(opts.max_error_px)).map_err(|e| e.to_string())?;
+    if e.inliers.len() < opts.min_initial_inliers {
+        return Err(format!(
+            "{} essential-matrix inliers (need {})",
+            e.inliers.len(),
+            opts.min_initial_inliers
+        ));
+    }
+    // Homography on virtual pinhole pixels of the forward-looking inliers.
+    let to_px = |v: &nalgebra::Vector3<f64>| Vector2::new(v.x / v.z, v.y / v.z) * units.focal_px;
+    let (h1, h2): (Vec<Vector2<f64>>, Vec<Vector2<f64>>) = e
+        .inliers
+        .iter()
+        .filter(|&&i| b1[i].z > 0.1 && b2[i].z > 0.1)
+        .map(|&i| (to_px(&b1[i]), to_px(&b2[i])))
+        .unzip();
+    let h_ratio = HomographyEstimator::new(&h1, &h2, units)
+        .and_then(|h| ransac(&h, &ransac_opts(opts.max_error_px)))
+        .map_or(0.0, |h| h.inliers.len() as f64 / e.inliers.len() as f64);
+    let relative = e.model.pose;
+    let mut angles: Vec<f64> = e
+        .inliers
+        .iter()
+        .filter_map(|&i| triangulate_optimal(&Se3::identity(), &b1[i], &relative, &b2[i]).ok())
+        .map(|x| triangulation_angle(&Se3::identity(), &relative, &x))
+        .collect();
+    if angles.len() < opts.min_initial_inliers {
+        return Err(format!("only {} inliers triangulate in front of both views", angles.len()));
+    }
+    angles.sort_by(f64::total_cmp);
+    let median_angle = angles[angles.len() / 2];
+    let min_angle = opts.min_initial_angle_deg.to_radians();
+    if median_angle < min_angle {
+        return Err(format!(
+            "median triangulation angle {:.2}° below {:.2}° (too little camera motion)",
+            median_angle.to_degrees(),
+            opts.min_initial_angle_deg
+        ));
+    }
+    if h_ratio > opts.max_homography_ratio {
+        return Err(format!(
+            "a homography explains {:.0}% of the essential-matrix inliers (pure rotation or planar scene)",
+            100.0 * h_ratio
+        ));
+    }
+    let score = angles.len() as f64 * median_angle.min(2.0 * min_angle);
+    Ok((InitialPair { first: a, second: b, relative, median_angle }, score))
+}
+
+/// The best initial pair: for each first view in video order, the next `initial_search`
+/// views are tried and the best-scoring pair is kept; the earliest first view with a valid
+/// pair wins. On failure, the reasons per tried pair.
+pub(super) fn find_initial_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, Vec<String>> {
+    let (w, h) = (map.camera.width() as f64, map.camera.height() as f64);
+    let (fx, fy) = map.camera.focal();
+    let units = ImageUnits { focal_px: 0.5 * (fx + fy), width_px: w, height_px: h };
+    let n = map.views.len();
+    let mut reasons = Vec::new();
+    for a in 0..n.saturating_sub(1) {
+        let mut best: Option<(InitialPair, f64)> = None;
+        for b in a + 1..n.min(a + 1 + opts.initial_search) {
+            match evaluate(map, a, b, opts, units) {
+                Ok((pair, score)) if best.as_ref().is_none_or(|(_, s)| score > *s) => {
+                    best = Some((pair, score))
+                }
+                Ok(_) => {}
+                Err(reason) => {
+                    reasons.push(format!("frames {}-{}: {reason}", map.views[a].frame, map.views[b].frame))
+                }
+            }
+        }
+        if let Some((pair, _)) = best {
+            return Ok(pair);
+        }
+    }
+    Err(reasons)
+}

@@ -1,0 +1,239 @@
+//! The mapper's working state: keyframe views with their observations (bearings), landmarks
+//! with their observations, and the per-track lookup that links them; triangulation, outlier
+//! filtering and conversion to a [`Scene`].
+
+use markerless_geom::triangulate::{triangulate_multiview, triangulation_angle};
+use markerless_geom::{Camera, Se3};
+use markerless_track::Tracks;
+use nalgebra::{Vector2, Vector3};
+
+use super::{MapError, MapperOptions};
+use crate::scene::{Frame, Keypoint, Point3D, Scene, TrackElement};
+
+/// `(view, observation)` indices of one observation.
+type ObsRef = (u32, u32);
+
+/// One observation of a track in a keyframe view.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Obs {
+    /// Index into [`Tracks::tracks`].
+    pub track: u32,
+    /// Pixel position.
+    pub px: Vector2<f64>,
+    /// Unit bearing (camera frame).
+    pub bearing: Vector3<f64>,
+    /// Landmark it is an inlier observation of.
+    pub landmark: Option<u32>,
+}
+
+/// A keyframe.
+#[derive(Clone, Debug)]
+pub(super) struct View {
+    /// Frame index in the video.
+    pub frame: u32,
+    /// Observations, in track order.
+    pub obs: Vec<Obs>,
+    /// `cam_from_world` once registered.
+    pub pose: Option<Se3>,
+}
+
+/// A triangulated track.
+#[derive(Clone, Debug)]
+pub(super) struct Landmark {
+    /// World position.
+    pub xyz: Vector3<f64>,
+    /// `(view, observation)` pairs.
+    pub obs: Vec<(u32, u32)>,
+    /// False once filtered out.
+    pub alive: bool,
+}
+
+/// Views, landmarks and the track → observations lookup.
+pub(super) struct Map {
+    pub camera: Camera,
+    pub views: Vec<View>,
+    pub landmarks: Vec<Landmark>,
+    /// Per track, its `(view, observation)` pairs in view order.
+    pub track_obs: Vec<Vec<(u32, u32)>>,
+    /// Per track, its landmark.
+    pub track_landmark: Vec<Option<u32>>,
+}
+
+impl Map {
+    /// Keyframe views of `tracks` with bearings unprojected by `camera`.
+    pub fn new(tracks: &Tracks, camera: &Camera) -> Result<Map, MapError> {
+        tracks.validate().map_err(MapError::InvalidTracks)?;
+        if (tracks.width, tracks.height) != (camera.width(), camera.height()) {
+            return Err(MapError::InvalidTracks(format!(
+                "tracks are {}x{} but the camera is {}x{}; use the camera.json of this video",
+                tracks.width,
+                tracks.height,
+                camera.width(),
+                camera.height()
+            )));
+        }
+        let n_frames = tracks.timestamps.len();
+        let mut view_of_frame = vec![None; n_frames];
+        let mut views = Vec::with_capacity(tracks.keyframes.len());
+        for &k in &tracks.keyframes {
+            view_of_frame[k as usize] = Some(views.len() as u32);
+            views.push(View { frame: k, obs: Vec::new(), pose: None });
+        }
+        let mut track_obs = vec![Vec::new(); tracks.tracks.len()];
+        for (t, track) in tracks.tracks.iter().enumerate() {
+            for o in &track.observations {
+                let Some(v) = view_of_frame.get(o.frame as usize).copied().flatten() else { continue };
+                let px = Vector2::new(o.x as f64, o.y as f64);
+                let Some(bearing) = camera.unproject(&px) else { continue };
+                let view = &mut views[v as usize];
+                track_obs[t].push((v, view.obs.len() as u32));
+                view.obs.push(Obs { track: t as u32, px, bearing, landmark: None });
+            }
+        }
+        let track_landmark = vec![None; tracks.tracks.len()];
+        Ok(Map { camera: camera.clone(), views, landmarks: Vec::new(), track_obs, track_landmark })
+    }
+
+    /// Observation index of `track` in view `v`, if seen there.
+    pub fn obs_in(&self, track: u32, v: u32) -> Option<u32> {
+        let list = &self.track_obs[track as usize];
+        list.binary_search_by_key(&v, |&(view, _)| view).ok().map(|i| list[i].1)
+    }
+
+    /// Reprojection error in pixels of world point `x` at observation `(v, o)`; `None` when the
+    /// view is unregistered or the point does not project.
+    pub fn error_px(&self, v: u32, o: u32, x: &Vector3<f64>) -> Option<f64> {
+        let view = &self.views[v as usize];
+        let pose = view.pose?;
+        self.camera.project(&pose.act(x)).map(|p| (p - view.obs[o as usize].px).norm())
+    }
+
+    /// Registered views.
+    pub fn registered(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.views.len()).filter(|&v| self.views[v].pose.is_some())
+    }
+
+    /// Creates a landmark from observations `obs`, linking them.
+    pub fn add_landmark(&mut self, xyz: Vector3<f64>, obs: Vec<(u32, u32)>) {
+        let id = self.landmarks.len() as u32;
+        let track = self.views[obs[0].0 as usize].obs[obs[0].1 as usize].track;
+        for &(v, o) in &obs {
+            self.views[v as usize].obs[o as usize].landmark = Some(id);
+        }
+        self.track_landmark[track as usize] = Some(id);
+        self.landmarks.push(Landmark { xyz, obs, alive: true });
+    }
+
+    /// Triangulates `track` from all its registered observations, accepting it only when the
+    /// rays span `min_angle` and every observation reprojects within `max_error_px` in front
+    /// of its camera.
+    pub fn triangulate_track(&mut self, track: u32, opts: &MapperOptions) -> bool {
+        let obs: Vec<(u32, u32)> = self.track_obs[track as usize]
+            .iter()
+            .copied()
+            .filter(|&(v, _)| self.views[v as usize].pose.is_some())
+            .collect();
+        if obs.len() < 2 {
+            return false;
+        }
+        let poses: Vec<Se3> =
+            obs.iter().map(|&(v, _)| self.views[v as usize].pose.expect("registered")).collect();
+        let bearings: Vec<Vector3<f64>> =
+            obs.iter().map(|&(v, o)| self.views[v as usize].obs[o as usize].bearing).collect();
+        let Ok(x) = triangulate_multiview(&poses, &bearings) else { return false };
+        let angle = poses.iter().skip(1).map(|p| triangulation_angle(&poses[0], p, &x)).fold(0.0, f64::max);
+        if angle < opts.min_triangulation_angle_deg.to_radians() {
+            return false;
+        }
+        if obs.iter().any(|&(v, o)| self.error_px(v, o, &x).is_none_or(|e| e > opts.max_error_px)) {
+            return false;
+        }
+        self.add_landmark(x, obs);
+        true
+    }
+
+    /// Links the observations of view `v` whose track already has a live landmark that they
+    /// see within `max_error_px`; returns how many were linked.
+    pub fn extend_landmarks(&mut self, v: u32, max_error_px: f64) -> usize {
+        let mut linked = 0;
+        for o in 0..self.views[v as usize].obs.len() as u32 {
+            let track = self.views[v as usize].obs[o as usize].track;
+            let Some(l) = self.track_landmark[track as usize] else { continue };
+            let lm = &self.landmarks[l as usize];
+            if !lm.alive || self.views[v as usize].obs[o as usize].landmark.is_some() {
+                continue;
+            }
+            if self.error_px(v, o, &lm.xyz).is_some_and(|e| e <= max_error_px) {
+                self.views[v as usize].obs[o as usize].landmark = Some(l);
+                self.landmarks[l as usize].obs.push((v, o));
+                linked += 1;
+            }
+        }
+        linked
+    }
+
+    /// Unlinks observations reprojecting worse than `max_error_px` (or not at all) and kills
+    /// landmarks left with fewer than two observations or a triangulation angle below the
+    /// minimum; returns the number of observations removed.
+    pub fn filter_outliers(&mut self, max_error_px: f64, min_angle_rad: f64) -> usize {
+        let mut removed = 0;
+        for l in 0..self.landmarks.len() {
+            if !self.landmarks[l].alive {
+                continue;
+            }
+            let x = self.landmarks[l].xyz;
+            let (keep, drop): (Vec<ObsRef>, Vec<ObsRef>) = self.landmarks[l]
+                .obs
+                .iter()
+                .partition(|&&(v, o)| self.error_px(v, o, &x).is_some_and(|e| e <= max_error_px));
+            let poses: Vec<Se3> = keep.iter().filter_map(|&(v, _)| self.views[v as usize].pose).collect();
+            let angle =
+                poses.iter().skip(1).map(|p| triangulation_angle(&poses[0], p, &x)).fold(0.0, f64::max);
+            let dead = keep.len() < 2 || angle < min_angle_rad;
+            let unlink = if dead { self.landmarks[l].obs.clone() } else { drop };
+            removed += unlink.len();
+            for (v, o) in unlink {
+                self.views[v as usize].obs[o as usize].landmark = None;
+            }
+            if dead {
+                self.landmarks[l].alive = false;
+                self.landmarks[l].obs.clear();
+            } else {
+                self.landmarks[l].obs = keep;
+            }
+        }
+        removed
+    }
+
+    /// The scene: every keyframe as a frame named `NNNNNN.png` by its frame index, live
+    /// landmarks as points (grey), keypoints from the observations.
+    pub fn to_scene(&self) -> Scene {
+        let mut new_id = vec![None; self.landmarks.len()];
+        let mut points = Vec::new();
+        for (l, lm) in self.landmarks.iter().enumerate().filter(|(_, l)| l.alive && l.obs.len() >= 2) {
+            new_id[l] = Some(points.len() as u32);
+            points.push(Point3D {
+                xyz: lm.xyz,
+                colour: [128, 128, 128],
+                track: lm.obs.iter().map(|&(v, o)| TrackElement { frame: v, keypoint: o }).collect(),
+            });
+        }
+        let frames = self
+            .views
+            .iter()
+            .map(|view| Frame {
+                name: format!("{:06}.png", view.frame),
+                index: view.frame,
+                camera: 0,
+                cam_from_world: view.pose.unwrap_or_else(Se3::identity),
+                registered: view.pose.is_some(),
+                keypoints: view
+                    .obs
+                    .iter()
+                    .map(|o| Keypoint { xy: o.px, point: o.landmark.and_then(|l| new_id[l as usize]) })
+                    .collect(),
+            })
+            .collect();
+        Scene { cameras: vec![self.camera.clone()], frames, points }
+    }
+}
