@@ -1,14 +1,17 @@
 //! KLT feature tracking front end: pyramidal Lucas–Kanade with forward–backward checking,
-//! Shi–Tomasi corners replenished per grid cell, keyframes, and the `tracks.bin` format.
+//! Shi–Tomasi corners replenished per grid cell, keyframes whose matches are filtered by a
+//! fundamental matrix (RANSAC), and the `tracks.bin` format.
 //!
 //! Coordinates are pixels with pixel `(0, 0)`'s centre at `(0.0, 0.0)`; times are seconds.
 //! Parallel parts use rayon; run inside a one-thread `rayon::ThreadPool` to stay single-threaded.
 
+mod epipolar;
 mod keyframe;
 mod lk;
 mod tracker;
 mod tracks;
 
+pub use epipolar::{epipolar_inliers, MIN_MATCHES};
 pub use keyframe::KeyframePolicy;
 pub use lk::{track_points, track_points_fb, LkParams, LkParamsError};
 pub use tracker::{FrameStats, TrackError, Tracker, TrackerConfig};

@@ -6,12 +6,15 @@
 //! displacement of the tracks alive since the last keyframe reaches `keyframe_displacement`
 //! pixels, or when fewer than `keyframe_survival` of the last keyframe's tracks survive; at each
 //! keyframe new Shi–Tomasi corners are detected, limited per grid cell so that cells that lost
-//! their tracks are refilled first and coverage stays even.
+//! their tracks are refilled first and coverage stays even. Before that, tracks whose motion
+//! since the previous keyframe disagrees with the fundamental matrix of the majority (RANSAC,
+//! Sampson distance above `epipolar_threshold`) are ended.
 
 use markerless_image::{
     shi_tomasi_candidates, Corner, GoodFeaturesParams, GrayF32Image, Pyramid, SpacingGrid,
 };
 
+use crate::epipolar::epipolar_inliers;
 use crate::keyframe::KeyframePolicy;
 use crate::lk::{track_points_fb, LkParams, LkParamsError};
 use crate::tracks::{Observation, Track, Tracks};
@@ -29,6 +32,12 @@ pub struct TrackerConfig {
     pub keyframes: KeyframePolicy,
     /// Replenishment grid, cells across and down; default 8 × 6.
     pub grid: (usize, usize),
+    /// At each keyframe, tracks whose motion since the previous keyframe is farther than this
+    /// from one fundamental matrix (Sampson distance, pixels) are ended; `None` keeps all.
+    /// Default 1 px.
+    pub epipolar_threshold: Option<f32>,
+    /// Seed of the fundamental-matrix RANSAC (combined with the frame index).
+    pub seed: u64,
 }
 
 impl Default for TrackerConfig {
@@ -39,6 +48,8 @@ impl Default for TrackerConfig {
             fb_threshold: 1.0,
             keyframes: KeyframePolicy::default(),
             grid: (8, 6),
+            epipolar_threshold: Some(1.0),
+            seed: 0,
         }
     }
 }
@@ -107,6 +118,9 @@ pub struct FrameStats {
     pub lost: usize,
     /// Tracks started on this frame.
     pub started: usize,
+    /// Tracks ended on this keyframe by the fundamental-matrix check (their observations since
+    /// the previous keyframe are removed).
+    pub rejected: usize,
     /// Whether this frame is a keyframe.
     pub keyframe: bool,
 }
@@ -141,6 +155,13 @@ impl Tracker {
             )));
         }
         config.keyframes.validate().map_err(TrackError::Config)?;
+        if let Some(t) = config.epipolar_threshold {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(TrackError::Config(format!(
+                    "epipolar_threshold must be finite and > 0 pixels, got {t}"
+                )));
+            }
+        }
         if config.grid.0 == 0 || config.grid.1 == 0 {
             return Err(TrackError::Config(format!(
                 "grid must have at least 1x1 cells, got {:?}",
@@ -210,8 +231,9 @@ impl Tracker {
             .collect();
         let keyframe =
             previous.is_none() || self.config.keyframes.is_keyframe(&displacements, self.at_last_keyframe);
-        let mut started = 0;
+        let (mut started, mut rejected) = (0, 0);
         if keyframe {
+            rejected = self.reject_epipolar_outliers(img.size(), frame);
             self.out.keyframes.push(frame as u32);
             started = self.replenish(img, frame);
             for l in &mut self.live {
@@ -220,7 +242,7 @@ impl Tracker {
             self.at_last_keyframe = self.live.len();
         }
         self.previous = Some(pyramid);
-        Ok(FrameStats { frame, tracked, lost, started, keyframe })
+        Ok(FrameStats { frame, tracked, lost, started, rejected, keyframe })
     }
 
     fn check_frame(&self, img: &GrayF32Image, t: f64, frame: usize) -> Result<(), TrackError> {
@@ -261,6 +283,35 @@ impl Tracker {
         }
         self.live = kept;
         (self.live.len(), before - self.live.len())
+    }
+
+    /// Ends the live tracks whose motion since the last keyframe disagrees with the fundamental
+    /// matrix of the majority, dropping their observations after that keyframe; returns how many.
+    fn reject_epipolar_outliers(&mut self, size: (usize, usize), frame: usize) -> usize {
+        let (Some(threshold), Some(&last_kf)) = (self.config.epipolar_threshold, self.out.keyframes.last())
+        else {
+            return 0;
+        };
+        let idx: Vec<usize> = (0..self.live.len()).filter(|&i| self.live[i].at_keyframe.is_some()).collect();
+        let x1: Vec<[f32; 2]> = idx.iter().filter_map(|&i| self.live[i].at_keyframe).collect();
+        let x2: Vec<[f32; 2]> = idx.iter().map(|&i| self.live[i].pos).collect();
+        let seed = self.config.seed ^ (frame as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let Some(keep) = epipolar_inliers(&x1, &x2, size, threshold, seed) else {
+            return 0;
+        };
+        let mut drop = vec![false; self.live.len()];
+        for (&i, &k) in idx.iter().zip(&keep) {
+            drop[i] = !k;
+        }
+        for (l, &d) in self.live.iter().zip(&drop) {
+            if d {
+                self.out.tracks[l.track].observations.retain(|o| o.frame <= last_kf);
+            }
+        }
+        let before = self.live.len();
+        let mut flags = drop.iter();
+        self.live.retain(|_| !flags.next().copied().unwrap_or(false));
+        before - self.live.len()
     }
 
     /// Starts new tracks at Shi–Tomasi corners, never within `min_distance` of another track:

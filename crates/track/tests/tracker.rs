@@ -30,6 +30,7 @@ fn pan_keeps_tracks_accurate_with_keyframes_every_five_pixels() {
     for i in 0..20 {
         let stats = tracker.push(&pan_frame(&tex, i, step), i as f64 / 30.0).unwrap();
         assert_eq!(stats.frame, i);
+        assert_eq!(stats.rejected, 0, "consistent motion passes the epipolar check");
     }
     let tracks = tracker.into_tracks();
     // Displacement per frame is 1.55 px: 5 px is first reached 4 frames after a keyframe.
@@ -166,4 +167,82 @@ fn one_frame_video_and_bad_configs() {
     let mut bad = small_config();
     bad.detector.quality_level = 0.0;
     assert!(matches!(Tracker::new(bad), Err(TrackError::Config(_))));
+}
+
+#[test]
+fn tracks_on_an_independently_moving_object_fail_the_epipolar_check() {
+    // The background pans by (1.5, 0.4) px per frame; a 100 × 100 px window shows another texture
+    // turning by 0.06 rad per frame about the window's centre. (Two translating planes would not
+    // do: one fundamental matrix with its epipole along the difference of the shifts fits both.)
+    let (bg, obj) = (Texture::new(12), Texture::new(13));
+    let inside = |x: f32, y: f32| (110.0..210.0).contains(&x) && (70.0..170.0).contains(&y);
+    let frame = |i: usize| {
+        let t = i as f32;
+        let (c, s) = ((0.06 * t).cos(), (0.06 * t).sin());
+        Image::from_fn(W, H, |x, y| {
+            let (xf, yf) = (x as f32, y as f32);
+            if inside(xf, yf) {
+                let (u, v) = (xf - 160.0, yf - 120.0);
+                obj.at(c * u + s * v, -s * u + c * v)
+            } else {
+                bg.at(xf - 1.5 * t, yf - 0.4 * t)
+            }
+        })
+    };
+    let mut config = small_config();
+    config.detector = GoodFeaturesParams {
+        max_corners: 800,
+        min_distance: 5.0,
+        quality_level: 0.001,
+        ..Default::default()
+    };
+    let mut tracker = Tracker::new(config).unwrap();
+    tracker.push(&frame(0), 0.0).unwrap();
+    // Object tracks: windows inside the turning square, at least 15 px from its centre (so
+    // they move ≥ 3.6 px by frame 4, which the 1-px epipolar threshold can see).
+    let deep = |p: [f32; 2]| {
+        let (u, v) = (p[0] - 160.0, p[1] - 120.0);
+        u.abs() < 36.0 && v.abs() < 36.0 && u.hypot(v) > 15.0
+    };
+    let object_ids: Vec<u64> = tracker.live_points().filter(|&(_, p)| deep(p)).map(|(id, _)| id).collect();
+    // Background tracks whose windows stay clear of the square and of the image border.
+    let clear = |p: [f32; 2]| {
+        let outside = p[0] < 85.0 || p[0] > 235.0 || p[1] < 45.0 || p[1] > 195.0;
+        outside && p[0] > 15.0 && p[0] < W as f32 - 30.0 && p[1] > 15.0 && p[1] < H as f32 - 20.0
+    };
+    let background_ids: Vec<u64> =
+        tracker.live_points().filter(|&(_, p)| clear(p)).map(|(id, _)| id).collect();
+    let background = background_ids.len();
+    let mut stats = tracker.push(&frame(1), 0.1).unwrap();
+    for i in 2..5 {
+        stats = tracker.push(&frame(i), i as f64 / 10.0).unwrap();
+    }
+    assert!(stats.keyframe, "median displacement reaches 5 px at frame 4");
+    let alive: std::collections::HashSet<u64> = tracker.live_points().map(|(id, _)| id).collect();
+    let object_alive = object_ids.iter().filter(|id| alive.contains(id)).count();
+    eprintln!(
+        "epipolar: {} rejected; {object_alive} of {} object tracks and {background} background tracks before",
+        stats.rejected,
+        object_ids.len()
+    );
+    assert!(object_ids.len() >= 10 && background >= 100, "{} {background}", object_ids.len());
+    let background_alive = background_ids.iter().filter(|id| alive.contains(id)).count();
+    eprintln!("epipolar: {object_alive} object and {background_alive} clear background tracks alive after");
+    // The check only sees motion across epipolar lines: object tracks whose turning motion runs
+    // along them (here about a fifth) pass it.
+    assert!(
+        object_alive * 10 <= object_ids.len() * 3,
+        "{object_alive} of {} object tracks survived",
+        object_ids.len()
+    );
+    assert!(
+        background_alive * 100 >= background * 98,
+        "{background_alive} of {background} background tracks survived"
+    );
+    // Rejected tracks keep only their observations up to the previous keyframe (frame 0).
+    let tracks = tracker.tracks();
+    for id in object_ids.iter().filter(|id| !alive.contains(id)) {
+        let t = &tracks.tracks[*id as usize];
+        assert!(t.observations.iter().all(|o| o.frame == 0), "track {id}: {:?}", t.observations);
+    }
 }
