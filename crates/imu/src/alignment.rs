@@ -13,8 +13,9 @@
 //! with residuals weighted by the IMU noise and the visual pose noise, whose inverse Hessian gives
 //! the scale's standard deviation.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Rotation3, SMatrix, Vector3};
+use nalgebra::{Matrix3, Matrix3xX, Rotation3, SMatrix, Vector3};
 
+use crate::normal::NormalEquations;
 use crate::preintegration::gyro_bias_from_rotations;
 use crate::time_offset::rotation_angle;
 use crate::{ImuLog, Preintegrated, TimedPose};
@@ -306,18 +307,18 @@ fn columns(col: usize, c: &[Vector3<f64>]) -> Term {
 }
 
 /// Adds one weighted 3-row block `w·(A·x − b)` to the normal equations `H·x = g`.
-fn accumulate(h: &mut DMatrix<f64>, g: &mut DVector<f64>, terms: &[Term], b: &Vector3<f64>, weight: f64) {
+fn accumulate(h: &mut NormalEquations, terms: &[Term], b: &Vector3<f64>, weight: f64) {
     let w2 = weight * weight;
     for (ca, ma) in terms {
         let gt = ma.transpose() * b * w2;
         for k in 0..ma.ncols() {
-            g[ca + k] += gt[k];
+            h.add_rhs(ca + k, gt[k]);
         }
         for (cb, mb) in terms {
             let hb = ma.transpose() * mb * w2;
             for r in 0..ma.ncols() {
                 for k in 0..mb.ncols() {
-                    h[(ca + r, cb + k)] += hb[(r, k)];
+                    h.add(ca + r, cb + k, hb[(r, k)]);
                 }
             }
         }
@@ -333,18 +334,16 @@ struct LinearSolution {
 
 /// Linear solve for velocities (3n), gravity (3) and scale (1), gravity's magnitude free.
 fn linear_alignment(pairs: &[Pair], n: usize) -> Result<LinearSolution, AlignError> {
-    let dim = 3 * n + 4;
     let (cg, cs) = (3 * n, 3 * n + 3);
-    let mut h = DMatrix::zeros(dim, dim);
-    let mut g = DVector::zeros(dim);
+    let mut h = NormalEquations::new(3 * n, 5, 4);
     for p in pairs {
         let (r, dt) = (p.r_bw_i, p.pre.dt);
         let pos = [block(3 * p.i, -r * dt), block(cg, -0.5 * r * dt * dt), columns(cs, &[r * p.dc])];
-        accumulate(&mut h, &mut g, &pos, &p.pre.delta_p, 1.0 / p.sigma_p_visual);
+        accumulate(&mut h, &pos, &p.pre.delta_p, 1.0 / p.sigma_p_visual);
         let vel = [block(3 * p.i, -r), block(3 * p.j, r), block(cg, -r * dt)];
-        accumulate(&mut h, &mut g, &vel, &p.pre.delta_v, 1.0 / p.sigma_v);
+        accumulate(&mut h, &vel, &p.pre.delta_v, 1.0 / p.sigma_v);
     }
-    let x = h.cholesky().map(|c| c.solve(&g)).ok_or_else(|| AlignError::Unobservable {
+    let x = h.solve().map(|s| s.x).ok_or_else(|| AlignError::Unobservable {
         reason: "the linear scale/gravity/velocity system is singular".to_owned(),
     })?;
     let gravity = Vector3::new(x[cg], x[cg + 1], x[cg + 2]);
@@ -378,13 +377,11 @@ fn refine_gravity(
     velocities: &mut [Vector3<f64>],
     log_scale: &mut f64,
 ) {
-    let dim = 3 * n + 3;
     let (cw, cs) = (3 * n, 3 * n + 2);
     for _ in 0..4 {
         let basis = tangent_basis(gravity_dir) * magnitude;
         let g0 = *gravity_dir * magnitude;
-        let mut h = DMatrix::zeros(dim, dim);
-        let mut g = DVector::zeros(dim);
+        let mut h = NormalEquations::new(3 * n, 5, 3);
         for p in pairs {
             let (r, dt) = (p.r_bw_i, p.pre.dt);
             let pos_w = -0.5 * r * basis * dt * dt;
@@ -394,21 +391,15 @@ fn refine_gravity(
                 columns(cw, &[pos_w.column(0).into(), pos_w.column(1).into()]),
                 columns(cs, &[r * p.dc]),
             ];
-            accumulate(
-                &mut h,
-                &mut g,
-                &pos,
-                &(p.pre.delta_p + 0.5 * r * g0 * dt * dt),
-                1.0 / p.sigma_p_visual,
-            );
+            accumulate(&mut h, &pos, &(p.pre.delta_p + 0.5 * r * g0 * dt * dt), 1.0 / p.sigma_p_visual);
             let vel = [
                 block(3 * p.i, -r),
                 block(3 * p.j, r),
                 columns(cw, &[vel_w.column(0).into(), vel_w.column(1).into()]),
             ];
-            accumulate(&mut h, &mut g, &vel, &(p.pre.delta_v + r * g0 * dt), 1.0 / p.sigma_v);
+            accumulate(&mut h, &vel, &(p.pre.delta_v + r * g0 * dt), 1.0 / p.sigma_v);
         }
-        let Some(x) = h.cholesky().map(|c| c.solve(&g)) else { return };
+        let Some(x) = h.solve().map(|s| s.x) else { return };
         let w = nalgebra::Vector2::new(x[cw], x[cw + 1]);
         *gravity_dir = (g0 + basis * w).normalize();
         if x[cs] > 0.0 {
@@ -443,7 +434,8 @@ fn refine_jointly(
     state: &mut State,
 ) -> f64 {
     let n = state.velocities.len();
-    let cp = 3 * n;
+    // Keyframe k's velocity at 6k, its position at 6k + 3; then the globals.
+    let (vel_of, pos_of) = (|k: usize| 6 * k, |k: usize| 6 * k + 3);
     let (cw, cs, cbg, cba) = (6 * n, 6 * n + 2, 6 * n + 3, 6 * n + 6);
     let dim = 6 * n + 9;
     let magnitude = config.gravity;
@@ -454,26 +446,25 @@ fn refine_jointly(
         let gvec = state.gravity_dir * magnitude;
         let s = state.log_scale.exp();
         let (bg, ba) = (state.bias_gyro, state.bias_accel);
-        let mut h = DMatrix::zeros(dim, dim);
-        let mut grad = DVector::zeros(dim);
+        let mut h = NormalEquations::new(6 * n, 11, 9);
         let mut chi2 = 0.0;
         let mut rows = 0usize;
         for p in pairs {
             let (r, dt) = (p.r_bw_i, p.pre.dt);
             // Rotation: Log(ΔR(bg)ᵀ·R_ij) ≈ r0 − dr_dbg·δbg.
             let res_r = (p.pre.delta_r_at(&bg).inverse() * p.r_ij).scaled_axis();
-            accumulate(&mut h, &mut grad, &[block(cbg, -p.pre.dr_dbg)], &-res_r, 1.0 / p.sigma_r);
+            accumulate(&mut h, &[block(cbg, -p.pre.dr_dbg)], &-res_r, 1.0 / p.sigma_r);
             let res_v =
                 r * (state.velocities[p.j] - state.velocities[p.i] - gvec * dt) - p.pre.delta_v_at(&bg, &ba);
             let gw_v = -r * basis * dt;
             let vel = [
-                block(3 * p.i, -r),
-                block(3 * p.j, r),
+                block(vel_of(p.i), -r),
+                block(vel_of(p.j), r),
                 block(cbg, -p.pre.dv_dbg),
                 block(cba, -p.pre.dv_dba),
                 columns(cw, &[gw_v.column(0).into(), gw_v.column(1).into()]),
             ];
-            accumulate(&mut h, &mut grad, &vel, &-res_v, 1.0 / p.sigma_v);
+            accumulate(&mut h, &vel, &-res_v, 1.0 / p.sigma_v);
             let res_p = r
                 * (state.positions[p.j]
                     - state.positions[p.i]
@@ -482,14 +473,14 @@ fn refine_jointly(
                 - p.pre.delta_p_at(&bg, &ba);
             let gw_p = -0.5 * r * basis * dt * dt;
             let pos = [
-                block(cp + 3 * p.i, -r),
-                block(cp + 3 * p.j, r),
-                block(3 * p.i, -r * dt),
+                block(pos_of(p.i), -r),
+                block(pos_of(p.j), r),
+                block(vel_of(p.i), -r * dt),
                 block(cbg, -p.pre.dp_dbg),
                 block(cba, -p.pre.dp_dba),
                 columns(cw, &[gw_p.column(0).into(), gw_p.column(1).into()]),
             ];
-            accumulate(&mut h, &mut grad, &pos, &-res_p, 1.0 / p.sigma_p);
+            accumulate(&mut h, &pos, &-res_p, 1.0 / p.sigma_p);
             chi2 += (res_r / p.sigma_r).norm_squared()
                 + (res_v / p.sigma_v).norm_squared()
                 + (res_p / p.sigma_p).norm_squared();
@@ -500,24 +491,22 @@ fn refine_jointly(
         // the scale towards zero, where scaled noise costs least).
         for (k, c) in centres.iter().enumerate() {
             let res = state.positions[k] / s - c;
-            let terms = [block(cp + 3 * k, Matrix3::identity() / s), columns(cs, &[-state.positions[k] / s])];
-            accumulate(&mut h, &mut grad, &terms, &-res, 1.0 / sigma_c_units);
+            let terms = [block(pos_of(k), Matrix3::identity() / s), columns(cs, &[-state.positions[k] / s])];
+            accumulate(&mut h, &terms, &-res, 1.0 / sigma_c_units);
             chi2 += (res / sigma_c_units).norm_squared();
             rows += 3;
         }
         // Bias priors around zero.
         let nz = &config.noise;
-        accumulate(&mut h, &mut grad, &[block(cbg, Matrix3::identity())], &-bg, 1.0 / nz.gyro_bias_prior);
-        accumulate(&mut h, &mut grad, &[block(cba, Matrix3::identity())], &-ba, 1.0 / nz.accel_bias_prior);
-        let Some(chol) = h.cholesky() else { break };
-        let dx = chol.solve(&grad);
-        let mut unit = DVector::zeros(dim);
-        unit[cs] = 1.0;
+        accumulate(&mut h, &[block(cbg, Matrix3::identity())], &-bg, 1.0 / nz.gyro_bias_prior);
+        accumulate(&mut h, &[block(cba, Matrix3::identity())], &-ba, 1.0 / nz.accel_bias_prior);
+        let Some(solution) = h.solve() else { break };
+        let dx = solution.x;
         let dof = rows.saturating_sub(dim).max(1) as f64;
-        variance = chol.solve(&unit)[cs] * (chi2 / dof).max(1.0);
+        variance = solution.global_covariance[(cs - 6 * n, cs - 6 * n)] * (chi2 / dof).max(1.0);
         for k in 0..n {
-            state.velocities[k] += Vector3::new(dx[3 * k], dx[3 * k + 1], dx[3 * k + 2]);
-            state.positions[k] += Vector3::new(dx[cp + 3 * k], dx[cp + 3 * k + 1], dx[cp + 3 * k + 2]);
+            state.velocities[k] += dx.fixed_rows::<3>(vel_of(k)).into_owned();
+            state.positions[k] += dx.fixed_rows::<3>(pos_of(k)).into_owned();
         }
         let w = nalgebra::Vector2::new(dx[cw], dx[cw + 1]);
         state.gravity_dir = (gvec + basis * w).normalize();

@@ -6,6 +6,7 @@ pub mod baseline;
 pub mod check;
 pub mod extrinsics;
 pub mod log;
+mod normal;
 pub mod preintegration;
 pub mod scale;
 pub mod time_offset;
