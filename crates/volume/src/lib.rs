@@ -7,6 +7,7 @@
 //! horizontal grid coordinates along two unit vectors orthogonal to it ([`GravityFrame`]).
 
 mod base;
+mod carve;
 mod error;
 mod frame;
 mod heightfield;
@@ -18,6 +19,7 @@ mod toe;
 mod volume;
 
 pub use base::{fit_ground_plane, BaseChoice, GroundPlane, PlaneFitParams};
+pub use carve::{carve_threshold_volume, threshold_mask, CarveParams};
 pub use error::VolumeError;
 pub use frame::GravityFrame;
 pub use heightfield::HeightField;

@@ -127,13 +127,21 @@ fn build_level(views: &Views, i: usize, level: u32) -> LevelView {
     }
 }
 
-/// Sum over the `(2r+1)²` window of each pixel; NaN where the window leaves the image or holds NaN.
-fn box_sum(src: &[f32], w: usize, h: usize, r: usize, tmp: &mut [f32], out: &mut [f32]) {
+/// Sum over the `(2r+1)²` window of each pixel by prefix sums (f64); NaN where the window
+/// leaves the image. `col` holds `(h + 1) · w` values of scratch.
+fn box_sum(src: &[f32], w: usize, h: usize, r: usize, col: &mut [f64], out: &mut [f32]) {
+    let mut pre = vec![0.0f64; w + 1];
+    col[..w].fill(0.0);
     for y in 0..h {
         let row = &src[y * w..(y + 1) * w];
-        let t = &mut tmp[y * w..(y + 1) * w];
         for x in 0..w {
-            t[x] = if x < r || x + r >= w { f32::NAN } else { row[x - r..=x + r].iter().sum() };
+            pre[x + 1] = pre[x] + row[x] as f64;
+        }
+        let (done, next) = col.split_at_mut((y + 1) * w);
+        let (prev, cur) = (&done[y * w..], &mut next[..w]);
+        for x in 0..w {
+            let hs = if x < r || x + r >= w { f64::NAN } else { pre[x + r + 1] - pre[x - r] };
+            cur[x] = prev[x] + hs;
         }
     }
     for y in 0..h {
@@ -142,10 +150,39 @@ fn box_sum(src: &[f32], w: usize, h: usize, r: usize, tmp: &mut [f32], out: &mut
             o.fill(f32::NAN);
             continue;
         }
-        o.copy_from_slice(&tmp[(y - r) * w..(y - r + 1) * w]);
-        for yy in y - r + 1..=y + r {
-            for (a, b) in o.iter_mut().zip(&tmp[yy * w..(yy + 1) * w]) {
-                *a += b;
+        let (hi, lo) = (&col[(y + r + 1) * w..(y + r + 2) * w], &col[(y - r) * w..(y - r + 1) * w]);
+        for x in 0..w {
+            o[x] = (hi[x] - lo[x]) as f32;
+        }
+    }
+}
+
+/// Camera-frame point to working-level pixel: an inlined fast path for undistorted pinholes.
+enum LevelProjection<'a> {
+    Pinhole { fx: f32, fy: f32, cx: f32, cy: f32 },
+    Generic { camera: &'a markerless_geom::Camera, factor: f64 },
+}
+
+impl LevelProjection<'_> {
+    fn new(camera: &markerless_geom::Camera, factor: f64) -> LevelProjection<'_> {
+        let undistorted = matches!(camera.model(), markerless_geom::CameraModel::Pinhole { distortion } if distortion.iter().all(|&k| k == 0.0));
+        if undistorted {
+            let ((fx, fy), (cx, cy)) = (camera.focal(), camera.principal_point());
+            let g = |v: f64| (v / factor) as f32;
+            LevelProjection::Pinhole { fx: g(fx), fy: g(fy), cx: g(cx), cy: g(cy) }
+        } else {
+            LevelProjection::Generic { camera, factor }
+        }
+    }
+
+    #[inline]
+    fn project(&self, x: &Vector3<f32>) -> Option<(f32, f32)> {
+        match *self {
+            LevelProjection::Pinhole { fx, fy, cx, cy } => {
+                (x.z > 1e-6).then(|| (fx * x.x / x.z + cx, fy * x.y / x.z + cy))
+            }
+            LevelProjection::Generic { camera, factor } => {
+                camera.project(&x.cast::<f64>()).map(|q| ((q.x / factor) as f32, (q.y / factor) as f32))
             }
         }
     }
@@ -169,7 +206,7 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
     };
     let win = ((2 * p.window + 1) * (2 * p.window + 1)) as f32;
     let refi = rv.gray.as_slice();
-    let mut tmp = vec![0.0f32; n];
+    let mut tmp = vec![0.0f64; n + w];
     let (mut s_r, mut s_rr) = (vec![0.0f32; n], vec![0.0f32; n]);
     box_sum(refi, w, h, p.window, &mut tmp, &mut s_r);
     let sq: Vec<f32> = refi.iter().map(|v| v * v).collect();
@@ -187,8 +224,10 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
         .collect();
     let planes = p.planes.max(3);
     let mut cost = vec![f32::NAN; planes * n];
-    let (mut warp, mut prod) = (vec![0.0f32; n], vec![0.0f32; n]);
-    let (mut s_w, mut s_ww, mut s_rw) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut warp, mut valid, mut prod) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut s_w, mut s_ww, mut s_rw, mut s_v) =
+        (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let proj = LevelProjection::new(&views.camera, f);
     let (mut agg, mut cnt) = (vec![0.0f32; n], vec![0u8; n]);
     let inv = |k: usize| 1.0 / dmax + (1.0 / dmin - 1.0 / dmax) * k as f64 / (planes - 1) as f64;
     for k in 0..planes {
@@ -197,15 +236,15 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
         cnt.fill(0);
         for ((b, a), &j) in geo.iter().zip(nbs) {
             let nb = &levels[j].gray;
-            for (px, wv) in warp.iter_mut().enumerate() {
+            for px in 0..n {
                 let x = b + a[px] * d;
-                *wv = match views.camera.project(&x.cast::<f64>()) {
-                    Some(q) if rv.rays[px] != Vector3::zeros() => {
-                        sample_bilinear(nb, (q.x / f) as f32, (q.y / f) as f32).unwrap_or(f32::NAN)
-                    }
-                    _ => f32::NAN,
+                let sample = match proj.project(&x) {
+                    Some((u, v)) if rv.rays[px] != Vector3::zeros() => sample_bilinear(nb, u, v),
+                    _ => None,
                 };
+                (warp[px], valid[px]) = sample.map_or((0.0, 0.0), |s| (s, 1.0));
             }
+            box_sum(&valid, w, h, p.window, &mut tmp, &mut s_v);
             box_sum(&warp, w, h, p.window, &mut tmp, &mut s_w);
             for (o, v) in prod.iter_mut().zip(&warp) {
                 *o = v * v;
@@ -218,7 +257,7 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
             for px in 0..n {
                 let mu_w = s_w[px] / win;
                 let sd_w = (s_ww[px] / win - mu_w * mu_w).max(0.0).sqrt();
-                if !(sd_w >= p.min_std && sd_r[px] >= p.min_std) {
+                if !(s_v[px] > win - 0.5 && sd_w >= p.min_std && sd_r[px] >= p.min_std) {
                     continue;
                 }
                 let z = (s_rw[px] / win - mu_r[px] * mu_w) / (sd_r[px] * sd_w);

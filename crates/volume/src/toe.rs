@@ -21,9 +21,10 @@ pub struct PileRegion {
     pub other_piles: usize,
 }
 
-/// 8-connected components of `cells`, each as a list of indices.
-fn components(field: &HeightField, cells: &[bool]) -> Vec<Vec<usize>> {
-    let (nx, ny) = (field.nx as isize, field.ny as isize);
+/// 8-connected components of the true cells of a row-major `nx`-wide grid, as index lists.
+pub(crate) fn components(nx: usize, cells: &[bool]) -> Vec<Vec<usize>> {
+    let ny = (cells.len() / nx.max(1)) as isize;
+    let nx = nx as isize;
     let mut label = vec![false; cells.len()];
     let mut out = Vec::new();
     for s in 0..cells.len() {
@@ -36,7 +37,7 @@ fn components(field: &HeightField, cells: &[bool]) -> Vec<Vec<usize>> {
         while q < comp.len() {
             let k = comp[q];
             q += 1;
-            let (i, j) = ((k % field.nx) as isize, (k / field.nx) as isize);
+            let (i, j) = (k as isize % nx, k as isize / nx);
             for dj in -1..=1 {
                 for di in -1..=1 {
                     let (x, y) = (i + di, j + dj);
@@ -54,6 +55,31 @@ fn components(field: &HeightField, cells: &[bool]) -> Vec<Vec<usize>> {
         out.push(comp);
     }
     out
+}
+
+/// One 8-neighbour dilation (`grow`) or erosion of `mask`; outside the grid counts as empty.
+fn step(field: &HeightField, mask: &[bool], grow: bool) -> Vec<bool> {
+    let (nx, ny) = (field.nx as isize, field.ny as isize);
+    (0..mask.len())
+        .map(|k| {
+            let (i, j) = ((k % field.nx) as isize, (k / field.nx) as isize);
+            let mut any = false;
+            let mut all = true;
+            for dj in -1..=1 {
+                for di in -1..=1 {
+                    let (x, y) = (i + di, j + dj);
+                    let v = x >= 0 && y >= 0 && x < nx && y < ny && mask[(y * nx + x) as usize];
+                    any |= v;
+                    all &= v;
+                }
+            }
+            if grow {
+                any
+            } else {
+                all
+            }
+        })
+        .collect()
 }
 
 /// Signed turns (1 = one full circle) the path `(a, b)` makes around `c`.
@@ -101,8 +127,8 @@ fn convex_hull(mut p: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
 /// Picks the pile: cells whose height above the base (`above`, NaN unseen) exceeds
 /// `threshold_m`, grouped into 8-connected components of at least `min_area_m2`; the component
 /// the camera path (`path`, horizontal `(a, b)` of the keyframe centres in walk order) winds
-/// around most is chosen (ties: the larger). Its footprint is grown by one cell and closed
-/// (enclosed unseen or low cells belong to the pile).
+/// around most is chosen (ties: the larger). Its footprint is morphologically closed, grown by
+/// one cell and filled (enclosed unseen or low cells belong to the pile).
 pub fn select_pile(
     field: &HeightField,
     above: &[f64],
@@ -113,7 +139,7 @@ pub fn select_pile(
     let cells: Vec<bool> = above.iter().map(|h| *h > threshold_m).collect();
     let area = field.cell_m * field.cell_m;
     let comps: Vec<Vec<usize>> =
-        components(field, &cells).into_iter().filter(|c| c.len() as f64 * area >= min_area_m2).collect();
+        components(field.nx, &cells).into_iter().filter(|c| c.len() as f64 * area >= min_area_m2).collect();
     let scored: Vec<(f64, usize)> = comps
         .iter()
         .map(|c| {
@@ -143,11 +169,14 @@ pub fn select_pile(
     for &k in &comps[best] {
         mask[k] = true;
     }
-    // Grow by one cell so the toe wedge below the threshold is included.
-    let grown: Vec<usize> =
-        (0..mask.len()).filter(|&k| !mask[k] && field.neighbours4(k).any(|q| mask[q])).collect();
-    for k in grown {
-        mask[k] = true;
+    // Morphological closing (bridges unseen gaps of up to 2·CLOSE cells in the footprint's
+    // outline), then one more cell of growth so the toe wedge below the threshold is included.
+    const CLOSE: usize = 3;
+    for _ in 0..CLOSE + 1 {
+        mask = step(field, &mask, true);
+    }
+    for _ in 0..CLOSE {
+        mask = step(field, &mask, false);
     }
     // Close: every cell not reachable from the grid border without crossing the mask is inside.
     let mut outside = vec![false; mask.len()];

@@ -1,9 +1,13 @@
-//! Volume of rendered piles with true poses against their exact mesh volumes.
+//! Volume of rendered piles with true poses against their exact mesh volumes, the published
+//! carve-threshold baseline alongside, and bad input (no pile, several piles, partial walk).
 
 mod common;
 
 use common::{scene, Pile, Walk};
-use markerless_volume::{estimate_volume, VolumeParams};
+use markerless_volume::{
+    carve_threshold_volume, estimate_volume, CarveParams, Views, VolumeError, VolumeEstimate, VolumeParams,
+    Warning,
+};
 
 fn params() -> VolumeParams {
     let mut p = VolumeParams::default();
@@ -11,24 +15,55 @@ fn params() -> VolumeParams {
     p
 }
 
-fn check(pile: Pile, walk_radius: f64, seed: u64) -> f64 {
-    let walk = Walk {
-        centre: pile.centre,
-        radius: walk_radius,
-        look_height: pile.height / 3.0,
-        frac: 1.0,
-        keyframes: 18,
-    };
-    let (views, truth) = scene(&[pile], &walk, seed);
+fn walk_around(pile: &Pile, radius: f64, frac: f64, keyframes: usize) -> Walk {
+    Walk { centre: pile.centre, radius, look_height: pile.height / 3.0, frac, keyframes }
+}
+
+/// Carve-threshold baseline with a tenth of the published voxel count (speed).
+fn carve(views: &Views, est: &VolumeEstimate) -> f64 {
+    let f = &est.field;
+    let h = 0.5 * f.cell_m;
+    let bounds = [
+        f.origin[0] - h,
+        f.origin[0] + f.nx as f64 * f.cell_m - h,
+        f.origin[1] - h,
+        f.origin[1] + f.ny as f64 * f.cell_m - h,
+    ];
+    let p = CarveParams { voxels: 300_000, ..CarveParams::default() };
+    carve_threshold_volume(views, &est.frame, &est.plane, bounds, 1.5 * est.max_height_m, &p).unwrap()
+}
+
+fn check(pile: Pile, walk_radius: f64, keyframes: usize, seed: u64) {
+    let t0 = std::time::Instant::now();
+    let (views, truth) = scene(&[pile], &walk_around(&pile, walk_radius, 1.0, keyframes), seed);
+    let t1 = std::time::Instant::now();
     let est = estimate_volume(&views, &params()).unwrap();
+    let t2 = std::time::Instant::now();
+    let carved = carve(&views, &est);
     let err = (est.volume_m3 - truth[0]) / truth[0];
+    let carve_err = (carved - truth[0]) / truth[0];
     eprintln!(
-        "seed {seed}: volume {:.3} m³ (ci {:.3}..{:.3}) truth {:.3} m³ error {:+.2}% seen {:.2} dense {} warnings {:?}",
-        est.volume_m3, est.ci95_m3[0], est.ci95_m3[1], truth[0], err * 100.0, est.seen_fraction, est.dense.len(), est.warnings
+        "seed {seed}: volume {:.3} m³ (95% {:.3}..{:.3}) truth {:.3} m³ error {:+.2}% | carve-threshold {:.3} m³ error {:+.1}% | \
+         seen {:.2}, {} dense points, render {:.1}s, estimate {:.1}s, warnings {:?}",
+        est.volume_m3,
+        est.ci95_m3[0],
+        est.ci95_m3[1],
+        truth[0],
+        err * 100.0,
+        carved,
+        carve_err * 100.0,
+        est.seen_fraction,
+        est.dense.len(),
+        (t1 - t0).as_secs_f64(),
+        (t2 - t1).as_secs_f64(),
+        est.warnings
     );
     assert!(err.abs() < 0.03, "volume error {:.2}%", err * 100.0);
     assert!(est.ci95_m3[0] < truth[0] && truth[0] < est.ci95_m3[1], "truth outside the interval");
-    err
+    // A low pile's broad top is seen only at grazing angles from eye height, so an unseen-area
+    // warning is legitimate; nothing else should be flagged.
+    assert!(est.warnings.iter().all(|w| matches!(w, Warning::LargeUnseenArea { .. })), "{:?}", est.warnings);
+    assert!(err.abs() < carve_err.abs(), "the baseline should not beat the height field");
 }
 
 #[test]
@@ -42,6 +77,104 @@ fn round_pile_within_3_percent() {
             lobes: [(0.0, 0.0), (0.0, 0.0)],
         },
         7.5,
+        18,
         1,
     );
+}
+
+#[test]
+fn elongated_lobed_pile_within_3_percent() {
+    check(
+        Pile {
+            centre: [1.0, -2.0],
+            height: 1.0,
+            radii: [3.2, 2.0],
+            yaw: 0.5,
+            lobes: [(0.08, 0.3), (0.05, 1.0)],
+        },
+        8.5,
+        18,
+        2,
+    );
+}
+
+#[test]
+fn small_pile_within_3_percent() {
+    check(
+        Pile {
+            centre: [-3.0, 4.0],
+            height: 0.8,
+            radii: [2.0, 1.7],
+            yaw: -0.3,
+            lobes: [(0.0, 0.0), (0.06, 2.0)],
+        },
+        6.5,
+        18,
+        3,
+    );
+}
+
+#[test]
+fn picks_the_circled_pile_among_two() {
+    let a = Pile {
+        centre: [0.0, 0.0],
+        height: 1.0,
+        radii: [2.0, 2.0],
+        yaw: 0.0,
+        lobes: [(0.0, 0.0), (0.0, 0.0)],
+    };
+    let b = Pile {
+        centre: [11.0, 1.0],
+        height: 1.5,
+        radii: [2.5, 2.5],
+        yaw: 0.0,
+        lobes: [(0.0, 0.0), (0.0, 0.0)],
+    };
+    let (views, truth) = scene(&[a, b], &walk_around(&a, 6.5, 1.0, 16), 4);
+    let est = estimate_volume(&views, &params()).unwrap();
+    let err = (est.volume_m3 - truth[0]) / truth[0];
+    eprintln!(
+        "two piles: {:.3} m³ vs circled {:.3} m³ (other {:.3}), error {:+.2}%",
+        est.volume_m3,
+        truth[0],
+        truth[1],
+        err * 100.0
+    );
+    assert!(err.abs() < 0.03, "volume error {:.2}%", err * 100.0);
+}
+
+#[test]
+fn flat_ground_reports_no_pile() {
+    let flat = Pile {
+        centre: [0.0, 0.0],
+        height: 0.0,
+        radii: [1.0, 1.0],
+        yaw: 0.0,
+        lobes: [(0.0, 0.0), (0.0, 0.0)],
+    };
+    let (views, _) = scene(&[], &walk_around(&flat, 6.0, 1.0, 8), 5);
+    match estimate_volume(&views, &params()) {
+        Err(VolumeError::NoPile(msg)) => eprintln!("flat ground: {msg}"),
+        other => panic!("expected NoPile, got {:?}", other.map(|e| e.volume_m3)),
+    }
+}
+
+#[test]
+fn half_walk_is_flagged() {
+    let pile = Pile {
+        centre: [0.0, 0.0],
+        height: 1.0,
+        radii: [2.0, 2.0],
+        yaw: 0.0,
+        lobes: [(0.0, 0.0), (0.0, 0.0)],
+    };
+    let (views, _) = scene(&[pile], &walk_around(&pile, 6.5, 0.5, 9), 6);
+    let est = estimate_volume(&views, &params()).unwrap();
+    let turns = est.warnings.iter().find_map(|w| match w {
+        Warning::PartialWalk { winding } => Some(*winding),
+        _ => None,
+    });
+    eprintln!("half walk: warnings {:?}", est.warnings);
+    let turns = turns.expect("a partial-walk warning");
+    assert!((turns - 0.5).abs() < 0.1, "{turns}");
 }

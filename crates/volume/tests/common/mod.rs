@@ -10,7 +10,8 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-/// A pile: h = height · (1 − s²)^0.8 with s the elliptic, lobed normalised radius.
+/// A pile: h = height · (1 − s²) with s the elliptic, lobed normalised radius (toe slope
+/// 2·height/radius, near the angle of repose for the test piles).
 #[derive(Clone, Copy, Debug)]
 pub struct Pile {
     pub centre: [f64; 2],
@@ -34,7 +35,7 @@ impl Pile {
         if s2 >= 1.0 {
             0.0
         } else {
-            self.height * (1.0 - s2).powf(0.8)
+            self.height * (1.0 - s2)
         }
     }
 
