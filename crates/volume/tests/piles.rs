@@ -5,8 +5,8 @@ mod common;
 
 use common::{scene, Pile, Walk};
 use markerless_volume::{
-    carve_threshold_volume, estimate_volume, CarveParams, Views, VolumeError, VolumeEstimate, VolumeParams,
-    Warning,
+    carve_threshold_volume, estimate_volume, write_points_ply, write_report_html, write_surface_ply,
+    CarveParams, Views, VolumeError, VolumeEstimate, VolumeParams, VolumeReport, Warning,
 };
 
 fn params() -> VolumeParams {
@@ -31,6 +31,45 @@ fn carve(views: &Views, est: &VolumeEstimate) -> f64 {
     ];
     let p = CarveParams { voxels: 300_000, ..CarveParams::default() };
     carve_threshold_volume(views, &est.frame, &est.plane, bounds, 1.5 * est.max_height_m, &p).unwrap()
+}
+
+/// Writes report.json fields, report.html and the PLY files, and checks them against `est`.
+fn check_outputs(views: &Views, est: &VolumeEstimate) {
+    let dir = tempfile::tempdir().unwrap();
+    let report = VolumeReport::from(est);
+    let json = serde_json::to_string(&report).unwrap();
+    let back: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(back["volume_m3"].as_f64().unwrap(), est.volume_m3);
+    assert_eq!(back["volume_ci95_m3"][1].as_f64().unwrap(), est.ci95_m3[1]);
+    let html_path = dir.path().join("report.html");
+    write_report_html(&html_path, views, est, &[("Scale".into(), "true poses".into())]).unwrap();
+    let html = std::fs::read_to_string(&html_path).unwrap();
+    for needle in [
+        "<svg id=\"top\"",
+        "<svg id=\"section\"",
+        "<canvas id=\"pts\"",
+        "data:image/png;base64,",
+        "true poses",
+    ] {
+        assert!(html.contains(needle), "report.html lacks {needle}");
+    }
+    let offline = html.replace("http://www.w3.org/2000/svg", "");
+    assert!(
+        !offline.contains("http://") && !offline.contains("https://"),
+        "report.html must not use the network"
+    );
+    let pts = dir.path().join("points.ply");
+    write_points_ply(&pts, &est.dense).unwrap();
+    let bytes = std::fs::read(&pts).unwrap();
+    let header = format!("element vertex {}\n", est.dense.len());
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    assert!(String::from_utf8_lossy(&bytes[..end]).contains(&header));
+    assert_eq!(bytes.len() - end, est.dense.len() * 15, "x, y, z floats and RGB bytes per point");
+    let surf = dir.path().join("surface.ply");
+    write_surface_ply(&surf, est).unwrap();
+    let text = String::from_utf8_lossy(&std::fs::read(&surf).unwrap()).to_string();
+    let cells = (0..est.surface.len()).filter(|&k| est.region.mask[k] && est.surface[k].is_finite()).count();
+    assert!(text.contains(&format!("element vertex {cells}\n")), "one surface vertex per footprint cell");
 }
 
 fn check(pile: Pile, walk_radius: f64, keyframes: usize, seed: u64) {
@@ -64,6 +103,9 @@ fn check(pile: Pile, walk_radius: f64, keyframes: usize, seed: u64) {
     // warning is legitimate; nothing else should be flagged.
     assert!(est.warnings.iter().all(|w| matches!(w, Warning::LargeUnseenArea { .. })), "{:?}", est.warnings);
     assert!(err.abs() < carve_err.abs(), "the baseline should not beat the height field");
+    if seed == 1 {
+        check_outputs(&views, &est);
+    }
 }
 
 #[test]
