@@ -252,3 +252,19 @@ fn relative_pose_refinement_reaches_the_maximum_likelihood() {
     let d = spherical_sampson(&e, &s.b1[0], &off).abs();
     assert!(d > 0.3e-6 && d < 1.01e-6, "{d}");
 }
+
+#[test]
+fn five_point_terminates_on_random_outlier_samples() {
+    // Uncorrelated bearing pairs (as RANSAC draws from outliers): every returned E must still
+    // satisfy the five epipolar constraints and be finite.
+    let mut r = rng(38);
+    for _ in 0..2000 {
+        let b1: Vec<_> = (0..5).map(|_| gauss3(&mut r).normalize()).collect();
+        let b2: Vec<_> = (0..5).map(|_| gauss3(&mut r).normalize()).collect();
+        for e in essential_5point(&b1, &b2).unwrap_or_default() {
+            assert!(e.iter().all(|v| v.is_finite()));
+            let worst = b1.iter().zip(&b2).map(|(p, q)| q.dot(&(e * p)).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-6, "epipolar residual {worst}");
+        }
+    }
+}

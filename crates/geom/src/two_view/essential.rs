@@ -148,7 +148,12 @@ pub fn essential_5point(b1: &[Vector3<f64>], b2: &[Vector3<f64>]) -> Result<Vec<
         action[(row, col)] = 1.0;
     }
     let mut out = Vec::new();
-    for lambda in action.complex_eigenvalues().iter() {
+    if !action.iter().all(|v| v.is_finite()) {
+        return Ok(out);
+    }
+    // Bounded Schur iterations: a badly conditioned (outlier) sample must not stall the solver.
+    let Some(schur) = nalgebra::Schur::try_new(action, 4.0 * f64::EPSILON, 400) else { return Ok(out) };
+    for lambda in schur.complex_eigenvalues().iter() {
         if lambda.im.abs() > 1e-8 * (1.0 + lambda.re.abs()) {
             continue;
         }
