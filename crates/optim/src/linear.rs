@@ -86,8 +86,13 @@ impl SparsePattern {
     }
 }
 
+/// Dense systems up to this size use the in-crate Cholesky (faer's setup costs more there).
+const SMALL_DENSE_DIM: usize = 96;
+
 /// A Cholesky factorisation of S, dense or sparse.
 pub(crate) enum Factor {
+    /// Row-major lower factor of a small system.
+    Small(Vec<f64>),
     Dense(faer::linalg::solvers::Llt<f64>),
     Sparse(SparseLlt<usize, f64>),
 }
@@ -96,22 +101,17 @@ impl Factor {
     /// Factorises S (block storage `s`) densely.
     pub(crate) fn dense(st: &Structure, s: &[f64]) -> Result<Self, String> {
         let n = st.reduced_dim();
-        let mut m = Mat::<f64>::zeros(n, n);
-        for c in 0..st.num_cameras() {
-            let rn = st.cam_offset[c + 1] - st.cam_offset[c];
-            for k in st.s_row_start[c]..st.s_row_start[c + 1] {
-                let c2 = st.s_col[k];
-                let cn = st.cam_offset[c2 + 1] - st.cam_offset[c2];
-                for i in 0..rn {
-                    for j in 0..cn {
-                        let v = s[st.s_val[k] + i * cn + j];
-                        let (gi, gj) = (st.cam_offset[c] + i, st.cam_offset[c2] + j);
-                        m[(gi, gj)] = v;
-                        m[(gj, gi)] = v;
-                    }
-                }
-            }
+        if n <= SMALL_DENSE_DIM {
+            let mut m = vec![0.0; n * n];
+            scatter_dense(st, s, |i, j, v| m[i * n + j] = v);
+            return if small_cholesky(&mut m, n) {
+                Ok(Factor::Small(m))
+            } else {
+                Err("dense Cholesky of the camera system: not positive definite".into())
+            };
         }
+        let mut m = Mat::<f64>::zeros(n, n);
+        scatter_dense(st, s, |i, j, v| m[(i, j)] = v);
         m.llt(Side::Lower)
             .map(Factor::Dense)
             .map_err(|e| format!("dense Cholesky of the camera system: {e:?}"))
@@ -131,13 +131,37 @@ impl Factor {
     /// Solves S x = b in place.
     pub(crate) fn solve(&self, b: &mut [f64]) {
         let n = b.len();
+        if let Factor::Small(l) = self {
+            small_solve(l, n, b);
+            return;
+        }
         let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
         match self {
             Factor::Dense(f) => f.solve_in_place(rhs.as_mut()),
             Factor::Sparse(f) => f.solve_in_place(rhs.as_mut()),
+            Factor::Small(_) => unreachable!("handled above"),
         }
         for (i, v) in b.iter_mut().enumerate() {
             *v = rhs[(i, 0)];
+        }
+    }
+}
+
+/// Calls `set(i, j, v)` for every entry of the symmetric S (both triangles).
+fn scatter_dense(st: &Structure, s: &[f64], mut set: impl FnMut(usize, usize, f64)) {
+    for c in 0..st.num_cameras() {
+        let rn = st.cam_offset[c + 1] - st.cam_offset[c];
+        for k in st.s_row_start[c]..st.s_row_start[c + 1] {
+            let c2 = st.s_col[k];
+            let cn = st.cam_offset[c2 + 1] - st.cam_offset[c2];
+            for i in 0..rn {
+                for j in 0..cn {
+                    let v = s[st.s_val[k] + i * cn + j];
+                    let (gi, gj) = (st.cam_offset[c] + i, st.cam_offset[c2] + j);
+                    set(gi, gj, v);
+                    set(gj, gi, v);
+                }
+            }
         }
     }
 }

@@ -205,9 +205,15 @@ fn behind(problem: &Problem, st: &Structure) -> Vec<BlockId> {
 /// Minimises the problem in place with Levenberg–Marquardt and returns the summary.
 pub fn solve(problem: &mut Problem, options: &SolverOptions) -> Result<Summary, OptimError> {
     validate(options)?;
+    // A problem that fits one work item has nothing to split: solve it on this thread alone.
+    let small = problem.residuals.len() <= crate::structure::RESIDUAL_CHUNK;
+    let threads = if small { 1 } else { options.num_threads };
+    // The calling thread joins the pool (one spawn fewer) unless it already is a pool worker.
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.num_threads)
+        .num_threads(threads)
+        .use_current_thread()
         .build()
+        .or_else(|_| rayon::ThreadPoolBuilder::new().num_threads(threads).build())
         .map_err(|e| OptimError::InvalidOption { name: "num_threads", message: e.to_string() })?;
     let threads = pool.current_num_threads();
     pool.install(|| Minimizer::run(problem, options, threads))
