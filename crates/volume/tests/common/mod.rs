@@ -110,19 +110,30 @@ pub fn camera() -> (Camera, Pinhole) {
 
 /// Renders the scene along the walk; returns the views (true poses, sparse points sampled on
 /// the true surface with 5 mm noise, scale σ 0.3 %) and each pile's exact volume.
+#[allow(dead_code)]
 pub fn scene(piles: &[Pile], walk: &Walk, seed: u64) -> (Views, Vec<f64>) {
+    let gravel = |i: usize| Material::Gravel { stone_size: 0.3, seed: seed as u32 + 11 * i as u32 };
+    scene_with(piles, walk, seed, Material::Ground { seed: seed as u32 }, gravel)
+}
+
+/// [`scene`] with the given ground material and pile materials (by pile index).
+#[allow(dead_code)]
+pub fn scene_with(
+    piles: &[Pile],
+    walk: &Walk,
+    seed: u64,
+    ground: Material,
+    pile_material: impl Fn(usize) -> Material,
+) -> (Views, Vec<f64>) {
     let (cam, pin) = camera();
     let mut objects = vec![Object {
         mesh: Mesh::ground_grid(walk.centre[0] as f32, walk.centre[1] as f32, 40.0, 0.0, 20),
-        material: Material::Ground { seed: seed as u32 },
+        material: ground,
     }];
     let mut truth = Vec::new();
     for (i, p) in piles.iter().enumerate() {
         let (mesh, v) = pile_mesh(p, 0.05);
-        objects.push(Object {
-            mesh,
-            material: Material::Gravel { stone_size: 0.3, seed: seed as u32 + 11 * i as u32 },
-        });
+        objects.push(Object { mesh, material: pile_material(i) });
         truth.push(v);
     }
     let sc = Scene { objects, lighting: Lighting::default() };
