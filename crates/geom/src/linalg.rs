@@ -58,19 +58,23 @@ pub(crate) fn null_space<const R: usize, const K: usize>(
     }))
 }
 
-/// The `K` eigenvectors of the symmetric `9 × 9` matrix `ata` with the smallest eigenvalues, and
-/// those eigenvalues divided by the largest (ascending).
-pub(crate) fn smallest_eigenvectors<const K: usize>(
-    ata: &SMatrix<f64, 9, 9>,
-) -> ([SVector<f64, 9>; K], [f64; K]) {
+/// Unit least-squares null vector of an `m × 9` system (`m ≥ 8`): exact elimination for eight
+/// rows, otherwise the smallest eigenvector of `AᵀA`; `None` when the null space has dimension
+/// above one (degenerate data).
+pub(crate) fn null_vector(rows: &[[f64; 9]]) -> Option<SVector<f64, 9>> {
+    if let Ok(exact) = <[[f64; 9]; 8]>::try_from(rows) {
+        return null_space::<8, 1>(exact).map(|[v]| v);
+    }
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    for row in rows {
+        let r = SVector::<f64, 9>::from_column_slice(row);
+        ata.syger(1.0, &r, &r, 1.0);
+    }
     let eig = ata.symmetric_eigen();
     let mut order: [usize; 9] = std::array::from_fn(|i| i);
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
     let top = eig.eigenvalues[order[8]].abs().max(f64::MIN_POSITIVE);
-    (
-        std::array::from_fn(|k| eig.eigenvectors.column(order[k]).into_owned()),
-        std::array::from_fn(|k| eig.eigenvalues[order[k]] / top),
-    )
+    (eig.eigenvalues[order[1]] / top > 1e-12).then(|| eig.eigenvectors.column(order[0]).into_owned())
 }
 
 /// A 9-vector read row-major into a 3×3 matrix.

@@ -3,7 +3,7 @@
 
 use crate::error::{check_finite, check_pairs};
 use crate::lie::Se3;
-use crate::linalg::{mat3_from_row_major, null_space, smallest_eigenvectors};
+use crate::linalg::{mat3_from_row_major, null_space, null_vector};
 use crate::triangulate::ray_depths;
 use crate::GeomError;
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, UnitQuaternion, Vector3};
@@ -191,20 +191,18 @@ pub fn essential_8point(b1: &[Vector3<f64>], b2: &[Vector3<f64>]) -> Result<Matr
     const METHOD: &str = "essential_8point";
     check_pairs(METHOD, b1.len(), b2.len(), 8)?;
     check_finite(METHOD, b1.iter().chain(b2))?;
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
-    for (p, q) in b1.iter().zip(b2) {
-        let (p, q) = (p.normalize(), q.normalize());
-        let row = SVector::<f64, 9>::from_fn(|k, _| q[k / 3] * p[k % 3]);
-        ata += row * row.transpose();
-    }
-    let ([e], _) = smallest_eigenvectors::<1>(&ata);
-    let (_, ratios) = smallest_eigenvectors::<2>(&ata);
-    if ratios[1] <= 1e-12 {
-        return Err(GeomError::Degenerate {
-            method: METHOD,
-            reason: "E is not unique (too few independent bearings)",
-        });
-    }
+    let rows: Vec<[f64; 9]> = b1
+        .iter()
+        .zip(b2)
+        .map(|(p, q)| {
+            let (p, q) = (p.normalize(), q.normalize());
+            std::array::from_fn(|k| q[k / 3] * p[k % 3])
+        })
+        .collect();
+    let e = null_vector(&rows).ok_or(GeomError::Degenerate {
+        method: METHOD,
+        reason: "E is not unique (too few independent bearings)",
+    })?;
     let svd = mat3_from_row_major(&e).svd(true, true);
     let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
         return Err(GeomError::Degenerate { method: METHOD, reason: "SVD failed" });

@@ -1,9 +1,9 @@
 //! Fundamental matrix from pixel correspondences: normalized 8-point and 7-point.
 
 use crate::error::{check_finite, check_pairs};
-use crate::linalg::{hartley_normalize, mat3_from_row_major, null_space, smallest_eigenvectors};
+use crate::linalg::{hartley_normalize, mat3_from_row_major, null_space, null_vector};
 use crate::GeomError;
-use nalgebra::{Matrix3, SMatrix, Vector2};
+use nalgebra::{Matrix3, Vector2};
 
 /// Epipolar constraint row: coefficients of `F` (row-major) in `x2ᵀ F x1`.
 fn epipolar_row(x1: &Vector2<f64>, x2: &Vector2<f64>) -> [f64; 9] {
@@ -46,19 +46,11 @@ pub fn fundamental_8point(x1: &[Vector2<f64>], x2: &[Vector2<f64>]) -> Result<Ma
     check_pairs(METHOD, x1.len(), x2.len(), 8)?;
     check_finite(METHOD, x1.iter().chain(x2))?;
     let ((t1, n1), (t2, n2)) = normalize_pair(METHOD, x1, x2)?;
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
-    for (p, q) in n1.iter().zip(&n2) {
-        let row = SMatrix::<f64, 9, 1>::from(epipolar_row(p, q));
-        ata += row * row.transpose();
-    }
-    let ([f], _) = smallest_eigenvectors::<1>(&ata);
-    let (_, ratios) = smallest_eigenvectors::<2>(&ata);
-    if ratios[1] <= 1e-12 {
-        return Err(GeomError::Degenerate {
-            method: METHOD,
-            reason: "F is not unique (planar or repeated points)",
-        });
-    }
+    let rows: Vec<[f64; 9]> = n1.iter().zip(&n2).map(|(p, q)| epipolar_row(p, q)).collect();
+    let f = null_vector(&rows).ok_or(GeomError::Degenerate {
+        method: METHOD,
+        reason: "F is not unique (planar or repeated points)",
+    })?;
     Ok(denormalize(&enforce_rank2(&mat3_from_row_major(&f)), &t1, &t2))
 }
 

@@ -1,9 +1,9 @@
 //! Homography `x2 ~ H x1` by the normalized direct linear transform.
 
 use crate::error::{check_finite, check_pairs};
-use crate::linalg::{hartley_normalize, mat3_from_row_major, null_space, smallest_eigenvectors};
+use crate::linalg::{hartley_normalize, mat3_from_row_major, null_vector};
 use crate::GeomError;
-use nalgebra::{Matrix3, SVector, Vector2};
+use nalgebra::{Matrix3, Vector2};
 
 /// The two DLT rows of one correspondence (coefficients of `H` row-major).
 fn dlt_rows(p: &Vector2<f64>, q: &Vector2<f64>) -> [[f64; 9]; 2] {
@@ -40,32 +40,12 @@ pub fn homography_dlt(x1: &[Vector2<f64>], x2: &[Vector2<f64>]) -> Result<Matrix
     let collinear = GeomError::Degenerate { method: METHOD, reason: "three of four points are collinear" };
     let (t1, n1) = hartley_normalize(x1).ok_or(collinear.clone())?;
     let (t2, n2) = hartley_normalize(x2).ok_or(collinear.clone())?;
-    let h = if x1.len() == 4 {
-        if has_collinear_triple(&n1) || has_collinear_triple(&n2) {
-            return Err(collinear);
-        }
-        let mut rows = [[0.0; 9]; 8];
-        for i in 0..4 {
-            let [r0, r1] = dlt_rows(&n1[i], &n2[i]);
-            rows[2 * i] = r0;
-            rows[2 * i + 1] = r1;
-        }
-        let [h] = null_space::<8, 1>(rows).ok_or(collinear)?;
-        h
-    } else {
-        let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
-        for (p, q) in n1.iter().zip(&n2) {
-            for row in dlt_rows(p, q) {
-                let r = SVector::<f64, 9>::from(row);
-                ata += r * r.transpose();
-            }
-        }
-        let (_, ratios) = smallest_eigenvectors::<2>(&ata);
-        if ratios[1] <= 1e-12 {
-            return Err(GeomError::Degenerate { method: METHOD, reason: "points are collinear or repeated" });
-        }
-        smallest_eigenvectors::<1>(&ata).0[0]
-    };
+    if x1.len() == 4 && (has_collinear_triple(&n1) || has_collinear_triple(&n2)) {
+        return Err(collinear);
+    }
+    let rows: Vec<[f64; 9]> = n1.iter().zip(&n2).flat_map(|(p, q)| dlt_rows(p, q)).collect();
+    let h = null_vector(&rows)
+        .ok_or(GeomError::Degenerate { method: METHOD, reason: "points are collinear or repeated" })?;
     let h = t2.try_inverse().ok_or(GeomError::Degenerate { method: METHOD, reason: "normalization" })?
         * mat3_from_row_major(&h)
         * t1;
