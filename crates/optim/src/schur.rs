@@ -398,3 +398,58 @@ impl Reduced {
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::residuals::{BalReprojection, Prior};
+    use crate::structure::Structure;
+    use crate::{eval, Loss, Problem};
+
+    /// The assembled gradient Jᵀr (after the robust correction, with a constant component
+    /// and a constant block) equals central differences of the total cost ½Σρ(‖r‖²).
+    #[test]
+    fn gradient_matches_finite_differences_of_cost() {
+        let mut p = Problem::new();
+        let c0 = p.add_camera_block(&[0.01, -0.02, 0.03, 0.1, -0.1, -5.0, 500.0, -0.05, 0.01]).unwrap();
+        let c1 = p.add_camera_block(&[0.2, 0.1, -0.05, -0.4, 0.2, -6.0, 520.0, 0.02, 0.0]).unwrap();
+        let pts: Vec<_> = [[0.3, 0.2, 0.5], [-0.4, 0.1, -0.2], [0.1, -0.3, 0.3]]
+            .iter()
+            .map(|x| p.add_point_block(x).unwrap())
+            .collect();
+        let obs = [[30.0, 25.0], [-40.0, 9.0], [10.0, -30.0], [-20.0, 40.0], [5.0, 5.0], [60.0, -2.0]];
+        for (k, o) in obs.iter().enumerate() {
+            let cam = if k % 2 == 0 { c0 } else { c1 };
+            p.add_residual(BalReprojection::new(*o).unwrap(), &[cam, pts[k / 2]], Loss::Cauchy(3.0)).unwrap();
+        }
+        p.add_residual(Prior::new(&[0.0, 0.0, 0.0], &[0.5, 0.5, 0.5]).unwrap(), &[pts[0]], Loss::Huber(0.1))
+            .unwrap();
+        p.set_constant_components(c1, &[6]).unwrap();
+        p.set_constant(pts[2], true).unwrap();
+        let st = Structure::new(&p).unwrap();
+        let mut res = vec![0.0; *st.res_offset.last().unwrap()];
+        let mut jac = vec![0.0; *st.jac_offset.last().unwrap()];
+        eval::linearize(&p, &st, &p.values, &mut res, &mut jac).unwrap();
+        let mut normal = Normal::default();
+        normal.build(&st, &jac, &res);
+        let blocks = st.cam_block.iter().chain(&st.point_block);
+        let grads = normal.gc.iter().chain(&normal.gp);
+        let vars: Vec<(usize, usize)> =
+            blocks.flat_map(|&b| (0..p.blocks[b].size).map(move |i| (b, i))).collect();
+        for ((b, i), g) in vars.iter().zip(grads) {
+            let idx = p.blocks[*b].offset + i;
+            let h = 1e-6 * p.values[idx].abs().max(1.0);
+            let mut plus = p.values.clone();
+            plus[idx] += h;
+            let mut minus = p.values.clone();
+            minus[idx] -= h;
+            let fd = (eval::cost(&p, &plus).unwrap() - eval::cost(&p, &minus).unwrap()) / (2.0 * h);
+            let fixed = p.blocks[*b].fixed.get(*i).copied().unwrap_or(false);
+            let expected = if fixed { 0.0 } else { fd };
+            assert!(
+                (g - expected).abs() <= 1e-5 * expected.abs().max(1.0),
+                "block {b} value {i}: {g} vs {expected}"
+            );
+        }
+    }
+}
