@@ -220,3 +220,23 @@ fn half_walk_is_flagged() {
     let turns = turns.expect("a partial-walk warning");
     assert!((turns - 0.5).abs() < 0.1, "{turns}");
 }
+
+/// Known failure, kept to measure progress: a broad 1.4 m pile (4.0 × 2.6 m radii) walked at
+/// 9.5 m is underestimated by about 22 %: its seen heights are biased low by 4–16 cm (growing
+/// with height) and a third of the footprint (the top) is unseen from eye height.
+#[test]
+#[ignore = "known failure: -22 % on a broad pile seen at grazing angles; run with --ignored"]
+fn broad_pile_seen_at_grazing_angles_within_3_percent() {
+    check(
+        Pile {
+            centre: [1.0, -2.0],
+            height: 1.4,
+            radii: [4.0, 2.6],
+            yaw: 0.5,
+            lobes: [(0.08, 0.3), (0.05, 1.0)],
+        },
+        9.5,
+        18,
+        2,
+    );
+}
