@@ -87,10 +87,12 @@ def accuracy(folders):
 def report(speed_file, accuracy_file, machine):
     rows = [json.loads(line) for line in Path(speed_file).read_text().splitlines() if line.strip()]
     best = {}
-    for r in rows:  # fastest repetition of each (side, size, threads), by CPU time
+    for r in rows:  # fastest repetition of each (side, size, threads), wall and CPU separately
         key = (r["impl"].split("-")[0], r["width"], r["height"], r["threads"])
-        if key not in best or r["cpu_ms_per_frame"] < best[key]["cpu_ms_per_frame"]:
-            best[key] = r
+        if key not in best:
+            best[key] = dict(r)
+        for field in ("ms_per_frame", "cpu_ms_per_frame", "gftt_ms_per_frame"):
+            best[key][field] = min(best[key][field], r[field])
     out = ["# KLT front end: markerless vs OpenCV", "",
            "Produced by `bench/track/run.sh` (do not edit by hand). Machine: " + machine + ".", "",
            "Workload per frame pair, identical on both sides: Shi-Tomasi corners on the first frame (1100 max, "
@@ -101,7 +103,7 @@ def report(speed_file, accuracy_file, machine):
            "only accepts images in calcOpticalFlowPyrLK, so it builds pyramids inside each call, while ours "
            "builds each frame's pyramid once. Ours is built with `-C target-cpu=native`. "
            "`cpu ms` is process CPU time per frame (robust when other jobs share the machine), `wall ms` "
-           "elapsed time; fastest of the repetitions by CPU time.", "",
+           "elapsed time; each the fastest of the repetitions.", "",
            "| size | threads | ours wall ms | OpenCV wall ms | ours cpu ms | OpenCV cpu ms | ratio (cpu, ours/OpenCV) "
            "| ratio (wall) | corners | tracked ours / OpenCV |",
            "|---|---|---|---|---|---|---|---|---|---|"]

@@ -27,11 +27,15 @@ pub struct LkParams {
     /// Points whose template's mean minimum structure-tensor eigenvalue per window pixel,
     /// (intensity/pixel)², is below this are lost (texture-less); default 1e-3.
     pub min_eigen: f32,
+    /// Points whose final window differs from the template by more than this mean absolute
+    /// intensity, after removing the mean difference (so uniform brightness changes pass), are
+    /// lost (occlusion, wrong match); default 15 (of 0–255). `f32::INFINITY` disables the check.
+    pub max_residual: f32,
 }
 
 impl Default for LkParams {
     fn default() -> Self {
-        Self { window: 21, levels: 4, max_iterations: 30, epsilon: 0.01, min_eigen: 1e-3 }
+        Self { window: 21, levels: 4, max_iterations: 30, epsilon: 0.01, min_eigen: 1e-3, max_residual: 15.0 }
     }
 }
 
@@ -49,13 +53,15 @@ pub enum LkParamsError {
         /// Iterations given.
         iterations: u32,
     },
-    /// `epsilon` and `min_eigen` must be finite and non-negative.
-    #[error("LK epsilon ({epsilon}) and min_eigen ({min_eigen}) must be finite and >= 0")]
+    /// `epsilon` and `min_eigen` must be finite and non-negative, `max_residual` non-negative.
+    #[error("LK epsilon ({epsilon}) and min_eigen ({min_eigen}) must be finite and >= 0, max_residual ({max_residual}) >= 0")]
     Thresholds {
         /// Convergence threshold given.
         epsilon: f32,
         /// Eigenvalue threshold given.
         min_eigen: f32,
+        /// Residual threshold given.
+        max_residual: f32,
     },
 }
 
@@ -69,8 +75,12 @@ impl LkParams {
             return Err(LkParamsError::Counts { levels: self.levels, iterations: self.max_iterations });
         }
         let ok = |v: f32| v.is_finite() && v >= 0.0;
-        if !ok(self.epsilon) || !ok(self.min_eigen) {
-            return Err(LkParamsError::Thresholds { epsilon: self.epsilon, min_eigen: self.min_eigen });
+        if !ok(self.epsilon) || !ok(self.min_eigen) || self.max_residual.is_nan() || self.max_residual < 0.0 {
+            return Err(LkParamsError::Thresholds {
+                epsilon: self.epsilon,
+                min_eigen: self.min_eigen,
+                max_residual: self.max_residual,
+            });
         }
         Ok(())
     }
@@ -216,6 +226,17 @@ impl Scratch {
         Some((sx.iter().flatten().sum(), sy.iter().flatten().sum()))
     }
 
+    /// Mean of `|e − ē|` over the window, `e = cur − tpl`, `ē` its mean (intensity units).
+    fn centred_mean_abs_residual(&self) -> f32 {
+        let (n, st) = (self.n, self.stride);
+        let rows =
+            || self.cur.chunks_exact(st).zip(self.tpl.chunks_exact(st)).map(|(c, t)| (&c[..n], &t[..n]));
+        let count = (n * n) as f32;
+        let mean = rows().map(|(c, t)| c.iter().zip(t).map(|(c, t)| c - t).sum::<f32>()).sum::<f32>() / count;
+        rows().map(|(c, t)| c.iter().zip(t).map(|(c, t)| (c - t - mean).abs()).sum::<f32>()).sum::<f32>()
+            / count
+    }
+
     /// `(Σ gx·e, Σ gy·e)` with `e = cur − tpl` (padding contributes nothing: its gradients are 0).
     fn sampled_steepest_descent(&self) -> (f32, f32) {
         let (bx, by, _) = lane_sums3(&self.cur, &self.tpl, &self.gx, &self.gy, |c, t, gx, gy| {
@@ -295,7 +316,17 @@ fn track_point(
         && q[1] - half >= 0.0
         && q[0] + half < (w0 - 1) as f32
         && q[1] + half < (h0 - 1) as f32;
-    inside.then_some(q)
+    if !inside {
+        return None;
+    }
+    if params.max_residual.is_finite() {
+        // The level-0 template is still in the scratch buffers.
+        sample_grid(next.level(0), (q[0] - half, q[1] - half), (n, n), &mut s.cur, s.stride);
+        if s.centred_mean_abs_residual() > params.max_residual {
+            return None;
+        }
+    }
+    Some(q)
 }
 
 /// Tracks `points` (level-0 pixels of `prev`) into `next`; `guesses` (same length) seed the

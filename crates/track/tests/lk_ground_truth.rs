@@ -130,3 +130,32 @@ fn forward_backward_check_rejects_occluded_points() {
     );
     assert!(clear_good * 100 >= clear * 95, "{clear_good} of {clear}");
 }
+
+#[test]
+fn residual_check_passes_brightness_changes_and_rejects_changed_content() {
+    let tex = Texture::new(31);
+    let motion = Affine::translation(1.6, -0.9);
+    let a = render(&tex, W, H, &Affine::translation(0.0, 0.0));
+    let brighter = render(&tex, W, H, &motion).map(|v| v + 20.0);
+    let other = render(&Texture::new(32), W, H, &motion);
+    let pts: Vec<[f32; 2]> = (0..40).map(|i| [40.0 + 6.0 * i as f32, 60.0 + 3.0 * i as f32]).collect();
+    let params = LkParams::default();
+    let pa = Pyramid::build(&a, 4).unwrap();
+    let found = track_points(&pa, &Pyramid::build(&brighter, 4).unwrap(), &pts, None, &params);
+    // Plain LK has no brightness term, so a step biases it (here by 1-5 px on this smooth
+    // texture); the point is that the residual check, which removes the mean difference, keeps
+    // these tracks.
+    let kept_brighter = found.iter().filter(|q| q.is_some()).count();
+    assert!(kept_brighter >= 36, "{kept_brighter} of 40 kept through a +20 brightness step");
+    let changed = track_points(&pa, &Pyramid::build(&other, 4).unwrap(), &pts, None, &params);
+    let kept = changed.iter().filter(|q| q.is_some()).count();
+    let unchecked = LkParams { max_residual: f32::INFINITY, ..params };
+    let kept_unchecked = track_points(&pa, &Pyramid::build(&other, 4).unwrap(), &pts, None, &unchecked)
+        .iter()
+        .filter(|q| q.is_some())
+        .count();
+    eprintln!("residual check: {kept} of 40 kept on changed content ({kept_unchecked} without the check)");
+    // Two smooth random textures differ by only ~20 grey levels on average, so some windows
+    // fall under the 15-level threshold; the check still removes most wrong matches.
+    assert!(kept <= 15 && kept_unchecked >= 2 * kept, "{kept} kept, {kept_unchecked} without the check");
+}
