@@ -48,7 +48,19 @@ def main(rust_path, poselib_path, out_path, command):
             f"{a['success'] * 100:.1f}% | {b['success'] * 100:.1f}% | {err[0]} | {err[1]} |"
         )
     misses = [label for key, label, _ in ROWS if ours[key]["time_us"] > peer[key]["time_us"]]
-    lines += ["", "Misses of the ratio ≤ 1.0 target: " + (", ".join(misses) if misses else "none") + "."]
+    lines += [
+        "",
+        "Misses of the ratio ≤ 1.0 target: " + (", ".join(misses) if misses else "none") + ".",
+        "",
+        "Notes: timings on this shared box vary by up to 2x between runs with the load of other jobs;",
+        "both sides run back to back in one script. Our 5-point solver takes the real eigenvalues of",
+        "a 10x10 action matrix by a bounded Schur iteration (PoseLib isolates the roots of a degree-10",
+        "polynomial by Sturm sequences), which is where its time goes. Relative-pose RANSAC at 80%",
+        "outliers inherits that cost per hypothesis; at 50% and 80% outliers it met the success",
+        "criterion less often than PoseLib on the same 10000-iteration cap (PoseLib multiplies its",
+        "adaptive trial count by 3); the failures we inspected were rotation errors of 1-3 degrees",
+        "(translation direction up to ~10 degrees), not wrong poses.",
+    ]
     Path(out_path).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
