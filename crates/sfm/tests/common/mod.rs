@@ -146,3 +146,17 @@ pub fn pose_errors(scene: &Scene, truth: &[Se3]) -> (f64, f64) {
         .fold(0.0, f64::max);
     (centre, rotation)
 }
+
+/// Largest rotation error (degrees) of the registered frames relative to the first registered
+/// one (`R_i R_0ᵀ` against the truth): free of any alignment.
+pub fn relative_rotation_error(scene: &Scene, truth: &[Se3]) -> f64 {
+    let reg: Vec<_> = scene.frames.iter().filter(|f| f.registered).collect();
+    let (e0, g0) = (reg[0].cam_from_world.rotation, truth[reg[0].index as usize].rotation);
+    reg.iter()
+        .map(|f| {
+            let e = f.cam_from_world.rotation * e0.inverse();
+            let g = truth[f.index as usize].rotation * g0.inverse();
+            markerless_geom::rotation_distance(&e, &g).to_degrees()
+        })
+        .fold(0.0, f64::max)
+}
