@@ -83,10 +83,9 @@ impl HeightField {
         })
     }
 
-    /// Heights with the unseen cells where `mask` is true filled smoothly from the seen cells
-    /// around them: a harmonic (membrane) fill first, then a thin-plate fill (least squared
-    /// curvature), which continues the slopes of the boundary
-    /// into the hole (a membrane would flatten an unseen pile top).
+    /// Heights with the unseen cells where `mask` is true filled by harmonic interpolation
+    /// (each such cell the mean of its 4-neighbours) from the seen cells around them; the fill
+    /// stays within the seen heights, so an unseen pile top is flattened (underestimated).
     pub fn filled(&self, mask: &[bool]) -> Vec<f64> {
         let mut h = self.height.clone();
         let holes: Vec<usize> = (0..h.len()).filter(|&k| mask[k] && h[k].is_nan()).collect();
@@ -114,93 +113,7 @@ impl HeightField {
                 break;
             }
         }
-        self.thin_plate(&mut h, &holes);
         h
-    }
-
-    /// Replaces the hole values of `h` by the minimiser of Σ (5-point Laplacian)² over every
-    /// cell whose stencil is known or a hole (conjugate gradients on the normal equations,
-    /// started from the current values).
-    fn thin_plate(&self, h: &mut [f64], holes: &[usize]) {
-        let mut unknown = vec![usize::MAX; h.len()];
-        for (i, &k) in holes.iter().enumerate() {
-            unknown[k] = i;
-        }
-        // Each residual: Laplacian at a cell = Σ coeff · value; holes as (index, coeff), known
-        // cells folded into a constant.
-        let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
-        let mut seen = vec![false; h.len()];
-        for &k in holes {
-            for c in std::iter::once(k).chain(self.neighbours4(k)) {
-                if seen[c] {
-                    continue;
-                }
-                seen[c] = true;
-                let stencil: Vec<(usize, f64)> =
-                    std::iter::once((c, -4.0)).chain(self.neighbours4(c).map(|q| (q, 1.0))).collect();
-                if stencil.len() < 5 || stencil.iter().any(|&(q, _)| !h[q].is_finite()) {
-                    continue;
-                }
-                let (mut terms, mut constant) = (Vec::new(), 0.0);
-                for (q, w) in stencil {
-                    if unknown[q] == usize::MAX {
-                        constant += w * h[q];
-                    } else {
-                        terms.push((unknown[q], w));
-                    }
-                }
-                rows.push((terms, -constant));
-            }
-        }
-        let apply = |x: &[f64], out: &mut [f64]| {
-            for (o, (terms, _)) in out.iter_mut().zip(&rows) {
-                *o = terms.iter().map(|&(i, w)| w * x[i]).sum();
-            }
-        };
-        let apply_t = |r: &[f64], out: &mut [f64]| {
-            out.fill(0.0);
-            for (ri, (terms, _)) in r.iter().zip(&rows) {
-                for &(i, w) in terms {
-                    out[i] += w * ri;
-                }
-            }
-        };
-        let mut x: Vec<f64> = holes.iter().map(|&k| h[k]).collect();
-        let mut ax = vec![0.0; rows.len()];
-        apply(&x, &mut ax);
-        let mut r: Vec<f64> = rows.iter().zip(&ax).map(|((_, b), a)| b - a).collect();
-        let mut s = vec![0.0; x.len()];
-        apply_t(&r, &mut s);
-        let mut p = s.clone();
-        let mut gamma: f64 = s.iter().map(|v| v * v).sum();
-        let tol = 1e-14 * (1.0 + gamma);
-        let mut q = vec![0.0; rows.len()];
-        for _ in 0..4 * x.len().max(50) {
-            if gamma <= tol {
-                break;
-            }
-            apply(&p, &mut q);
-            let qq: f64 = q.iter().map(|v| v * v).sum();
-            if qq <= 0.0 {
-                break;
-            }
-            let alpha = gamma / qq;
-            for (xi, pi) in x.iter_mut().zip(&p) {
-                *xi += alpha * pi;
-            }
-            for (ri, qi) in r.iter_mut().zip(&q) {
-                *ri -= alpha * qi;
-            }
-            apply_t(&r, &mut s);
-            let g: f64 = s.iter().map(|v| v * v).sum();
-            for (pi, si) in p.iter_mut().zip(&s) {
-                *pi = si + g / gamma * *pi;
-            }
-            gamma = g;
-        }
-        for (&k, v) in holes.iter().zip(x) {
-            h[k] = v;
-        }
     }
 }
 
@@ -234,20 +147,5 @@ mod tests {
         // A smooth fill of a linear function is exact.
         let [a, b] = f.centre(k);
         assert!((h[k] - (0.5 * a + 0.2 * b)).abs() < 0.03, "{} vs {}", h[k], 0.5 * a + 0.2 * b);
-    }
-
-    #[test]
-    fn biharmonic_fill_keeps_a_dome_top() {
-        // Paraboloid z = 2 − r², with the top (r < 0.5) unseen: a membrane would fill it flat
-        // at the rim height 1.75, the thin-plate fill recovers the apex.
-        let pts: Vec<[f64; 3]> = (0..60 * 60)
-            .map(|k| [(k % 60) as f64 * 0.05 - 1.475, (k / 60) as f64 * 0.05 - 1.475])
-            .filter(|p: &[f64; 2]| p[0].hypot(p[1]) >= 0.5)
-            .map(|p| [p[0], p[1], 2.0 - p[0] * p[0] - p[1] * p[1]])
-            .collect();
-        let f = HeightField::from_points(&pts, [-1.5, 1.5, -1.5, 1.5], 0.05, 1);
-        let h = f.filled(&vec![true; f.nx * f.ny]);
-        let top = h[f.index(0.0, 0.0).unwrap()];
-        assert!((top - 2.0).abs() < 0.03, "apex {top}");
     }
 }
