@@ -57,6 +57,6 @@ for img in graf_homography/graf1.png leuven_essential/leuvenA.jpg basketball_flo
 done
 "$PY" bench/track/bench_opencv.py accuracy "${pairs[@]}" > "$OUT/accuracy.jsonl"
 
-"$PY" bench/track/bench_opencv.py report "$OUT/speed.jsonl" "$OUT/accuracy.jsonl" "$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $CORES cores" \
+"$PY" bench/track/bench_opencv.py report "$OUT/speed.jsonl" "$OUT/accuracy.jsonl" "$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $CORES cores, load average $(cut -d' ' -f1-3 /proc/loadavg) when the report was written" \
   > bench/track/RESULTS.md
 cat bench/track/RESULTS.md
