@@ -1,8 +1,12 @@
-//! `markerless demo`: the main job on a built-in synthetic pile.
+//! `markerless demo`: the main job on a built-in synthetic pile, against its ground truth.
 
 use std::path::PathBuf;
 
+use serde::Serialize;
+
+use crate::commands::scale::{ImuArgs, Method};
 use crate::commands::simulate::{write_recording, Format};
+use crate::commands::volume::{measure, Args as VolumeArgs};
 use crate::output::Output;
 
 /// Arguments of `demo`.
@@ -11,28 +15,63 @@ pub struct Args {
     /// Seed of the synthetic pile.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Folder for the recording; a folder under the system's temporary directory by default.
+    /// Folder for the recording and the workspace; under the system's temporary directory by default.
     #[arg(long)]
     out: Option<PathBuf>,
 }
 
-/// Simulates the default pile and says what it wrote.
+/// What `demo` prints under `--json`.
+#[derive(Serialize)]
+struct Summary {
+    volume_m3: f64,
+    volume_ci95_m3: [f64; 2],
+    true_volume_m3: f64,
+    error_percent: f64,
+    true_time_offset_s: f64,
+    report: PathBuf,
+}
+
+/// Simulates the default pile, measures it from the video and IMU alone, and compares.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let dir = args
         .out
         .clone()
         .unwrap_or_else(|| std::env::temp_dir().join(format!("markerless-demo-{}", args.seed)));
+    let recording = dir.join("recording");
     let config = markerless_sim::Config { seed: args.seed, ..markerless_sim::Config::default() };
-    eprintln!("simulating a walk around a synthetic pile (seed {}) into {}", args.seed, dir.display());
-    let (summary, truth) = write_recording(&config, &dir, Format::Both, out)?;
+    eprintln!("simulating a walk around a synthetic pile (seed {}) into {}", args.seed, recording.display());
+    let (_, truth) = write_recording(&config, &recording, Format::Mp4, out)?;
+    eprintln!("measuring it from video.mp4 and imu.csv alone (the offset and scale are estimated)");
+    let workspace = dir.join("workspace");
+    let volume_args = VolumeArgs {
+        video: recording.join("video.mp4"),
+        camera: recording.join("camera.json"),
+        imu: Some(recording.join("imu.csv")),
+        frames: None,
+        imu_args: ImuArgs {
+            imu_to_camera: markerless_imu::ImuToCamera::Android,
+            scale_method: Method::VisualInertial,
+        },
+        base: Default::default(),
+        out: workspace.clone(),
+        seed: 0,
+    };
+    let report = measure(&volume_args, out)?;
+    let error_percent = 100.0 * (report.volume_m3() / truth.volume_m3 - 1.0);
+    let summary = Summary {
+        volume_m3: report.volume_m3(),
+        volume_ci95_m3: report.ci95_m3(),
+        true_volume_m3: truth.volume_m3,
+        error_percent,
+        true_time_offset_s: truth.time_offset_s,
+        report: workspace.join("report.html"),
+    };
+    let [lo, hi] = summary.volume_ci95_m3;
     let human = format!(
-        "wrote {} frames, the phone's IMU log and the ground truth to {}\n\
-         true pile volume: {:.3} m³; true IMU–video offset: {:.3} s\n\
-         (the measuring pipeline — track, reconstruct, scale, volume — runs on it as its stages land)",
-        summary.frames,
-        dir.display(),
-        truth.volume_m3,
-        truth.time_offset_s
+        "estimated volume {:.2} m³ (95%: {lo:.2} – {hi:.2} m³); true volume {:.2} m³; error {error_percent:+.1}%\nreport: {}",
+        summary.volume_m3,
+        summary.true_volume_m3,
+        summary.report.display()
     );
     out.emit(&summary, &human)
 }

@@ -2,9 +2,13 @@
 
 mod ba;
 mod demo;
+mod export;
 mod imu_check;
+mod reconstruct;
+mod scale;
 mod simulate;
 mod track;
+mod volume;
 
 use clap::Subcommand;
 
@@ -13,12 +17,20 @@ use crate::output::Output;
 /// The subcommands.
 #[derive(Subcommand)]
 pub enum Command {
+    /// Measure a pile: track, reconstruct, scale from the IMU, volume and report, from one walk.
+    Volume(volume::Args),
+    /// Metric scale, gravity and IMU–video offset of a reconstruction; writes DIR/metric/.
+    Scale(scale::Args),
     /// Bundle-adjust a BAL problem and report initial/final cost, iterations and time.
     Ba(ba::Args),
     /// Simulate the default synthetic pile and measure it, printing the estimate against the truth.
     Demo(demo::Args),
     /// Write a synthetic recording (video, frames, IMU log, camera, exact ground truth).
     Simulate(simulate::Args),
+    /// Export a workspace's sparse model as a COLMAP model or a PLY file.
+    Export(export::Args),
+    /// Track a video and build its sparse model (DIR/tracks.bin, DIR/sparse/).
+    Reconstruct(reconstruct::Args),
     /// Read an IMU log (markerless CSV, EuRoC, Sensor Logger) and check its rate, gaps and units.
     ImuCheck(imu_check::Args),
     /// Track features through a video (KLT, keyframes) and write DIR/tracks.bin.
@@ -28,9 +40,13 @@ pub enum Command {
 /// Runs one subcommand.
 pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
     match command {
+        Command::Volume(args) => volume::run(args, out),
+        Command::Scale(args) => scale::run(args, out),
         Command::Ba(args) => ba::run(args, out),
         Command::Demo(args) => demo::run(args, out),
         Command::Simulate(args) => simulate::run(args, out),
+        Command::Export(args) => export::run(args, out),
+        Command::Reconstruct(args) => reconstruct::run(args, out),
         Command::ImuCheck(args) => imu_check::run(args, out),
         Command::Track(args) => track::run(args, out),
     }

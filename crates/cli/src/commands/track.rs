@@ -1,11 +1,11 @@
 //! `markerless track`: KLT tracks and keyframes of a video, written to `DIR/tracks.bin`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
 use markerless_geom::Camera;
-use markerless_track::{Tracker, TrackerConfig};
+use markerless_track::{Tracker, TrackerConfig, Tracks};
 use markerless_video::OpenOptions;
 use serde::Serialize;
 
@@ -46,32 +46,46 @@ struct Summary {
     tracks_file: PathBuf,
 }
 
-/// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.
-pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let camera = Camera::from_json_file(&args.camera)?;
-    let options = OpenOptions { frames_csv: args.frames.clone(), ..OpenOptions::default() };
-    let mut source = markerless_video::open(&args.video, &options)?;
+/// Tracks of a whole video, with the number alive at the end and the tracking time (s).
+pub(crate) struct Tracked {
+    pub(crate) tracks: Tracks,
+    pub(crate) alive: usize,
+    pub(crate) seconds: f64,
+}
+
+/// Decodes `video` frame by frame (timestamps from `frames` when given) and tracks it; fails
+/// when the camera size differs from the video's or the video has no frames.
+pub(crate) fn track_video(
+    video: &Path,
+    camera_file: &Path,
+    frames: Option<PathBuf>,
+    max_corners: usize,
+    out: &Output,
+) -> anyhow::Result<Tracked> {
+    let camera = Camera::from_json_file(camera_file)?;
+    let options = OpenOptions { frames_csv: frames, ..OpenOptions::default() };
+    let mut source = markerless_video::open(video, &options)?;
     let info = source.info().clone();
     if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
         bail!(
             "{}: camera is {}x{} but {} is {}x{}; pass the camera.json calibrated for this video",
-            args.camera.display(),
+            camera_file.display(),
             camera.width(),
             camera.height(),
-            args.video.display(),
+            video.display(),
             info.width,
             info.height
         );
     }
     let mut config = TrackerConfig::default();
-    config.detector.max_corners = args.max_corners;
+    config.detector.max_corners = max_corners;
     let mut tracker = Tracker::new(config)?;
     let bar = out.progress(info.frame_count.unwrap_or(0) as u64, "tracking");
     let start = Instant::now();
     while let Some(frame) = source.next_frame()? {
         let stats = tracker
             .push(&frame.image.to_gray_f32(), frame.t)
-            .with_context(|| format!("{}: frame {}", args.video.display(), frame.index))?;
+            .with_context(|| format!("{}: frame {}", video.display(), frame.index))?;
         bar.inc(1);
         bar.set_message(format!("{} tracks", stats.tracked + stats.started));
     }
@@ -80,8 +94,15 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let alive = tracker.alive();
     let tracks = tracker.into_tracks();
     if tracks.timestamps.is_empty() {
-        bail!("{}: the video has no frames", args.video.display());
+        bail!("{}: the video has no frames", video.display());
     }
+    Ok(Tracked { tracks, alive, seconds })
+}
+
+/// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.
+pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let Tracked { tracks, alive, seconds } =
+        track_video(&args.video, &args.camera, args.frames.clone(), args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let tracks_file = args.out.join("tracks.bin");
     tracks.save(&tracks_file)?;

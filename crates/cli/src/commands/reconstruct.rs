@@ -1,0 +1,108 @@
+//! `markerless reconstruct`: tracking and incremental mapping of a video into `DIR/tracks.bin`
+//! and the sparse model `DIR/sparse/` (`scene.bin`, `summary.json`, COLMAP text files).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use markerless_geom::Camera;
+use markerless_sfm::{colmap, map_tracks, MapperOptions, RegistrationFailure, SceneSummary};
+use serde::Serialize;
+
+use super::track::{track_video, Tracked};
+use crate::output::Output;
+
+/// Arguments of `reconstruct`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The video: an MP4/MOV file or a folder of images (sorted by name).
+    #[arg(long)]
+    video: PathBuf,
+    /// Camera intrinsics (`camera.json`), held fixed.
+    #[arg(long)]
+    camera: PathBuf,
+    /// Frame timestamps (`frames.csv`, header `frame,t`) replacing the video's own.
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// Workspace folder; receives `tracks.bin` and `sparse/`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of live tracks aimed for.
+    #[arg(long, default_value_t = 1100)]
+    max_corners: usize,
+    /// Seed of the robust estimators.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// Wall time per stage, seconds.
+#[derive(Serialize)]
+struct Timings {
+    track: f64,
+    sfm: f64,
+}
+
+/// What `reconstruct` prints (`--json`).
+#[derive(Serialize)]
+struct Summary {
+    keyframes: usize,
+    registered_frames: usize,
+    points: usize,
+    mean_track_length: f64,
+    reprojection_rmse_px: f64,
+    failures: Vec<RegistrationFailure>,
+    timings_s: Timings,
+    sparse: PathBuf,
+}
+
+/// Tracks the video, maps the keyframes and writes the workspace.
+pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let camera = Camera::from_json_file(&args.camera)?;
+    let Tracked { tracks, seconds: track_seconds, .. } =
+        track_video(&args.video, &args.camera, args.frames.clone(), args.max_corners, out)?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    tracks.save(&args.out.join("tracks.bin"))?;
+
+    let bar = out.progress(0, "mapping keyframes");
+    let start = Instant::now();
+    let options = MapperOptions { seed: args.seed, ..MapperOptions::default() };
+    let mapped = map_tracks(&tracks, &camera, &options);
+    bar.finish_and_clear();
+    let (scene, report) = mapped.with_context(|| format!("{}: mapping failed", args.video.display()))?;
+    let sfm_seconds = start.elapsed().as_secs_f64();
+
+    let sparse = args.out.join("sparse");
+    std::fs::create_dir_all(&sparse).with_context(|| format!("creating {}", sparse.display()))?;
+    scene.save(&sparse.join("scene.bin"))?;
+    let summary_file = sparse.join("summary.json");
+    std::fs::write(&summary_file, serde_json::to_string_pretty(&SceneSummary::of(&scene))?)
+        .with_context(|| format!("writing {}", summary_file.display()))?;
+    colmap::export(&scene, &sparse, colmap::Format::Text)?;
+
+    let summary = Summary {
+        keyframes: report.keyframes,
+        registered_frames: report.registered,
+        points: report.points,
+        mean_track_length: report.mean_track_length,
+        reprojection_rmse_px: report.reprojection_rmse_px,
+        failures: report.failures,
+        timings_s: Timings { track: track_seconds, sfm: sfm_seconds },
+        sparse,
+    };
+    let mut human = format!(
+        "{}/{} keyframes registered, {} points (mean track length {:.1}), reprojection RMSE {:.3} px; \
+         tracking {:.1} s, mapping {:.1} s -> {}",
+        summary.registered_frames,
+        summary.keyframes,
+        summary.points,
+        summary.mean_track_length,
+        summary.reprojection_rmse_px,
+        track_seconds,
+        sfm_seconds,
+        summary.sparse.display()
+    );
+    for f in &summary.failures {
+        human.push_str(&format!("\n  frame {} not registered: {}", f.frame, f.reason));
+    }
+    out.emit(&summary, &human)
+}
