@@ -15,6 +15,8 @@
 
 use nalgebra::{Matrix3, Matrix3xX, Rotation3, SMatrix, Vector3};
 
+use markerless_geom::lie::hat;
+
 use crate::normal::NormalEquations;
 use crate::preintegration::gyro_bias_from_rotations;
 use crate::time_offset::rotation_angle;
@@ -55,7 +57,9 @@ pub struct AlignmentConfig {
     pub min_interval_s: f64,
     /// Standard deviation of a reconstructed camera centre, m.
     pub camera_position_sigma_m: f64,
-    /// Standard deviation of a reconstructed camera orientation, rad.
+    /// Standard deviation of a reconstructed camera orientation, rad: loose, since a video
+    /// reconstruction's orientation drifts by tenths of a degree around a walk while the IMU
+    /// pins it down better.
     pub camera_rotation_sigma_rad: f64,
 }
 
@@ -70,7 +74,7 @@ impl Default for AlignmentConfig {
             noise: ImuNoise::default(),
             min_interval_s: 0.1,
             camera_position_sigma_m: 0.005,
-            camera_rotation_sigma_rad: 1e-3,
+            camera_rotation_sigma_rad: 1e-2,
         }
     }
 }
@@ -139,7 +143,6 @@ struct Pair {
     r_ij: Rotation3<f64>,
     /// Camera centre displacement, reconstruction units.
     dc: Vector3<f64>,
-    sigma_r: f64,
     sigma_v: f64,
     /// Of the preintegrated position alone (the joint refinement's positions are unknowns).
     sigma_p: f64,
@@ -182,8 +185,6 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
                     r_bw_i: r_wb[a].inverse().into_inner(),
                     r_ij: r_wb[a].inverse() * r_wb[a + 1],
                     dc: centres[a + 1] - centres[a],
-                    sigma_r: (n.gyro_density.powi(2) * dt + 2.0 * config.camera_rotation_sigma_rad.powi(2))
-                        .sqrt(),
                     sigma_v: n.accel_density * dt.sqrt(),
                     sigma_p: n.accel_density * (dt.powi(3) / 3.0).sqrt(),
                     sigma_p_visual: (n.accel_density.powi(2) * dt.powi(3) / 3.0
@@ -216,11 +217,18 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
     refine_gravity(&pairs, n, config.gravity, &mut gravity_dir, &mut velocities, &mut log_scale);
 
     let positions = centres.iter().map(|c| c * log_scale.exp()).collect();
-    let mut state =
-        State { velocities, positions, gravity_dir, log_scale, bias_gyro, bias_accel: Vector3::zeros() };
+    let mut state = State {
+        rotations: r_wb.clone(),
+        velocities,
+        positions,
+        gravity_dir,
+        log_scale,
+        bias_gyro,
+        bias_accel: Vector3::zeros(),
+    };
     let mut covariance_scale = 0.0;
     for _ in 0..2 {
-        covariance_scale = refine_jointly(&pairs, &centres, config, &mut state);
+        covariance_scale = refine_jointly(&pairs, &centres, &r_wb, config, &mut state);
         // Integrate again at the refined biases so the first-order corrections stay small.
         pairs = make_pairs(state.bias_gyro, state.bias_accel);
     }
@@ -229,7 +237,7 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
     let position_rms_m = (pairs
         .iter()
         .map(|p| {
-            let r = p.r_bw_i
+            let r = state.rotations[p.i].inverse()
                 * (scale * p.dc - state.velocities[p.i] * p.pre.dt - 0.5 * g * p.pre.dt * p.pre.dt)
                 - p.pre.delta_p;
             r.norm_squared()
@@ -413,6 +421,8 @@ fn refine_gravity(
 
 /// The unknowns of the joint refinement.
 struct State {
+    /// `R_wb` of each keyframe: the visual orientation corrected by the gyroscope and accelerometer.
+    rotations: Vec<Rotation3<f64>>,
     velocities: Vec<Vector3<f64>>,
     /// Metric keyframe positions, reconstruction axes, m.
     positions: Vec<Vector3<f64>>,
@@ -426,18 +436,25 @@ struct State {
 ///
 /// The metric keyframe positions are unknowns tied to the reconstruction by a prior of
 /// [`AlignmentConfig::camera_position_sigma_m`], rather than fixed at `s·C`: treating the noisy
-/// visual positions as exact would bias the scale low (errors in the regressor).
+/// visual positions as exact would bias the scale low (errors in the regressor). The keyframe
+/// orientations are unknowns too, tied to the visual ones by
+/// [`AlignmentConfig::camera_rotation_sigma_rad`]: a reconstruction's slowly drifting tilt of a
+/// tenth of a degree leaks gravity into the horizontal acceleration and biases the scale by
+/// percents, while the gyroscope's relative rotations and the accelerometer's gravity direction
+/// pin it down.
 fn refine_jointly(
     pairs: &[Pair],
     centres: &[Vector3<f64>],
+    visual_rotations: &[Rotation3<f64>],
     config: &AlignmentConfig,
     state: &mut State,
 ) -> f64 {
     let n = state.velocities.len();
-    // Keyframe k's velocity at 6k, its position at 6k + 3; then the globals.
-    let (vel_of, pos_of) = (|k: usize| 6 * k, |k: usize| 6 * k + 3);
-    let (cw, cs, cbg, cba) = (6 * n, 6 * n + 2, 6 * n + 3, 6 * n + 6);
-    let dim = 6 * n + 9;
+    // Keyframe k's velocity at 9k, its position at 9k + 3, its rotation correction at 9k + 6;
+    // then the globals.
+    let (vel_of, pos_of, rot_of) = (|k: usize| 9 * k, |k: usize| 9 * k + 3, |k: usize| 9 * k + 6);
+    let (cw, cs, cbg, cba) = (9 * n, 9 * n + 2, 9 * n + 3, 9 * n + 6);
+    let dim = 9 * n + 9;
     let magnitude = config.gravity;
     let sigma_c_units = config.camera_position_sigma_m / state.log_scale.exp();
     let mut variance = f64::INFINITY;
@@ -446,42 +463,52 @@ fn refine_jointly(
         let gvec = state.gravity_dir * magnitude;
         let s = state.log_scale.exp();
         let (bg, ba) = (state.bias_gyro, state.bias_accel);
-        let mut h = NormalEquations::new(6 * n, 11, 9);
+        let mut h = NormalEquations::new(9 * n, 17, 9);
         let mut chi2 = 0.0;
         let mut rows = 0usize;
         for p in pairs {
-            let (r, dt) = (p.r_bw_i, p.pre.dt);
-            // Rotation: Log(ΔR(bg)ᵀ·R_ij) ≈ r0 − dr_dbg·δbg.
-            let res_r = (p.pre.delta_r_at(&bg).inverse() * p.r_ij).scaled_axis();
-            accumulate(&mut h, &[block(cbg, -p.pre.dr_dbg)], &-res_r, 1.0 / p.sigma_r);
-            let res_v =
-                r * (state.velocities[p.j] - state.velocities[p.i] - gvec * dt) - p.pre.delta_v_at(&bg, &ba);
+            let (r_wi, r_wj) = (&state.rotations[p.i], &state.rotations[p.j]);
+            let (r, dt) = (r_wi.inverse().into_inner(), p.pre.dt);
+            let r_ij = r_wi.inverse() * r_wj;
+            // Rotation: Log(ΔR(bg)ᵀ·R_iᵀ·R_j) ≈ r0 − dr_dbg·δbg + φ_j − R_ijᵀ·φ_i.
+            let res_r = (p.pre.delta_r_at(&bg).inverse() * r_ij).scaled_axis();
+            let sigma_r = config.noise.gyro_density * dt.sqrt();
+            let rot = [
+                block(cbg, -p.pre.dr_dbg),
+                block(rot_of(p.j), Matrix3::identity()),
+                block(rot_of(p.i), -r_ij.inverse().into_inner()),
+            ];
+            accumulate(&mut h, &rot, &-res_r, 1.0 / sigma_r);
+            // Velocity and position residuals R_iᵀ·x − Δ, with R_i = R̂_i·Exp(φ_i): ∂/∂φ_i = [R̂_iᵀ·x]×.
+            let x_v = state.velocities[p.j] - state.velocities[p.i] - gvec * dt;
+            let res_v = r * x_v - p.pre.delta_v_at(&bg, &ba);
             let gw_v = -r * basis * dt;
             let vel = [
                 block(vel_of(p.i), -r),
                 block(vel_of(p.j), r),
+                block(rot_of(p.i), hat(&(r * x_v))),
                 block(cbg, -p.pre.dv_dbg),
                 block(cba, -p.pre.dv_dba),
                 columns(cw, &[gw_v.column(0).into(), gw_v.column(1).into()]),
             ];
             accumulate(&mut h, &vel, &-res_v, 1.0 / p.sigma_v);
-            let res_p = r
-                * (state.positions[p.j]
-                    - state.positions[p.i]
-                    - state.velocities[p.i] * dt
-                    - 0.5 * gvec * dt * dt)
-                - p.pre.delta_p_at(&bg, &ba);
+            let x_p = state.positions[p.j]
+                - state.positions[p.i]
+                - state.velocities[p.i] * dt
+                - 0.5 * gvec * dt * dt;
+            let res_p = r * x_p - p.pre.delta_p_at(&bg, &ba);
             let gw_p = -0.5 * r * basis * dt * dt;
             let pos = [
                 block(pos_of(p.i), -r),
                 block(pos_of(p.j), r),
                 block(vel_of(p.i), -r * dt),
+                block(rot_of(p.i), hat(&(r * x_p))),
                 block(cbg, -p.pre.dp_dbg),
                 block(cba, -p.pre.dp_dba),
                 columns(cw, &[gw_p.column(0).into(), gw_p.column(1).into()]),
             ];
             accumulate(&mut h, &pos, &-res_p, 1.0 / p.sigma_p);
-            chi2 += (res_r / p.sigma_r).norm_squared()
+            chi2 += (res_r / sigma_r).norm_squared()
                 + (res_v / p.sigma_v).norm_squared()
                 + (res_p / p.sigma_p).norm_squared();
             rows += 9;
@@ -496,6 +523,17 @@ fn refine_jointly(
             chi2 += (res / sigma_c_units).norm_squared();
             rows += 3;
         }
+        for (k, visual) in visual_rotations.iter().enumerate() {
+            let res = (visual.inverse() * state.rotations[k]).scaled_axis();
+            accumulate(
+                &mut h,
+                &[block(rot_of(k), Matrix3::identity())],
+                &-res,
+                1.0 / config.camera_rotation_sigma_rad,
+            );
+            chi2 += (res / config.camera_rotation_sigma_rad).norm_squared();
+            rows += 3;
+        }
         // Bias priors around zero.
         let nz = &config.noise;
         accumulate(&mut h, &[block(cbg, Matrix3::identity())], &-bg, 1.0 / nz.gyro_bias_prior);
@@ -503,10 +541,11 @@ fn refine_jointly(
         let Some(solution) = h.solve() else { break };
         let dx = solution.x;
         let dof = rows.saturating_sub(dim).max(1) as f64;
-        variance = solution.global_covariance[(cs - 6 * n, cs - 6 * n)] * (chi2 / dof).max(1.0);
+        variance = solution.global_covariance[(cs - 9 * n, cs - 9 * n)] * (chi2 / dof).max(1.0);
         for k in 0..n {
             state.velocities[k] += dx.fixed_rows::<3>(vel_of(k)).into_owned();
             state.positions[k] += dx.fixed_rows::<3>(pos_of(k)).into_owned();
+            state.rotations[k] *= Rotation3::from_scaled_axis(dx.fixed_rows::<3>(rot_of(k)).into_owned());
         }
         let w = nalgebra::Vector2::new(dx[cw], dx[cw + 1]);
         state.gravity_dir = (gvec + basis * w).normalize();

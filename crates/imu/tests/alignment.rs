@@ -21,6 +21,18 @@ struct Case {
 }
 
 fn simulate(seed: u64, seconds: f64, position_noise_m: f64, rotation_noise_rad: f64) -> Case {
+    simulate_drifting(seed, seconds, position_noise_m, rotation_noise_rad, 0.0)
+}
+
+/// [`simulate`], with the reconstruction's orientations also drifting smoothly by up to
+/// `drift_rad` about each camera axis (periods 5–11 s), as a video reconstruction's do.
+fn simulate_drifting(
+    seed: u64,
+    seconds: f64,
+    position_noise_m: f64,
+    rotation_noise_rad: f64,
+    drift_rad: f64,
+) -> Case {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (pile_radius, pile_height) = (rng.gen_range(1.5..3.0), rng.gen_range(1.0..2.0));
     let walk = Walk::random(&mut rng, [0.3, -0.2], pile_radius, pile_height, seconds);
@@ -43,7 +55,10 @@ fn simulate(seed: u64, seconds: f64, position_noise_m: f64, rotation_noise_rad: 
             let t = frame as f64 / 30.0;
             let truth = walk.state(t).cam_from_world;
             let centre = -(truth.rotation.inverse() * truth.translation.vector) + noise3(&pos);
-            let r_cw = UnitQuaternion::from_scaled_axis(noise3(&rot)) * truth.rotation;
+            let tau = std::f64::consts::TAU * t;
+            let drift = drift_rad
+                * Vector3::new((tau / 7.0 + 1.0).sin(), (tau / 5.0 + 2.0).sin(), (tau / 11.0).sin());
+            let r_cw = UnitQuaternion::from_scaled_axis(noise3(&rot) + drift) * truth.rotation;
             // Reconstruction frame: X_rec = rotation·X / scale + shift.
             let r_rec = r_cw * UnitQuaternion::from_rotation_matrix(&rotation.inverse());
             let c_rec = rotation * centre / scale + shift;
@@ -84,6 +99,27 @@ fn scale_and_gravity_are_recovered_on_five_walks() {
         assert!(scale_err < 0.01, "seed {seed}: scale {} vs {}", a.scale, case.scale);
         assert!(g_err < 0.2, "seed {seed}: gravity off by {g_err}°");
         assert!(scale_err < 4.0 * a.scale_std / a.scale + 1e-4, "seed {seed}: σ understates the error");
+    }
+}
+
+#[test]
+fn a_drifting_reconstruction_orientation_does_not_bias_the_scale() {
+    for seed in 1..=3 {
+        let case = simulate_drifting(seed, 20.0, 0.001, 1e-4, 0.25f64.to_radians());
+        let scale_err = |config: AlignmentConfig| {
+            let a = align(&case.poses, &case.log, &config).unwrap();
+            (a.scale / case.scale - 1.0).abs()
+        };
+        let free = scale_err(AlignmentConfig { time_offset_s: case.offset, ..AlignmentConfig::default() });
+        // Orientations held at the visual ones: the drift's gravity leak biases the scale.
+        let held = scale_err(AlignmentConfig {
+            time_offset_s: case.offset,
+            camera_rotation_sigma_rad: 1e-5,
+            ..AlignmentConfig::default()
+        });
+        eprintln!("seed {seed}: scale error {:.3}% (orientations held: {:.3}%)", 100.0 * free, 100.0 * held);
+        assert!(free < 0.01, "seed {seed}: scale error {}%", 100.0 * free);
+        assert!(held > free, "seed {seed}: holding the drifting orientations should hurt");
     }
 }
 

@@ -1,0 +1,123 @@
+"""Scores `markerless volume` workspaces against the simulator's gt.json (see run.sh)."""
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def quat_to_matrix(w, x, y, z):
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def centre(q, t):
+    r = quat_to_matrix(*q)
+    return -r.T @ np.asarray(t)
+
+
+def estimated_centres(images_txt):
+    """Camera centres of a COLMAP text model whose images are named by frame index."""
+    centres = {}
+    lines = [l for l in images_txt.read_text().splitlines() if not l.startswith("#")]
+    for line in lines[0::2]:
+        f = line.split()
+        centres[int(f[9])] = centre([float(v) for v in f[1:5]], [float(v) for v in f[5:8]])
+    return centres
+
+
+def umeyama(src, dst):
+    """Similarity (s, R, t) with dst ≈ s·R·src + t."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    u, d, vt = np.linalg.svd(b.T @ a / len(src))
+    e = np.eye(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        e[2, 2] = -1
+    r = u @ e @ vt
+    s = np.trace(np.diag(d) @ e) / (a * a).sum(1).mean()
+    return s, r, mu_d - s * r @ mu_s
+
+
+def score(ws, gt):
+    report = json.loads((ws / "report.json").read_text())
+    est = estimated_centres(ws / "metric" / "images.txt")
+    truth = {f["frame"]: centre(f["q_cam_from_world"], f["t_cam_from_world"]) for f in gt["frames"]}
+    common = sorted(set(est) & set(truth))
+    s, r, _ = umeyama(np.array([est[i] for i in common]), np.array([truth[i] for i in common]))
+    up = r @ np.array([0.0, 0.0, 1.0])
+    return {
+        "scale_err": 100 * (1 / s - 1),
+        "gravity_deg": np.degrees(np.arccos(np.clip(up[2], -1, 1))),
+        "offset_ms": 1e3 * (report["imu_time_offset_s"] - gt["time_offset_s"]),
+        "volume": report["volume_m3"],
+        "ci": report["volume_ci95_m3"],
+        "volume_err": 100 * (report["volume_m3"] / gt["volume_m3"] - 1),
+        "seconds": sum(report["timings_s"].values()),
+        "timings": report["timings_s"],
+    }
+
+
+def main():
+    out, seeds = Path(sys.argv[1]), sys.argv[2:]
+    rows = {}
+    for seed in seeds:
+        gt = json.loads((out / f"seed{seed}" / "recording" / "gt.json").read_text())
+        rows[seed] = (gt, {})
+        for method in ("visual-inertial", "integrate"):
+            ws = out / f"seed{seed}" / method
+            try:
+                rows[seed][1][method] = score(ws, gt)
+            except (OSError, KeyError, ValueError) as e:
+                log = ws.with_suffix(".log")
+                last = log.read_text().strip().splitlines()[-1] if log.exists() else str(e)
+                rows[seed][1][method] = {"failed": last}
+    print("# Whole pipeline on simulated piles (video + IMU → metric volume)\n")
+    print("Command: `bench/pipeline/run.sh " + " ".join(seeds) + "` (release build, 2-core machine).")
+    print("Each seed: `markerless simulate pile --seed N` (960×540, 30 fps, 20 s, phone-grade IMU noise and")
+    print("biases, IMU log starting 0.3–1.0 s before the video), then `markerless volume` from `video.mp4`,")
+    print("`camera.json` and `imu.csv` only: frame times come from the container, so the IMU–video offset")
+    print("is estimated. Scale error and gravity error: Umeyama similarity from the estimated metric")
+    print("camera centres (`metric/images.txt`) to the true ones; offset error against `gt.json`.")
+    print("The same walk is measured with the published baseline scale (`--scale-method integrate`).\n")
+    print("| seed | true m³ | volume m³ (95 %) | volume err | scale err | gravity err | offset err | time s (track/sfm/scale/volume) | baseline scale err | baseline volume err |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    vi_scale, vi_vol, base_scale, base_vol = [], [], [], []
+    for seed, (gt, m) in rows.items():
+        vi, base = m["visual-inertial"], m["integrate"]
+        if "failed" in vi:
+            cells = [f"failed: {vi['failed']}"] + [""] * 5
+        else:
+            vi_scale.append(abs(vi["scale_err"]))
+            vi_vol.append(abs(vi["volume_err"]))
+            t = vi["timings"]
+            cells = [
+                f"{vi['volume']:.2f} ({vi['ci'][0]:.2f}–{vi['ci'][1]:.2f})",
+                f"{vi['volume_err']:+.2f} %",
+                f"{vi['scale_err']:+.2f} %",
+                f"{vi['gravity_deg']:.3f}°",
+                f"{vi['offset_ms']:+.2f} ms",
+                f"{vi['seconds']:.0f} ({t['track']:.0f}/{t['sfm']:.0f}/{t['scale']:.1f}/{t['volume']:.0f})",
+            ]
+        if "failed" in base:
+            cells += [f"failed: {base['failed']}", ""]
+        else:
+            base_scale.append(abs(base["scale_err"]))
+            base_vol.append(abs(base["volume_err"]))
+            cells += [f"{base['scale_err']:+.1f} %", f"{base['volume_err']:+.1f} %"]
+        print(f"| {seed} | {gt['volume_m3']:.2f} | " + " | ".join(cells) + " |")
+    def summary(name, values):
+        if values:
+            print(f"- {name}: mean |err| {np.mean(values):.2f} %, worst {np.max(values):.2f} % over {len(values)} seeds")
+    print()
+    summary("volume, visual-inertial scale", vi_vol)
+    summary("scale, visual-inertial", vi_scale)
+    summary("volume, published integration baseline", base_vol)
+    summary("scale, published integration baseline", base_scale)
+
+
+if __name__ == "__main__":
+    main()
