@@ -15,6 +15,7 @@ mod error;
 mod ffmpeg;
 mod folder;
 mod frames_csv;
+mod mp4_boxes;
 mod mp4_writer;
 mod pure_mp4;
 mod source;

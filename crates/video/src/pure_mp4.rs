@@ -6,7 +6,7 @@
 
 use std::collections::VecDeque;
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{BufReader, Seek};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
@@ -17,6 +17,7 @@ use openh264::OpenH264API;
 
 use crate::error::VideoError;
 use crate::ffmpeg::ticks_to_seconds;
+use crate::mp4_boxes::check_box_tree;
 use crate::source::{Backend, SourceInfo};
 
 /// H.264 `profile_idc` of the Baseline profile (also Constrained Baseline).
@@ -61,9 +62,12 @@ impl PureMp4Source {
     ///
     /// Files the `mp4` crate cannot parse give [`VideoError::Unsupported`].
     pub fn open(path: &Path) -> Result<StreamCheck, VideoError> {
-        let file = File::open(path).map_err(|e| VideoError::io(path, e))?;
+        let mut file = File::open(path).map_err(|e| VideoError::io(path, e))?;
         let size = file.metadata().map_err(|e| VideoError::io(path, e))?.len();
         let unsupported = |reason: String| VideoError::Unsupported { path: path.to_owned(), reason };
+        check_box_tree(&mut BufReader::new(&mut file), size)
+            .map_err(|reason| unsupported(format!("damaged MP4: {reason}")))?;
+        file.rewind().map_err(|e| VideoError::io(path, e))?;
         let parsed =
             catch_unwind(AssertUnwindSafe(|| mp4::Mp4Reader::read_header(BufReader::new(file), size)));
         let reader = match parsed {

@@ -38,7 +38,8 @@ fn frame_source_is_send() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    // A fixed seed: the same damaged files on every run (a zero-sized box once hung the demuxer).
+    #![proptest_config(ProptestConfig { cases: 64, rng_seed: proptest::test_runner::RngSeed::Fixed(7), ..ProptestConfig::default() })]
 
     #[test]
     fn damaged_files_never_panic(edits in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 1..12),
