@@ -1,0 +1,70 @@
+//! Typed errors of feature extraction and matching.
+
+/// Why features could not be extracted or matched.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    /// A parameter is outside its valid range.
+    #[error("parameter `{name}` = {value}: {requirement}")]
+    BadParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
+    /// The image holds a NaN or infinite intensity.
+    #[error("image pixel ({x}, {y}) is {value}: intensities must be finite (0–255); fix the image source")]
+    NonFinitePixel {
+        /// Column.
+        x: usize,
+        /// Row.
+        y: usize,
+        /// Offending value.
+        value: f32,
+    },
+    /// A descriptor buffer is not a whole number of descriptors.
+    #[error("{which} descriptors hold {len} values, not a multiple of the descriptor length {dim}")]
+    DescriptorLength {
+        /// `"query"` or `"train"`.
+        which: &'static str,
+        /// Values supplied.
+        len: usize,
+        /// Values per descriptor.
+        dim: usize,
+    },
+    /// Paired keypoint lists of different lengths.
+    #[error("{left} points in image 1 but {right} in image 2: correspondences must be paired")]
+    LengthMismatch {
+        /// Count in image 1.
+        left: usize,
+        /// Count in image 2.
+        right: usize,
+    },
+    /// The geometry core rejected the input.
+    #[error("geometric verification: {0}")]
+    Geometry(#[from] markerless_geom::GeomError),
+}
+
+/// Checks that every intensity of `img` is finite.
+pub(crate) fn check_finite(img: &markerless_image::GrayF32Image) -> Result<(), FeatureError> {
+    let w = img.width().max(1);
+    match img.as_slice().iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(FeatureError::NonFinitePixel { x: i % w, y: i / w, value: img.as_slice()[i] }),
+    }
+}
+
+/// Checks `value` against `ok`, naming the parameter on failure.
+pub(crate) fn check_param(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    requirement: &'static str,
+) -> Result<(), FeatureError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(FeatureError::BadParameter { name, value, requirement })
+    }
+}

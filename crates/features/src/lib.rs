@@ -1,0 +1,22 @@
+//! Wide-baseline image features for markerless: a SIFT-class detector/descriptor (DoG scale
+//! space, RootSIFT), ORB (oriented FAST + rotated BRIEF), brute-force descriptor matching with
+//! the mutual and ratio tests, and two-view geometric verification (F / E / H with
+//! classification into general, planar and pure-rotation geometry).
+//!
+//! Coordinates are input-image pixels with `(0, 0)` at the centre of the top-left pixel, x right,
+//! y down. Angles are radians measured from +x towards +y (clockwise on screen).
+
+mod error;
+mod keypoint;
+mod matching;
+mod orb;
+mod scale_space;
+mod sift;
+mod verify;
+
+pub use error::FeatureError;
+pub use keypoint::Keypoint;
+pub use matching::{hamming, match_binary, match_float, Match, MatchParams};
+pub use orb::{orb, BinaryDescriptor, OrbFeatures, OrbParams};
+pub use sift::{sift, SiftFeatures, SiftParams, SIFT_DIM};
+pub use verify::{verify_calibrated, verify_uncalibrated, TwoViewConfig, TwoViewGeometry, VerifyParams};

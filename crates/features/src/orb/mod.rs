@@ -1,0 +1,285 @@
+//! ORB (Rublee et al. 2011): FAST-9 corners on a scale pyramid, ranked by the Harris measure,
+//! oriented by the intensity centroid, described by 256 steered binary intensity tests.
+//!
+//! The test pattern is drawn once from an isotropic Gaussian (BRIEF's "G II" sampling,
+//! σ = patch/5) with a fixed seed, not OpenCV's learned table, so bit strings are comparable
+//! between runs of this crate but not with OpenCV's.
+
+mod fast;
+
+use crate::error::{check_finite, check_param};
+use crate::{FeatureError, Keypoint};
+use markerless_image::{gaussian_blur, sample_bilinear_clamped, sobel_gradients, GrayF32Image, Image};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+/// A 256-bit binary descriptor, bit `k` = test `k` (little-endian within each word).
+pub type BinaryDescriptor = [u64; 4];
+
+/// Harris measure constant.
+const HARRIS_K: f32 = 0.04;
+/// Harris window side, pixels.
+const HARRIS_BLOCK: usize = 7;
+/// σ of the smoothing before the binary tests, pixels.
+const DESCRIPTOR_BLUR: f32 = 2.0;
+/// Seed of the fixed test pattern.
+const PATTERN_SEED: u64 = 0x5eed_0f0b;
+
+/// ORB settings (defaults are OpenCV's `ORB_create()`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrbParams {
+    /// Keypoints to keep over all levels.
+    pub max_features: usize,
+    /// Scale ratio between pyramid levels (> 1).
+    pub scale_factor: f32,
+    /// Pyramid levels.
+    pub levels: usize,
+    /// No keypoint closer than this to a level's border, pixels (≥ the rotated patch radius).
+    pub edge_threshold: usize,
+    /// Side of the described patch at level scale, pixels (odd).
+    pub patch_size: usize,
+    /// FAST threshold, intensity units 0–255.
+    pub fast_threshold: f32,
+}
+
+impl Default for OrbParams {
+    fn default() -> Self {
+        Self {
+            max_features: 500,
+            scale_factor: 1.2,
+            levels: 8,
+            edge_threshold: 31,
+            patch_size: 31,
+            fast_threshold: 20.0,
+        }
+    }
+}
+
+/// Keypoints and their 256-bit descriptors.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OrbFeatures {
+    /// Keypoints in input-image pixels (`size` = patch side at the keypoint's level).
+    pub keypoints: Vec<Keypoint>,
+    /// One descriptor per keypoint.
+    pub descriptors: Vec<BinaryDescriptor>,
+}
+
+fn check(p: &OrbParams) -> Result<(), FeatureError> {
+    check_param("scale_factor", p.scale_factor as f64, p.scale_factor > 1.0, "> 1")?;
+    check_param("levels", p.levels as f64, (1..=32).contains(&p.levels), "1 to 32")?;
+    check_param("patch_size", p.patch_size as f64, p.patch_size >= 5 && p.patch_size % 2 == 1, "odd, >= 5")?;
+    let radius = (p.patch_size / 2) as f64 * std::f64::consts::SQRT_2;
+    check_param(
+        "edge_threshold",
+        p.edge_threshold as f64,
+        p.edge_threshold as f64 >= radius.ceil(),
+        ">= patch_size/2 · √2, so rotated tests stay inside the image",
+    )?;
+    check_param("fast_threshold", p.fast_threshold as f64, p.fast_threshold > 0.0, "> 0")
+}
+
+/// 256 test pairs `[x1, y1, x2, y2]` in patch pixels, Gaussian σ = `patch/5`, clipped to the
+/// half-patch square, the two points distinct.
+fn pattern(patch_size: usize) -> Vec<[f32; 4]> {
+    let half = (patch_size / 2) as f32;
+    let sigma = patch_size as f32 / 5.0;
+    let mut rng = ChaCha8Rng::seed_from_u64(PATTERN_SEED);
+    let mut gauss = move || loop {
+        // Box–Muller; redraw samples outside the patch.
+        let (u, v): (f32, f32) = (rng.gen_range(f32::EPSILON..1.0), rng.gen());
+        let g = (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos() * sigma;
+        if g.abs() <= half {
+            break g.round();
+        }
+    };
+    let mut out = Vec::with_capacity(256);
+    while out.len() < 256 {
+        let t = [gauss(), gauss(), gauss(), gauss()];
+        if t[0] != t[2] || t[1] != t[3] {
+            out.push(t);
+        }
+    }
+    out
+}
+
+/// Scale-pyramid level `l`: the input resampled by `1 / scale_factor^l` (bilinear from the
+/// previous level; level pixel `x` sits at input coordinate `x · scale_factor^l`).
+fn pyramid(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayF32Image> {
+    let mut levels = vec![img.clone()];
+    for l in 1..p.levels {
+        let prev = &levels[l - 1];
+        let scale = p.scale_factor.powi(l as i32);
+        let (w, h) =
+            ((img.width() as f32 / scale).round() as usize, (img.height() as f32 / scale).round() as usize);
+        if w <= 2 * p.edge_threshold || h <= 2 * p.edge_threshold {
+            break;
+        }
+        let next = Image::from_fn(w, h, |x, y| {
+            sample_bilinear_clamped(prev, x as f32 * p.scale_factor, y as f32 * p.scale_factor)
+        });
+        levels.push(next);
+    }
+    levels
+}
+
+/// Harris measure `det − k·tr²` of the Sobel structure tensor summed over a 7×7 window.
+fn harris(grad: &markerless_image::Gradients, x: usize, y: usize) -> f32 {
+    let r = HARRIS_BLOCK / 2;
+    let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+    for yy in y - r..=y + r {
+        for xx in x - r..=x + r {
+            let (gx, gy) = (grad.gx.get(xx, yy), grad.gy.get(xx, yy));
+            a += gx * gx;
+            b += gy * gy;
+            c += gx * gy;
+        }
+    }
+    a * b - c * c - HARRIS_K * (a + b) * (a + b)
+}
+
+/// Intensity-centroid orientation over the disc of radius `r` around `(x, y)`, radians.
+fn centroid_angle(img: &GrayF32Image, x: usize, y: usize, r: usize) -> f32 {
+    let (mut m10, mut m01) = (0.0f32, 0.0f32);
+    let ri = r as isize;
+    for dy in -ri..=ri {
+        let row = img.row((y as isize + dy) as usize);
+        let span = ((r * r) as f32 - (dy * dy) as f32).sqrt() as isize;
+        for dx in -span..=span {
+            let v = row[(x as isize + dx) as usize];
+            m10 += dx as f32 * v;
+            m01 += dy as f32 * v;
+        }
+    }
+    m01.atan2(m10).rem_euclid(std::f32::consts::TAU)
+}
+
+/// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
+fn describe(blurred: &GrayF32Image, tests: &[[f32; 4]], x: usize, y: usize, angle: f32) -> BinaryDescriptor {
+    let (c, s) = (angle.cos(), angle.sin());
+    let at = |px: f32, py: f32| {
+        let u = (x as f32 + c * px - s * py).round() as usize;
+        let v = (y as f32 + s * px + c * py).round() as usize;
+        blurred.get(u, v)
+    };
+    let mut d = [0u64; 4];
+    for (k, t) in tests.iter().enumerate() {
+        if at(t[0], t[1]) < at(t[2], t[3]) {
+            d[k / 64] |= 1 << (k % 64);
+        }
+    }
+    d
+}
+
+/// Features of one pyramid level, the best `budget` by Harris measure.
+fn level_features(
+    level: &GrayF32Image,
+    index: usize,
+    budget: usize,
+    p: &OrbParams,
+    tests: &[[f32; 4]],
+) -> Vec<(Keypoint, BinaryDescriptor)> {
+    let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
+    if corners.is_empty() || budget == 0 {
+        return Vec::new();
+    }
+    // Pre-select twice the budget by FAST score, then rank by Harris (as OpenCV does).
+    corners.sort_by(|a, b| b.2.total_cmp(&a.2));
+    corners.truncate(2 * budget);
+    let grad = sobel_gradients(level);
+    let mut ranked: Vec<(usize, usize, f32)> =
+        corners.iter().map(|&(x, y, _)| (x, y, harris(&grad, x, y))).collect();
+    ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
+    ranked.truncate(budget);
+    let blurred = gaussian_blur(level, DESCRIPTOR_BLUR).expect("positive sigma");
+    let scale = p.scale_factor.powi(index as i32);
+    ranked
+        .into_iter()
+        .map(|(x, y, response)| {
+            let angle = centroid_angle(level, x, y, p.patch_size / 2);
+            let kp = Keypoint {
+                x: x as f32 * scale,
+                y: y as f32 * scale,
+                size: p.patch_size as f32 * scale,
+                angle,
+                response,
+                octave: index as i32,
+            };
+            (kp, describe(&blurred, tests, x, y, angle))
+        })
+        .collect()
+}
+
+/// Per-level budgets: a geometric series of ratio `1/scale_factor` summing to `max_features`.
+fn budgets(p: &OrbParams, levels: usize) -> Vec<usize> {
+    let f = 1.0 / p.scale_factor as f64;
+    let first = p.max_features as f64 * (1.0 - f) / (1.0 - f.powi(levels as i32));
+    let mut out: Vec<usize> = (0..levels).map(|l| (first * f.powi(l as i32)).round() as usize).collect();
+    let assigned: usize = out[..levels - 1].iter().sum();
+    out[levels - 1] = p.max_features.saturating_sub(assigned);
+    out
+}
+
+/// Detects ORB keypoints in `img` (grey, 0–255) and describes them. Images smaller than the
+/// border on the finest level give no features; non-finite pixels are an error.
+pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, FeatureError> {
+    check(params)?;
+    check_finite(img)?;
+    static TESTS: OnceLock<(usize, Vec<[f32; 4]>)> = OnceLock::new();
+    let cached = TESTS.get_or_init(|| (params.patch_size, pattern(params.patch_size)));
+    let owned;
+    let tests = if cached.0 == params.patch_size {
+        &cached.1
+    } else {
+        owned = pattern(params.patch_size);
+        &owned
+    };
+    if img.width() <= 2 * params.edge_threshold || img.height() <= 2 * params.edge_threshold {
+        return Ok(OrbFeatures::default());
+    }
+    let levels = pyramid(img, params);
+    let budget = budgets(params, levels.len());
+    let found: Vec<Vec<_>> = levels
+        .par_iter()
+        .enumerate()
+        .map(|(l, level)| level_features(level, l, budget[l], params, tests))
+        .collect();
+    let mut out = OrbFeatures::default();
+    for (kp, d) in found.into_iter().flatten() {
+        out.keypoints.push(kp);
+        out.descriptors.push(d);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pattern_is_fixed_and_inside_the_patch() {
+        let a = pattern(31);
+        assert_eq!(a, pattern(31));
+        assert_eq!(a.len(), 256);
+        assert!(a.iter().flatten().all(|v| v.abs() <= 15.0));
+        let spread = (a.iter().map(|t| t[0] * t[0]).sum::<f32>() / 256.0).sqrt();
+        assert!((spread - 6.2).abs() < 1.0, "σ {spread}");
+    }
+
+    #[test]
+    fn centroid_points_to_the_bright_side() {
+        // Brightness grows along direction a: the centroid lies in direction a.
+        let a = 2.2f32;
+        let img = Image::from_fn(50, 50, |x, y| 100.0 + a.cos() * x as f32 + a.sin() * y as f32);
+        let got = centroid_angle(&img, 25, 25, 15);
+        assert!((got - a).abs() < 1e-3, "{got}");
+    }
+
+    #[test]
+    fn budgets_sum_to_the_maximum() {
+        let b = budgets(&OrbParams::default(), 8);
+        assert_eq!(b.iter().sum::<usize>(), 500);
+        assert!(b[0] > b[7]);
+    }
+}

@@ -1,0 +1,156 @@
+//! Gaussian and difference-of-Gaussian scale space (Lowe 2004): octaves of `layers + 3` blurred
+//! images with σ growing by `2^(1/layers)` per image, and their `layers + 2` differences.
+
+use markerless_image::{gaussian_blur, GrayF32Image, Image};
+use rayon::prelude::*;
+
+/// Blur the camera is assumed to have applied already, pixels.
+const ASSUMED_BLUR: f32 = 0.5;
+
+/// One octave: all images share one size.
+pub(crate) struct Octave {
+    /// Gaussian images, σ = `sigma · 2^(i/layers)` in octave pixels.
+    pub gauss: Vec<GrayF32Image>,
+    /// `gauss[i + 1] − gauss[i]`.
+    pub dog: Vec<GrayF32Image>,
+    /// Octave index: −1 for the upsampled base, then 0, 1, ...
+    pub index: i32,
+    /// Input-image pixels per octave pixel (`2^index`).
+    pub to_input: f32,
+}
+
+/// Doubles the resolution by linear interpolation so that output pixel `2x` is input pixel `x`
+/// (exact halving maps coordinates back): `(2w − 1) × (2h − 1)` pixels.
+fn upsample2(img: &GrayF32Image) -> GrayF32Image {
+    let (w, h) = img.size();
+    let (uw, uh) = (2 * w - 1, 2 * h - 1);
+    let mut out = Image::filled(uw, uh, 0.0f32);
+    out.as_mut_slice().par_chunks_mut(uw).enumerate().for_each(|(y, dst)| {
+        let (y0, odd_y) = (y / 2, y % 2 == 1);
+        let r0 = img.row(y0);
+        let r1 = img.row(if odd_y { y0 + 1 } else { y0 });
+        for (x, o) in dst.iter_mut().enumerate() {
+            let (x0, odd_x) = (x / 2, x % 2 == 1);
+            let x1 = if odd_x { x0 + 1 } else { x0 };
+            *o = 0.25 * (r0[x0] + r0[x1] + r1[x0] + r1[x1]);
+        }
+    });
+    out
+}
+
+/// Keeps every other pixel: output pixel `x` is input pixel `2x`.
+fn half_sample(img: &GrayF32Image) -> GrayF32Image {
+    let (w, h) = img.size();
+    Image::from_fn(w.div_ceil(2), h.div_ceil(2), |x, y| img.get(2 * x, 2 * y))
+}
+
+/// Blurs by `sigma`, skipping negligible blurs (the kernel would be a delta).
+fn blur(img: &GrayF32Image, sigma: f32) -> GrayF32Image {
+    if sigma < 0.05 {
+        img.clone()
+    } else {
+        gaussian_blur(img, sigma).expect("sigma is positive and finite")
+    }
+}
+
+/// The octave layout: scales per octave, base σ and the incremental blurs.
+pub(crate) struct ScaleSpace {
+    /// Scales per octave (DoG layers searched).
+    layers: usize,
+    /// σ of the first image of each octave, octave pixels.
+    sigma: f32,
+    /// Incremental σ taking image i to image i + 1 within an octave.
+    steps: Vec<f32>,
+    /// Octaves stop once a side would drop below this many pixels.
+    min_side: usize,
+}
+
+impl ScaleSpace {
+    /// A layout of `layers` scales per octave starting at `sigma`; octaves end below `min_side`.
+    pub(crate) fn new(layers: usize, sigma: f32, min_side: usize) -> Self {
+        let k = 2f32.powf(1.0 / layers as f32);
+        let steps = (1..layers + 3)
+            .map(|i| {
+                let prev = sigma * k.powi(i as i32 - 1);
+                ((prev * k).powi(2) - prev * prev).sqrt()
+            })
+            .collect();
+        Self { layers, sigma, steps, min_side }
+    }
+
+    /// Octaves of `img` (intensities 0–1), finest first, built lazily so that only about one
+    /// octave is in memory at a time; `upsample` doubles the input first (octave −1).
+    pub(crate) fn octaves<'a>(
+        &'a self,
+        img: &GrayF32Image,
+        upsample: bool,
+    ) -> impl Iterator<Item = Octave> + 'a {
+        let (base, index) = if upsample { (upsample2(img), -1) } else { (img.clone(), 0) };
+        let prior = if upsample { 2.0 * ASSUMED_BLUR } else { ASSUMED_BLUR };
+        let base = blur(&base, (self.sigma * self.sigma - prior * prior).max(0.0).sqrt());
+        let first = self.fits(&base).then(|| self.octave(base, index));
+        std::iter::successors(first, move |prev: &Octave| {
+            let base = half_sample(&prev.gauss[self.layers]);
+            self.fits(&base).then(|| self.octave(base, prev.index + 1))
+        })
+    }
+
+    fn fits(&self, img: &GrayF32Image) -> bool {
+        img.width().min(img.height()) >= self.min_side
+    }
+
+    fn octave(&self, base: GrayF32Image, index: i32) -> Octave {
+        let mut gauss = Vec::with_capacity(self.layers + 3);
+        gauss.push(base);
+        for &s in &self.steps {
+            let next = blur(gauss.last().expect("non-empty"), s);
+            gauss.push(next);
+        }
+        let dog = gauss
+            .windows(2)
+            .map(|p| {
+                let data = p[1].as_slice().iter().zip(p[0].as_slice()).map(|(b, a)| b - a).collect();
+                Image::from_vec(p[0].width(), p[0].height(), data).expect("same size")
+            })
+            .collect();
+        Octave { gauss, dog, index, to_input: 2f32.powi(index) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upsample_then_half_sample_is_identity() {
+        let img = Image::from_fn(7, 5, |x, y| (x * 3 + y * 11) as f32);
+        let up = upsample2(&img);
+        assert_eq!(up.size(), (13, 9));
+        assert_eq!(half_sample(&up), img);
+        // Odd pixels interpolate linearly: a ramp stays a ramp at half steps.
+        assert!((up.get(3, 2) - (1.5 * 3.0 + 11.0)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn blob_response_peaks_at_its_scale() {
+        // A Gaussian blob of σ_b has its strongest normalised DoG response at scale σ ≈ σ_b.
+        let sb = 4.0f32;
+        let img = Image::from_fn(64, 64, |x, y| {
+            let r2 = (x as f32 - 32.0).powi(2) + (y as f32 - 32.0).powi(2);
+            (-r2 / (2.0 * sb * sb)).exp()
+        });
+        let space = ScaleSpace::new(3, 1.6, 16);
+        let mut best = (0.0f32, 0.0f32);
+        for o in space.octaves(&img, false) {
+            for (i, d) in o.dog.iter().enumerate() {
+                let c = (32.0 / o.to_input).round() as usize;
+                let v = d.get(c, c).abs();
+                let s = 1.6 * 2f32.powf(i as f32 / 3.0) * o.to_input;
+                if v > best.0 {
+                    best = (v, s);
+                }
+            }
+        }
+        assert!(best.1 > sb / 1.5 && best.1 < sb * 1.5, "peak at σ {}", best.1);
+    }
+}

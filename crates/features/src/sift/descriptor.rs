@@ -1,0 +1,153 @@
+//! The 128-d SIFT descriptor: gradients in a rotated window split into 4×4 cells of 8
+//! orientation bins, Gaussian-weighted and trilinearly interpolated, normalised, clamped at 0.2,
+//! renormalised; optionally mapped to RootSIFT (L1-normalised square roots).
+
+use markerless_image::GrayF32Image;
+use std::f32::consts::TAU;
+
+/// Spatial cells per side.
+const CELLS: usize = 4;
+/// Orientation bins per cell.
+const ORI_BINS: usize = 8;
+/// Descriptor length.
+pub(crate) const DIM: usize = CELLS * CELLS * ORI_BINS;
+/// Cell width in units of the keypoint scale.
+const CELL_FACTOR: f32 = 3.0;
+/// Clamp of normalised entries (Lowe's illumination-robustness step).
+const CLAMP: f32 = 0.2;
+
+/// Descriptor of a keypoint at `(x, y)` (octave pixels) of `img`, orientation `angle` and scale
+/// `sigma` (octave pixels), written into `out` (unit L2 norm; all zero on a flat patch).
+pub(crate) fn describe(
+    img: &GrayF32Image,
+    x: f32,
+    y: f32,
+    angle: f32,
+    sigma: f32,
+    root: bool,
+    out: &mut [f32],
+) {
+    const HIST_SIDE: usize = CELLS + 2;
+    const HIST_ORI: usize = ORI_BINS + 2;
+    let (w, h) = img.size();
+    let cell = CELL_FACTOR * sigma;
+    let radius = ((cell * std::f32::consts::SQRT_2 * (CELLS as f32 + 1.0) * 0.5).round() as isize)
+        .min((w as f32).hypot(h as f32) as isize);
+    let (cos_t, sin_t) = (angle.cos() / cell, angle.sin() / cell);
+    let weight_scale = -1.0 / (0.5 * (CELLS * CELLS) as f32);
+    let half = CELLS as f32 / 2.0 - 0.5;
+    let mut hist = [0.0f32; HIST_SIDE * HIST_SIDE * HIST_ORI];
+    let (cx, cy) = (x.round() as isize, y.round() as isize);
+    for py in (cy - radius).max(1)..=(cy + radius).min(h as isize - 2) {
+        let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
+        let dy = py as f32 - y;
+        for px in (cx - radius).max(1)..=(cx + radius).min(w as isize - 2) {
+            let dx = px as f32 - x;
+            // Offsets in the keypoint frame, in cell widths.
+            let u = dx * cos_t + dy * sin_t;
+            let v = -dx * sin_t + dy * cos_t;
+            let (cbin, rbin) = (u + half, v + half);
+            if !(rbin > -1.0 && rbin < CELLS as f32 && cbin > -1.0 && cbin < CELLS as f32) {
+                continue;
+            }
+            let px_u = px as usize;
+            let gx = row[px_u + 1] - row[px_u - 1];
+            let gy = down[px_u] - up[px_u];
+            let mag = gx.hypot(gy) * ((u * u + v * v) * weight_scale).exp();
+            let obin = (gy.atan2(gx) - angle).rem_euclid(TAU) * (ORI_BINS as f32 / TAU);
+            let (r0, c0, o0) = (rbin.floor(), cbin.floor(), obin.floor());
+            let (fr, fc, fo) = (rbin - r0, cbin - c0, obin - o0);
+            let (r0, c0, o0) = ((r0 + 1.0) as usize, (c0 + 1.0) as usize, (o0 as usize).min(ORI_BINS - 1));
+            for (dr, wr) in [(0, 1.0 - fr), (1, fr)] {
+                for (dc, wc) in [(0, 1.0 - fc), (1, fc)] {
+                    let base = ((r0 + dr) * HIST_SIDE + c0 + dc) * HIST_ORI + o0;
+                    let m = mag * wr * wc;
+                    hist[base] += m * (1.0 - fo);
+                    hist[base + 1] += m * fo;
+                }
+            }
+        }
+    }
+    for r in 0..CELLS {
+        for c in 0..CELLS {
+            let base = ((r + 1) * HIST_SIDE + c + 1) * HIST_ORI;
+            for o in 0..ORI_BINS {
+                // Bin ORI_BINS wraps around to bin 0.
+                let wrap = if o == 0 { hist[base + ORI_BINS] } else { 0.0 };
+                out[(r * CELLS + c) * ORI_BINS + o] = hist[base + o] + wrap;
+            }
+        }
+    }
+    normalise(out, root);
+}
+
+/// L2-normalises, clamps at [`CLAMP`], renormalises; RootSIFT then takes square roots of the
+/// L1-normalised vector (unit L2 norm again). Leaves an all-zero vector unchanged.
+fn normalise(d: &mut [f32], root: bool) {
+    let norm = d.iter().map(|v| v * v).sum::<f32>().sqrt();
+    if norm <= 0.0 {
+        return;
+    }
+    let limit = CLAMP * norm;
+    d.iter_mut().for_each(|v| *v = v.min(limit));
+    let norm = d.iter().map(|v| v * v).sum::<f32>().sqrt();
+    d.iter_mut().for_each(|v| *v /= norm);
+    if root {
+        let l1: f32 = d.iter().sum();
+        d.iter_mut().for_each(|v| *v = (*v / l1).sqrt());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use markerless_image::Image;
+
+    fn blob_texture(x: usize, y: usize) -> f32 {
+        let (x, y) = (x as f32, y as f32);
+        ((x * 0.31).sin() + (y * 0.23 + x * 0.05).cos() + (0.17 * (x - y)).sin()) * 50.0 + 128.0
+    }
+
+    #[test]
+    fn descriptor_is_unit_and_clamped() {
+        let img = Image::from_fn(80, 80, blob_texture);
+        for root in [false, true] {
+            let mut d = [0.0f32; DIM];
+            describe(&img, 40.3, 39.6, 0.7, 3.0, root, &mut d);
+            let n = d.iter().map(|v| v * v).sum::<f32>().sqrt();
+            assert!((n - 1.0).abs() < 1e-4, "norm {n}");
+            assert!(d.iter().all(|&v| v >= 0.0));
+        }
+        let mut flat = [0.0f32; DIM];
+        describe(&Image::filled(40, 40, 9.0), 20.0, 20.0, 0.0, 2.0, true, &mut flat);
+        assert!(flat.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn normalisation_clamps_then_renormalises() {
+        // [3, 4] has norm 5; both entries clamp to 0.2·5 = 1, then renormalise to 1/√2.
+        let mut d = [0.0f32; DIM];
+        d[0] = 3.0;
+        d[1] = 4.0;
+        normalise(&mut d, false);
+        assert!((d[0] - 0.5f32.sqrt()).abs() < 1e-6 && (d[1] - 0.5f32.sqrt()).abs() < 1e-6);
+        // RootSIFT: √(v / Σv) = √0.5 each as well.
+        normalise(&mut d, true);
+        assert!((d[0] - 0.5f32.sqrt()).abs() < 1e-6 && d[2] == 0.0);
+    }
+
+    #[test]
+    fn descriptor_is_rotation_invariant() {
+        // Rotating the image by 90° about the keypoint and adding 90° to the angle gives the
+        // same descriptor (exactly, up to the pixel-grid symmetry of a quarter turn).
+        let n = 81;
+        let img = Image::from_fn(n, n, blob_texture);
+        let rot = Image::from_fn(n, n, |x, y| img.get(y, n - 1 - x));
+        // Pixel (p, q) of `img` appears at (n−1−q, p) of `rot`: offsets turn by +90° (+x towards +y).
+        let (mut a, mut b) = ([0.0f32; DIM], [0.0f32; DIM]);
+        describe(&img, 40.0, 40.0, 1.0, 3.0, false, &mut a);
+        describe(&rot, 40.0, 40.0, 1.0 + std::f32::consts::FRAC_PI_2, 3.0, false, &mut b);
+        let dot: f32 = a.iter().zip(&b).map(|(p, q)| p * q).sum();
+        assert!(dot > 0.99, "dot {dot}");
+    }
+}

@@ -1,0 +1,145 @@
+//! Scale-space extrema of the DoG with sub-pixel/sub-scale refinement (quadratic fit of the
+//! 3-D Taylor expansion), low-contrast and edge (principal-curvature ratio) rejection.
+
+use crate::scale_space::Octave;
+use nalgebra::{Matrix3, Vector3};
+
+/// Pixels next to an octave border that are never searched.
+pub(crate) const BORDER: usize = 5;
+/// Most refinement steps before a candidate is dropped.
+const MAX_STEPS: usize = 5;
+
+/// A refined extremum in octave coordinates.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Extremum {
+    /// Sub-pixel column and row in octave pixels.
+    pub x: f32,
+    /// Sub-pixel row in octave pixels.
+    pub y: f32,
+    /// Integer DoG layer (1..=layers) whose Gaussian image the descriptor samples.
+    pub layer: usize,
+    /// Sub-layer offset in [−0.5, 0.5].
+    pub layer_offset: f32,
+    /// |D(x̂)|, 0–1 intensity units.
+    pub contrast: f32,
+}
+
+/// Thresholds of the detector.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ExtremaThresholds {
+    /// Minimum |D(x̂)|·layers (OpenCV `contrastThreshold`).
+    pub contrast: f32,
+    /// Maximum ratio of principal curvatures (OpenCV `edgeThreshold`, Lowe's r).
+    pub edge: f32,
+    /// Scales per octave.
+    pub layers: usize,
+}
+
+/// Is `v` at `(x, y)` of DoG layer `l` strictly beyond `threshold` and no smaller (maxima) or no
+/// larger (minima) than its 26 neighbours?
+fn is_extremum(dog: &[markerless_image::GrayF32Image], l: usize, x: usize, y: usize, v: f32) -> bool {
+    let max = v > 0.0;
+    for img in &dog[l - 1..=l + 1] {
+        for yy in y - 1..=y + 1 {
+            let row = &img.row(yy)[x - 1..=x + 1];
+            if max {
+                if row.iter().any(|&n| n > v) {
+                    return false;
+                }
+            } else if row.iter().any(|&n| n < v) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Gradient and Hessian of the DoG at integer `(x, y, l)` by central differences.
+fn derivatives(
+    dog: &[markerless_image::GrayF32Image],
+    l: usize,
+    x: usize,
+    y: usize,
+) -> (Vector3<f32>, Matrix3<f32>) {
+    let (prev, cur, next) = (&dog[l - 1], &dog[l], &dog[l + 1]);
+    let v = cur.get(x, y);
+    let g = Vector3::new(
+        0.5 * (cur.get(x + 1, y) - cur.get(x - 1, y)),
+        0.5 * (cur.get(x, y + 1) - cur.get(x, y - 1)),
+        0.5 * (next.get(x, y) - prev.get(x, y)),
+    );
+    let dxx = cur.get(x + 1, y) + cur.get(x - 1, y) - 2.0 * v;
+    let dyy = cur.get(x, y + 1) + cur.get(x, y - 1) - 2.0 * v;
+    let dss = next.get(x, y) + prev.get(x, y) - 2.0 * v;
+    let dxy = 0.25
+        * (cur.get(x + 1, y + 1) - cur.get(x - 1, y + 1) - cur.get(x + 1, y - 1) + cur.get(x - 1, y - 1));
+    let dxs = 0.25 * (next.get(x + 1, y) - next.get(x - 1, y) - prev.get(x + 1, y) + prev.get(x - 1, y));
+    let dys = 0.25 * (next.get(x, y + 1) - next.get(x, y - 1) - prev.get(x, y + 1) + prev.get(x, y - 1));
+    (g, Matrix3::new(dxx, dxy, dxs, dxy, dyy, dys, dxs, dys, dss))
+}
+
+/// Moves a candidate to the quadratic fit's extremum (re-centring on the nearest sample while the
+/// offset exceeds half a sample) and applies the contrast and edge tests.
+fn refine(
+    octave: &Octave,
+    th: &ExtremaThresholds,
+    mut x: usize,
+    mut y: usize,
+    mut l: usize,
+) -> Option<Extremum> {
+    let dog = &octave.dog;
+    let (w, h) = dog[0].size();
+    let mut step = 0;
+    let (offset, g) = loop {
+        let (g, hess) = derivatives(dog, l, x, y);
+        let offset = -hess.lu().solve(&g)?;
+        if offset.iter().all(|o| o.abs() < 0.5) {
+            break (offset, g);
+        }
+        step += 1;
+        if step >= MAX_STEPS || offset.iter().any(|o| !o.is_finite() || o.abs() > 1e4) {
+            return None;
+        }
+        let (nx, ny, nl) =
+            (x as f32 + offset.x.round(), y as f32 + offset.y.round(), l as f32 + offset.z.round());
+        if nl < 1.0
+            || nl > th.layers as f32
+            || nx < BORDER as f32
+            || nx >= (w - BORDER) as f32
+            || ny < BORDER as f32
+            || ny >= (h - BORDER) as f32
+        {
+            return None;
+        }
+        (x, y, l) = (nx as usize, ny as usize, nl as usize);
+    };
+    let contrast = dog[l].get(x, y) + 0.5 * g.dot(&offset);
+    if contrast.abs() * (th.layers as f32) < th.contrast {
+        return None;
+    }
+    let (_, hess) = derivatives(dog, l, x, y);
+    let (tr, det) = (hess[(0, 0)] + hess[(1, 1)], hess[(0, 0)] * hess[(1, 1)] - hess[(0, 1)] * hess[(0, 1)]);
+    if det <= 0.0 || tr * tr * th.edge >= (th.edge + 1.0).powi(2) * det {
+        return None;
+    }
+    Some(Extremum {
+        x: x as f32 + offset.x,
+        y: y as f32 + offset.y,
+        layer: l,
+        layer_offset: offset.z,
+        contrast: contrast.abs(),
+    })
+}
+
+/// All refined extrema of DoG layer `l` (1..=layers) in row `y` of `octave`.
+pub(crate) fn extrema_in_row(octave: &Octave, th: &ExtremaThresholds, l: usize, y: usize) -> Vec<Extremum> {
+    let dog = &octave.dog;
+    let w = dog[l].width();
+    // Pre-threshold on the raw sample (half the refined contrast), as Lowe and OpenCV do.
+    let pre = 0.5 * th.contrast / th.layers as f32;
+    let row = dog[l].row(y);
+    (BORDER..w - BORDER)
+        .filter(|&x| row[x].abs() > pre && is_extremum(dog, l, x, y, row[x]))
+        .filter_map(|x| refine(octave, th, x, y, l))
+        .collect()
+}

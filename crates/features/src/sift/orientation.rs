@@ -1,0 +1,86 @@
+//! Dominant gradient orientations: a 36-bin histogram of Gaussian-weighted gradient directions
+//! around the keypoint, smoothed, with every peak of at least 80 % of the highest kept and
+//! interpolated by a parabola.
+
+use markerless_image::GrayF32Image;
+use std::f32::consts::TAU;
+
+/// Histogram bins over 2π.
+const BINS: usize = 36;
+/// Gaussian window σ in units of the keypoint scale.
+const WINDOW_FACTOR: f32 = 1.5;
+/// Window radius in window σ.
+const RADIUS_FACTOR: f32 = 3.0;
+/// Secondary peaks at least this fraction of the highest become extra keypoints.
+const PEAK_RATIO: f32 = 0.8;
+
+/// Orientation histogram around `(x, y)` (octave pixels) of `img` at keypoint scale `sigma`
+/// (octave pixels), smoothed by a circular `[1 4 6 4 1]/16` filter.
+fn histogram(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> [f32; BINS] {
+    let (w, h) = img.size();
+    let win = WINDOW_FACTOR * sigma;
+    let radius = (RADIUS_FACTOR * win).round() as isize;
+    let inv = -1.0 / (2.0 * win * win);
+    let (cx, cy) = (x.round() as isize, y.round() as isize);
+    let mut raw = [0.0f32; BINS];
+    for py in (cy - radius).max(1)..=(cy + radius).min(h as isize - 2) {
+        let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
+        let dy2 = (py as f32 - y).powi(2);
+        for px in (cx - radius).max(1)..=(cx + radius).min(w as isize - 2) {
+            let px_u = px as usize;
+            let gx = row[px_u + 1] - row[px_u - 1];
+            let gy = down[px_u] - up[px_u];
+            let weight = ((dy2 + (px as f32 - x).powi(2)) * inv).exp();
+            let angle = gy.atan2(gx).rem_euclid(TAU);
+            let bin = ((angle * BINS as f32 / TAU).round() as usize) % BINS;
+            raw[bin] += weight * gx.hypot(gy);
+        }
+    }
+    let at = |i: isize| raw[i.rem_euclid(BINS as isize) as usize];
+    std::array::from_fn(|i| {
+        let i = i as isize;
+        (at(i - 2) + at(i + 2)) / 16.0 + (at(i - 1) + at(i + 1)) * (4.0 / 16.0) + at(i) * (6.0 / 16.0)
+    })
+}
+
+/// Dominant orientations (radians in `[0, 2π)`, +x towards +y) at `(x, y)` of `img`, keypoint
+/// scale `sigma`, all in octave pixels. Empty on a flat neighbourhood.
+pub(crate) fn dominant_orientations(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> Vec<f32> {
+    let hist = histogram(img, x, y, sigma);
+    let max = hist.iter().copied().fold(0.0f32, f32::max);
+    if max <= 0.0 {
+        return Vec::new();
+    }
+    (0..BINS)
+        .filter_map(|i| {
+            let (l, c, r) = (hist[(i + BINS - 1) % BINS], hist[i], hist[(i + 1) % BINS]);
+            if !(c > l && c > r && c >= PEAK_RATIO * max) {
+                return None;
+            }
+            let shift = 0.5 * (l - r) / (l - 2.0 * c + r);
+            let bin = (i as f32 + shift).rem_euclid(BINS as f32);
+            Some((bin * TAU / BINS as f32).rem_euclid(TAU))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use markerless_image::Image;
+
+    #[test]
+    fn ramp_orientation_is_its_gradient_direction() {
+        // I = cos(a)·x + sin(a)·y has gradient direction a everywhere: all votes land in the
+        // bin nearest a, so the peak is a to within half a bin (exact on a bin centre).
+        for (a, tol) in [(0.3f32, TAU / 72.0), (2.0, TAU / 72.0), (4.5, TAU / 72.0), (TAU * 7.0 / 36.0, 1e-4)]
+        {
+            let img = Image::from_fn(41, 41, |x, y| a.cos() * x as f32 + a.sin() * y as f32);
+            let o = dominant_orientations(&img, 20.0, 20.0, 2.0);
+            assert_eq!(o.len(), 1, "{o:?}");
+            let d = (o[0] - a).abs().min(TAU - (o[0] - a).abs());
+            assert!(d <= tol + 1e-4, "angle {} vs {a}", o[0]);
+        }
+        assert!(dominant_orientations(&Image::filled(20, 20, 3.0), 10.0, 10.0, 2.0).is_empty());
+    }
+}

@@ -1,0 +1,304 @@
+//! Two-view geometric verification of putative matches, after COLMAP's `TwoViewGeometry`:
+//! robust F, E (with known cameras) and H, then a classification by their inlier counts into
+//! general, planar and pure-rotation geometry, returning the inliers of the winning model
+//! (unlike COLMAP, always H's inliers when H dominates: F and E are then ill-conditioned).
+
+use crate::error::check_param;
+use crate::FeatureError;
+use markerless_geom::robust::{
+    ransac, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
+    RobustResult,
+};
+use markerless_geom::{kabsch, Camera, GeomError, Se3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
+
+/// What the matches of two views say about their geometry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TwoViewConfig {
+    /// Too few inliers for any model.
+    Degenerate,
+    /// Known cameras, general scene with baseline: E explains the matches.
+    Calibrated,
+    /// Unknown cameras, general scene: F explains the matches, H does not.
+    Uncalibrated,
+    /// A homography explains nearly all matches and the views have a baseline: a planar scene.
+    Planar,
+    /// A homography explains nearly all matches and a rotation alone does: no baseline.
+    PureRotation,
+    /// Unknown cameras and H explains nearly all matches: planar scene or pure rotation.
+    PlanarOrPureRotation,
+}
+
+/// Thresholds of the verification (defaults are COLMAP's `TwoViewGeometryOptions`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VerifyParams {
+    /// RANSAC inlier threshold, pixels (Sampson for F, spherical Sampson × focal for E, transfer
+    /// error for H).
+    pub max_error_px: f64,
+    /// RANSAC confidence, in (0, 1).
+    pub confidence: f64,
+    /// RANSAC iteration cap per model.
+    pub max_iterations: usize,
+    /// Fewest inliers for a model to count.
+    pub min_inliers: usize,
+    /// E is preferred over F when it keeps more than this fraction of F's inliers.
+    pub min_e_f_inlier_ratio: f64,
+    /// Planar / pure rotation when H keeps more than this fraction of E's (or F's) inliers.
+    pub max_h_inlier_ratio: f64,
+    /// Seed of the RANSAC samplers.
+    pub seed: u64,
+}
+
+impl Default for VerifyParams {
+    fn default() -> Self {
+        Self {
+            max_error_px: 4.0,
+            confidence: 0.999,
+            max_iterations: 10_000,
+            min_inliers: 15,
+            min_e_f_inlier_ratio: 0.95,
+            max_h_inlier_ratio: 0.8,
+            seed: 0,
+        }
+    }
+}
+
+/// The verified geometry of an image pair.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TwoViewGeometry {
+    /// Classification.
+    pub config: TwoViewConfig,
+    /// Indices (ascending) of the correspondences consistent with the winning model.
+    pub inliers: Vec<usize>,
+    /// Fundamental matrix on pixels, `x2ᵀ F x1 = 0`, when one was found.
+    pub fundamental: Option<Matrix3<f64>>,
+    /// Essential matrix on bearings, `b2ᵀ E b1 = 0` (calibrated only).
+    pub essential: Option<Matrix3<f64>>,
+    /// Homography on pixels, `x2 ~ H x1`, when one was found.
+    pub homography: Option<Matrix3<f64>>,
+    /// `cam2_from_cam1` (unit translation; zero for pure rotation), calibrated only.
+    pub cam2_from_cam1: Option<Se3>,
+    /// Median angle between the two viewing rays of the inliers, radians (calibrated only).
+    pub median_triangulation_angle: Option<f64>,
+}
+
+impl TwoViewGeometry {
+    fn degenerate() -> Self {
+        Self {
+            config: TwoViewConfig::Degenerate,
+            inliers: Vec::new(),
+            fundamental: None,
+            essential: None,
+            homography: None,
+            cam2_from_cam1: None,
+            median_triangulation_angle: None,
+        }
+    }
+}
+
+fn check(params: &VerifyParams) -> Result<(), FeatureError> {
+    let p = params;
+    check_param("max_error_px", p.max_error_px, p.max_error_px > 0.0, "a positive number of pixels")?;
+    check_param("confidence", p.confidence, p.confidence > 0.0 && p.confidence < 1.0, "in (0, 1)")?;
+    check_param("max_iterations", p.max_iterations as f64, p.max_iterations > 0, "> 0")?;
+    check_param("min_e_f_inlier_ratio", p.min_e_f_inlier_ratio, p.min_e_f_inlier_ratio >= 0.0, ">= 0")?;
+    check_param("max_h_inlier_ratio", p.max_h_inlier_ratio, p.max_h_inlier_ratio >= 0.0, ">= 0")
+}
+
+fn options(params: &VerifyParams, salt: u64) -> RansacOptions {
+    RansacOptions {
+        threshold: params.max_error_px,
+        confidence: params.confidence,
+        max_iterations: params.max_iterations,
+        seed: params.seed.wrapping_add(salt),
+        ..RansacOptions::default()
+    }
+}
+
+/// Runs RANSAC; a sample-level failure (too few points, no consistent hypothesis) is "no model",
+/// anything else is an error.
+fn robust<M>(run: Result<RobustResult<M>, GeomError>) -> Result<Option<RobustResult<M>>, FeatureError> {
+    match run {
+        Ok(r) => Ok(Some(r)),
+        Err(GeomError::TooFewPoints { .. } | GeomError::Degenerate { .. }) => Ok(None),
+        Err(e) => Err(e.into()),
+    }
+}
+
+fn count<M>(r: &Option<RobustResult<M>>) -> usize {
+    r.as_ref().map_or(0, |r| r.inliers.len())
+}
+
+/// Robust F and H on pixel pairs.
+type PixelModels = (Option<RobustResult<Matrix3<f64>>>, Option<RobustResult<Matrix3<f64>>>);
+
+fn pixel_models(
+    x1: &[Vector2<f64>],
+    x2: &[Vector2<f64>],
+    units: ImageUnits,
+    params: &VerifyParams,
+) -> Result<PixelModels, FeatureError> {
+    let f = if x1.len() >= 8 {
+        robust(ransac(&FundamentalEstimator::new(x1, x2, units)?, &options(params, 1)))?
+    } else {
+        None
+    };
+    let h = if x1.len() >= 4 {
+        robust(ransac(&HomographyEstimator::new(x1, x2, units)?, &options(params, 2)))?
+    } else {
+        None
+    };
+    Ok((f, h))
+}
+
+fn check_pairs(x1: &[Vector2<f64>], x2: &[Vector2<f64>]) -> Result<(), FeatureError> {
+    if x1.len() != x2.len() {
+        return Err(FeatureError::LengthMismatch { left: x1.len(), right: x2.len() });
+    }
+    Ok(())
+}
+
+/// Verifies correspondences `x1[i] ↔ x2[i]` (pixels) of two images of unknown cameras,
+/// `width × height` pixels (of image 1; used to size the residual statistics).
+pub fn verify_uncalibrated(
+    x1: &[Vector2<f64>],
+    x2: &[Vector2<f64>],
+    width: u32,
+    height: u32,
+    params: &VerifyParams,
+) -> Result<TwoViewGeometry, FeatureError> {
+    check(params)?;
+    check_pairs(x1, x2)?;
+    let units = ImageUnits { focal_px: 1.0, width_px: width.max(1) as f64, height_px: height.max(1) as f64 };
+    let (f, h) = pixel_models(x1, x2, units, params)?;
+    let (nf, nh) = (count(&f), count(&h));
+    let mut out = TwoViewGeometry::degenerate();
+    out.fundamental = f.as_ref().map(|r| r.model);
+    out.homography = h.as_ref().map(|r| r.model);
+    if nf >= params.min_inliers && nf > 0 {
+        let f = f.expect("has inliers");
+        if nh as f64 / nf as f64 > params.max_h_inlier_ratio {
+            out.config = TwoViewConfig::PlanarOrPureRotation;
+            out.inliers = h.expect("has inliers").inliers;
+        } else {
+            out.config = TwoViewConfig::Uncalibrated;
+            out.inliers = f.inliers;
+        }
+    } else if nh >= params.min_inliers && nh > 0 {
+        out.config = TwoViewConfig::PlanarOrPureRotation;
+        out.inliers = h.expect("has inliers").inliers;
+    }
+    Ok(out)
+}
+
+/// Unit bearings of `pixels` through `camera`, naming the first pixel it cannot unproject.
+fn bearings(
+    camera: &Camera,
+    pixels: &[Vector2<f64>],
+    image: usize,
+) -> Result<Vec<Vector3<f64>>, FeatureError> {
+    pixels
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            camera.unproject(p).ok_or(FeatureError::BadParameter {
+                name: if image == 1 { "x1" } else { "x2" },
+                value: i as f64,
+                requirement: "every pixel must lie where the camera model can unproject it (index given)",
+            })
+        })
+        .collect()
+}
+
+/// Median of `values` (which it reorders); `None` when empty.
+fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m)
+}
+
+/// Angle between each inlier's two viewing rays after undoing `rotation` (`cam2_from_cam1`).
+fn ray_angles(
+    rotation: &UnitQuaternion<f64>,
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    idx: &[usize],
+) -> Vec<f64> {
+    idx.iter().map(|&i| (rotation * b1[i]).angle(&b2[i])).collect()
+}
+
+/// Verifies correspondences `x1[i] ↔ x2[i]` (pixels) of two images of known cameras: adds the
+/// essential matrix, the relative pose, and the planar / pure-rotation distinction.
+pub fn verify_calibrated(
+    camera1: &Camera,
+    camera2: &Camera,
+    x1: &[Vector2<f64>],
+    x2: &[Vector2<f64>],
+    params: &VerifyParams,
+) -> Result<TwoViewGeometry, FeatureError> {
+    check(params)?;
+    check_pairs(x1, x2)?;
+    let (b1, b2) = (bearings(camera1, x1, 1)?, bearings(camera2, x2, 2)?);
+    let focal = |c: &Camera| 0.5 * (c.focal().0 + c.focal().1);
+    let units = ImageUnits {
+        focal_px: 0.5 * (focal(camera1) + focal(camera2)),
+        width_px: camera1.width() as f64,
+        height_px: camera1.height() as f64,
+    };
+    let (f, h) = pixel_models(x1, x2, units, params)?;
+    let e = if x1.len() >= 6 {
+        robust(ransac(&RelativePoseEstimator::new(&b1, &b2, units)?, &options(params, 3)))?
+    } else {
+        None
+    };
+    let (nf, ne, nh) = (count(&f), count(&e), count(&h));
+    let mut out = TwoViewGeometry::degenerate();
+    out.fundamental = f.as_ref().map(|r| r.model);
+    out.homography = h.as_ref().map(|r| r.model);
+    out.essential = e.as_ref().map(|r| r.model.essential);
+    let e_wins = ne >= params.min_inliers && ne as f64 > params.min_e_f_inlier_ratio * nf as f64;
+    let (reference, mut inliers) = if e_wins {
+        (ne, e.as_ref().expect("has inliers").inliers.clone())
+    } else if nf >= params.min_inliers {
+        (nf, f.as_ref().expect("has inliers").inliers.clone())
+    } else if nh >= params.min_inliers {
+        (0, Vec::new())
+    } else {
+        return Ok(out);
+    };
+    // When H explains nearly everything, F and E are ill-conditioned (a plane, or no baseline)
+    // and accept off-plane outliers: H's inliers are the trustworthy set.
+    let h_dominates = nh as f64 > params.max_h_inlier_ratio * reference as f64;
+    if h_dominates {
+        inliers = h.as_ref().expect("has inliers").inliers.clone();
+    }
+    out.config = if h_dominates {
+        // Pure rotation when one rotation maps the rays onto each other within the threshold.
+        let a: Vec<_> = inliers.iter().map(|&i| b1[i]).collect();
+        let b: Vec<_> = inliers.iter().map(|&i| b2[i]).collect();
+        let rotation = kabsch(&a, &b, &[])?;
+        let residual_px =
+            median(&mut ray_angles(&rotation, &b1, &b2, &inliers)).unwrap_or(0.0) * units.focal_px;
+        if residual_px <= params.max_error_px {
+            out.cam2_from_cam1 = Some(Se3::new(rotation, Vector3::zeros()));
+            TwoViewConfig::PureRotation
+        } else {
+            TwoViewConfig::Planar
+        }
+    } else if e_wins {
+        TwoViewConfig::Calibrated
+    } else {
+        TwoViewConfig::Uncalibrated
+    };
+    if out.cam2_from_cam1.is_none() && e_wins && out.config != TwoViewConfig::Uncalibrated {
+        out.cam2_from_cam1 = e.as_ref().map(|r| r.model.pose);
+    }
+    if let Some(pose) = &out.cam2_from_cam1 {
+        out.median_triangulation_angle = median(&mut ray_angles(&pose.rotation, &b1, &b2, &inliers));
+    }
+    out.inliers = inliers;
+    Ok(out)
+}

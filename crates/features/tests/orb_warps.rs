@@ -1,0 +1,66 @@
+//! ORB on exactly known similarity warps of a real image: Hamming matches land where the warp
+//! puts them, keypoint orientations follow the rotation.
+
+mod common;
+
+use common::*;
+use markerless_features::*;
+use markerless_image::Image;
+
+#[test]
+fn orb_matches_under_rotation_and_scale() {
+    let Some(path) = data("opencv_samples/graf_homography/graf1.png") else { return };
+    let full = gray(&path);
+    let img = Image::from_fn(480, 400, |x, y| full.get(x + 160, y + 120));
+    let (w, h) = img.size();
+    let params = OrbParams::default();
+    let a = orb(&img, &params).unwrap();
+    assert!(a.keypoints.len() >= 450, "{} keypoints", a.keypoints.len());
+    for (angle, scale, min_matches) in
+        [(0.0f32, 1.0f32, 350), (30f32.to_radians(), 1.0, 120), (-45f32.to_radians(), 0.8, 80)]
+    {
+        let m = Similarity::about(angle, scale, [w as f32 / 2.0, h as f32 / 2.0]);
+        let b = orb(&warp(&img, &m), &params).unwrap();
+        let matches = match_binary(&a.descriptors, &b.descriptors, &MatchParams::default()).unwrap();
+        let mut angle_errors = Vec::new();
+        let correct = matches
+            .iter()
+            .filter(|mm| {
+                let (p, q) = (a.keypoints[mm.query], b.keypoints[mm.train]);
+                let t = m.apply([p.x, p.y]);
+                let ok = (t[0] - q.x).hypot(t[1] - q.y) < 3.0 * p.size / params.patch_size as f32;
+                if ok {
+                    let d = (q.angle - p.angle - angle).rem_euclid(std::f32::consts::TAU);
+                    angle_errors.push(d.min(std::f32::consts::TAU - d).to_degrees());
+                }
+                ok
+            })
+            .count();
+        let precision = correct as f32 / matches.len().max(1) as f32;
+        angle_errors.sort_by(f32::total_cmp);
+        let median_angle = angle_errors.get(angle_errors.len() / 2).copied().unwrap_or(f32::NAN);
+        eprintln!(
+            "angle {angle:.2} scale {scale}: {} matches, precision {precision:.3}, median orientation error {median_angle:.2}°",
+            matches.len()
+        );
+        assert!(matches.len() >= min_matches, "{} matches", matches.len());
+        assert!(precision >= 0.9, "precision {precision}");
+        assert!(median_angle < 4.0, "orientation error {median_angle}°");
+    }
+}
+
+#[test]
+fn orb_on_blank_tiny_and_bad_input() {
+    let p = OrbParams::default();
+    assert!(orb(&Image::filled(200, 150, 77.0), &p).unwrap().keypoints.is_empty());
+    assert!(orb(&Image::filled(40, 40, 0.0), &p).unwrap().keypoints.is_empty());
+    assert!(orb(&Image::filled(0, 0, 0.0), &p).unwrap().keypoints.is_empty());
+    let bad = OrbParams { edge_threshold: 10, ..OrbParams::default() };
+    assert!(matches!(
+        orb(&Image::filled(100, 100, 0.0), &bad),
+        Err(FeatureError::BadParameter { name: "edge_threshold", .. })
+    ));
+    let mut img = Image::filled(100, 100, 0.0f32);
+    img.set(3, 99, f32::INFINITY);
+    assert!(matches!(orb(&img, &p), Err(FeatureError::NonFinitePixel { x: 3, y: 99, .. })));
+}
