@@ -1,0 +1,243 @@
+"""OpenCV side of the features benchmark (run by bench/features/run.sh); prints JSON lines.
+
+speed THREADS REPS IMAGE...: best-of-REPS ms per image of cv2.SIFT_create() and
+cv2.ORB_create() (defaults, as our defaults), and of BFMatcher L2 knnMatch(k=2) + ratio 0.8 +
+mutual check on the first two images' SIFT descriptors (the same filtering as ours).
+accuracy MANIFEST: SIFT / ORB matches and precision (within 3 px of the known warp) and SIFT
+repeatability on the warps written by `bench_features warps`.
+ring PAR: SIFT matches of ring neighbours (< 30 deg apart) against the true cameras, verified by
+cv2.findEssentialMat (RANSAC, 0.999, 1 px) + recoverPose.
+report SPEED ACCURACY RING MACHINE: the markdown table of RESULTS.md.
+"""
+
+import json
+import sys
+import time
+from collections import defaultdict
+
+import cv2
+import numpy as np
+
+
+def best_ms(reps, f):
+    best, out = float("inf"), None
+    for _ in range(max(reps, 1)):
+        t0 = time.perf_counter()
+        out = f()
+        best = min(best, (time.perf_counter() - t0) * 1e3)
+    return best, out
+
+
+def mutual_ratio(d1, d2, norm):
+    """Matches passing Lowe's ratio 0.8 and the mutual nearest-neighbour check."""
+    bf = cv2.BFMatcher(norm)
+    fwd = bf.knnMatch(d1, d2, k=2)
+    back = bf.match(d2, d1)
+    best_q = {m.queryIdx: m.trainIdx for m in back}
+    out = []
+    for pair in fwd:
+        if not pair:
+            continue
+        m = pair[0]
+        if len(pair) > 1 and not m.distance < 0.8 * pair[1].distance:
+            continue
+        if best_q.get(m.trainIdx) != m.queryIdx:
+            continue
+        out.append(m)
+    return out
+
+
+def speed(threads, reps, images):
+    cv2.setNumThreads(threads)
+    sift, orb = cv2.SIFT_create(), cv2.ORB_create()
+    descs = []
+    for path in images:
+        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        ms, (kp, d) = best_ms(reps, lambda: sift.detectAndCompute(img, None))
+        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "sift", "image": path, "threads": threads,
+                          "ms": round(ms, 2), "keypoints": len(kp)}))
+        ms, (ko, _) = best_ms(reps, lambda: orb.detectAndCompute(img, None))
+        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "orb", "image": path, "threads": threads,
+                          "ms": round(ms, 2), "keypoints": len(ko)}))
+        if len(descs) < 2:
+            descs.append(d)
+    if len(descs) == 2:
+        ms, m = best_ms(reps, lambda: mutual_ratio(descs[0], descs[1], cv2.NORM_L2))
+        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "match_sift", "threads": threads,
+                          "ms": round(ms, 2), "query": len(descs[0]), "train": len(descs[1]), "matches": len(m)}))
+
+
+def repeatability(k1, k2, a, t, scale, w, h):
+    if not k1 or not k2:
+        return 0.0
+    p = np.array([k.pt for k in k1]) @ a.T + t
+    s1 = np.array([k.size for k in k1]) * scale
+    q = np.array([k.pt for k in k2])
+    s2 = np.array([k.size for k in k2])
+    vis = (p[:, 0] >= 16) & (p[:, 1] >= 16) & (p[:, 0] <= w - 17) & (p[:, 1] <= h - 17)
+    tol = 1.5 * max(scale, 1.0)
+    found = 0
+    for i in np.nonzero(vis)[0]:
+        d = np.hypot(q[:, 0] - p[i, 0], q[:, 1] - p[i, 1])
+        r = s2 / s1[i]
+        if np.any((d < tol) & (r < 1.5) & (r > 1 / 1.5)):
+            found += 1
+    return found / max(int(vis.sum()), 1)
+
+
+def accuracy(manifest):
+    sift, orb = cv2.SIFT_create(), cv2.ORB_create()
+    for line in open(manifest):
+        if not line.strip():
+            continue
+        w_ = json.loads(line)
+        a = np.array(w_["a"], dtype=np.float64).reshape(2, 2)
+        t = np.array(w_["t"], dtype=np.float64)
+        i1 = cv2.imread(w_["src"], cv2.IMREAD_GRAYSCALE)
+        i2 = cv2.imread(w_["warped"], cv2.IMREAD_GRAYSCALE)
+        h, w = i2.shape
+        for name, det, norm in (("sift", sift, cv2.NORM_L2), ("orb", orb, cv2.NORM_HAMMING)):
+            k1, d1 = det.detectAndCompute(i1, None)
+            k2, d2 = det.detectAndCompute(i2, None)
+            m = mutual_ratio(d1, d2, norm) if d1 is not None and d2 is not None else []
+            ok = 0
+            for mm in m:
+                p = a @ np.array(k1[mm.queryIdx].pt) + t
+                q = np.array(k2[mm.trainIdx].pt)
+                ok += int(np.hypot(*(p - q)) < 3.0)
+            rec = {"impl": f"opencv-{cv2.__version__}", "algo": name, "src": w_["src"], "warp": w_["warp"],
+                   "keypoints": len(k1), "matches": len(m), "correct": ok}
+            if name == "sift":
+                rec["repeatability"] = round(repeatability(k1, k2, a, t, w_["scale"], w, h), 4)
+            print(json.dumps(rec))
+
+
+def read_ring(par):
+    import os
+    lines = [l.split() for l in open(par).read().splitlines()[1:] if l.strip()]
+    views = []
+    for l in lines:
+        v = [float(x) for x in l[1:]]
+        views.append((os.path.join(os.path.dirname(par), l[0]), np.array(v[0:9]).reshape(3, 3),
+                      np.array(v[9:18]).reshape(3, 3), np.array(v[18:21])))
+    return views
+
+
+def hat(t):
+    return np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+
+
+def sampson(f, x1, x2):
+    h1 = np.c_[x1, np.ones(len(x1))]
+    h2 = np.c_[x2, np.ones(len(x2))]
+    fx1 = h1 @ f.T
+    ftx2 = h2 @ f
+    c = np.sum(h2 * fx1, axis=1)
+    return np.abs(c) / np.sqrt(fx1[:, 0] ** 2 + fx1[:, 1] ** 2 + ftx2[:, 0] ** 2 + ftx2[:, 1] ** 2)
+
+
+def ring(par):
+    views = read_ring(par)
+    sift = cv2.SIFT_create()
+    feats = [sift.detectAndCompute(cv2.imread(v[0], cv2.IMREAD_GRAYSCALE), None) for v in views]
+    for i in range(len(views) - 1):
+        (_, k1m, r1, t1), (_, k2m, r2, t2) = views[i], views[i + 1]
+        r = r2 @ r1.T
+        t = t2 - r @ t1
+        if np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))) > 30:
+            continue
+        f_true = np.linalg.inv(k2m).T @ hat(t) @ r @ np.linalg.inv(k1m)
+        (ka, da), (kb, db) = feats[i], feats[i + 1]
+        m = mutual_ratio(da, db, cv2.NORM_L2)
+        x1 = np.array([ka[mm.queryIdx].pt for mm in m])
+        x2 = np.array([kb[mm.trainIdx].pt for mm in m])
+        e_put = sampson(f_true, x1, x2)
+        # Both views share K here; findEssentialMat takes one camera matrix.
+        e, mask = cv2.findEssentialMat(x1, x2, k1m, cv2.RANSAC, 0.999, 1.0)
+        _, r_est, _, mask2 = cv2.recoverPose(e, x1, x2, k1m, mask=mask.copy())
+        inl = mask.ravel() > 0
+        d = r_est @ r.T
+        rot = float(np.degrees(np.arccos(np.clip((np.trace(d) - 1) / 2, -1, 1))))
+        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "pair": f"{i + 1}-{i + 2}", "putative": len(m),
+                          "putative_good": int((e_put < 2).sum()), "inliers": int(inl.sum()),
+                          "inliers_good": int((e_put[inl] < 2).sum()), "rotation_error_deg": round(rot, 3)}))
+
+
+def load(path):
+    return [json.loads(l) for l in open(path) if l.strip()]
+
+
+def report(speed_path, acc_path, ring_path, machine):
+    sp, acc, rg = load(speed_path), load(acc_path), load(ring_path)
+    ours = lambda r: r["impl"] == "markerless"
+    cv_name = next(r["impl"] for r in sp if not ours(r))
+    out = ["# Features benchmark: markerless vs OpenCV", "",
+           f"Machine: {machine}. Reproduce: `bench/features/run.sh` (builds the example with",
+           "`-C target-cpu=native`, installs `opencv-python-headless` in `bench/.venv`). OpenCV runs its",
+           f"defaults (`{cv_name}`: `SIFT_create()`, `ORB_create()`, `BFMatcher`); ours runs its defaults",
+           "(same parameters: 3 scales/octave, σ 1.6, contrast 0.04, edge 10, upsampling; ORB 500",
+           "features, 8 levels ×1.2, FAST 20, Harris ranking). Matching on both sides: mutual nearest",
+           "neighbour + Lowe ratio 0.8. Times are best of the repetitions, wall clock.", "",
+           "## Speed (ms per image; ratio = ours / OpenCV, < 1 is faster)", "",
+           "| algo | image | threads | keypoints ours / cv | ms ours | ms OpenCV | ratio |",
+           "|---|---|---|---|---|---|---|"]
+    key = lambda r: (r["algo"], r.get("image", ""), r["threads"])
+    cv = {key(r): r for r in sp if not ours(r)}
+    for r in sp:
+        if ours(r) and key(r) in cv:
+            c = cv[key(r)]
+            img = r.get("image", "").split("/")[-1] or f'{r["query"]}×{r["train"]} descriptors'
+            kps = f'{r.get("keypoints", r.get("matches"))} / {c.get("keypoints", c.get("matches"))}'
+            out.append(f'| {r["algo"]} | {img} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {r["ms"] / c["ms"]:.2f} |')
+    out += ["", "(`match_sift` row: matches kept instead of keypoints.)", "",
+            "## Matching correctness on exactly known warps", "",
+            "Each image is rotated/scaled about its centre (bilinear, pre-blurred when shrinking, 8-bit PNG",
+            "shared by both tools). precision = matches within 3 px of the true position / matches;",
+            "repeatability = keypoints found again within 1.5 px (× scale) with size within 1.5×.", "",
+            "| algo | image | warp | correct / matches ours | precision ours | correct / matches cv | precision cv | repeatability ours / cv |",
+            "|---|---|---|---|---|---|---|---|"]
+    akey = lambda r: (r["algo"], r["src"], r["warp"])
+    acv = {akey(r): r for r in acc if not ours(r)}
+    tot = defaultdict(lambda: [0, 0, 0, 0])
+    for r in acc:
+        if ours(r) and akey(r) in acv:
+            c = acv[akey(r)]
+            p = lambda x: x["correct"] / max(x["matches"], 1)
+            rep = f'{r["repeatability"]:.3f} / {c["repeatability"]:.3f}' if "repeatability" in r else ""
+            out.append(f'| {r["algo"]} | {r["src"].split("/")[-1]} | {r["warp"]} | {r["correct"]} / {r["matches"]} | {p(r):.3f} | '
+                       f'{c["correct"]} / {c["matches"]} | {p(c):.3f} | {rep} |')
+            t = tot[r["algo"]]
+            t[0] += r["correct"]; t[1] += r["matches"]; t[2] += c["correct"]; t[3] += c["matches"]
+    out += ["", "| algo | correct matches ours / OpenCV (all warps) | ratio | precision ours | precision OpenCV |",
+            "|---|---|---|---|---|"]
+    for a, t in tot.items():
+        out.append(f"| {a} | {t[0]} / {t[2]} | {t[0] / max(t[2], 1):.2f} | {t[0] / max(t[1], 1):.3f} | {t[2] / max(t[3], 1):.3f} |")
+    out += ["", "## Middlebury templeSparseRing neighbours (true cameras)", "",
+            "Consecutive views < 30° apart. good = Sampson distance to the true F < 2 px. Verification:",
+            "ours `verify_calibrated` (5-point LO-RANSAC, 4 px, COLMAP thresholds); OpenCV",
+            "`findEssentialMat` (RANSAC, 1 px) + `recoverPose`.", "",
+            "| pair | putative good/all ours | putative good/all cv | inliers good/all ours | inliers good/all cv | rotation error ° ours | rotation error ° cv |",
+            "|---|---|---|---|---|---|---|"]
+    rcv = {r["pair"]: r for r in rg if not ours(r)}
+    rows = [(r, rcv[r["pair"]]) for r in rg if ours(r) and r["pair"] in rcv]
+    for r, c in rows:
+        out.append(f'| {r["pair"]} | {r["putative_good"]}/{r["putative"]} | {c["putative_good"]}/{c["putative"]} | '
+                   f'{r["inliers_good"]}/{r["inliers"]} | {c["inliers_good"]}/{c["inliers"]} | '
+                   f'{r["rotation_error_deg"]:.2f} | {c["rotation_error_deg"]:.2f} |')
+    if rows:
+        med = lambda xs: sorted(xs)[len(xs) // 2]
+        out.append(f'| median | | | | | {med([r["rotation_error_deg"] for r, _ in rows]):.2f} | '
+                   f'{med([c["rotation_error_deg"] for _, c in rows]):.2f} |')
+    print("\n".join(out))
+
+
+if __name__ == "__main__":
+    cmd = sys.argv[1]
+    if cmd == "speed":
+        speed(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:])
+    elif cmd == "accuracy":
+        accuracy(sys.argv[2])
+    elif cmd == "ring":
+        ring(sys.argv[2])
+    elif cmd == "report":
+        report(*sys.argv[2:6])

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Features benchmark: markerless (crates/features) against OpenCV's SIFT_create / ORB_create /
+# BFMatcher on the same images with the same (default) parameters: time per image on one thread
+# and on all cores, matching correctness on exactly known warps of real images, and verified
+# matches of Middlebury temple-ring neighbours against the true cameras.
+# Writes bench/features/RESULTS.md. Usage: bench/features/run.sh
+# (env: REPS=3 repetitions, BENCH_TARGET_DIR=target/bench-native for the native build)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+DATA=../shared/data
+OUT=bench/out/features
+VENV=bench/.venv
+REPS=${REPS:-3}
+mkdir -p "$OUT"
+
+if [ ! -d "$DATA/opencv_samples" ] || [ ! -d "$DATA/middlebury_mview" ]; then
+  echo "missing $DATA/opencv_samples or $DATA/middlebury_mview (the shared data); nothing to benchmark" >&2
+  exit 1
+fi
+if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install -q opencv-python-headless numpy
+fi
+PY="$VENV/bin/python"
+
+# Native code generation on our side, as OpenCV's wheel dispatches to the CPU's SIMD at run time.
+export CARGO_TARGET_DIR="${BENCH_TARGET_DIR:-target/bench-native}"
+RUSTFLAGS="-C target-cpu=native" cargo build --release -q -p markerless-features --example bench_features
+BIN="$CARGO_TARGET_DIR/release/examples/bench_features"
+CORES=$(nproc)
+
+IMAGES=("$DATA/opencv_samples/graf_homography/graf1.png" "$DATA/opencv_samples/graf_homography/graf3.png"
+  "$DATA/opencv_samples/leuven_essential/leuvenA.jpg" "$DATA/middlebury_mview/templeSparseRing/templeSR0001.png"
+  "$DATA/opencv_samples/basketball_flow/basketball1.png")
+
+: > "$OUT/speed.jsonl"
+for threads in 1 "$CORES"; do
+  "$BIN" speed "$threads" "$REPS" "${IMAGES[@]}" >> "$OUT/speed.jsonl"
+  "$PY" bench/features/bench_opencv.py speed "$threads" "$REPS" "${IMAGES[@]}" >> "$OUT/speed.jsonl"
+done
+
+"$BIN" warps "$OUT/warps" "$DATA/opencv_samples/graf_homography/graf1.png" "$DATA/opencv_samples/leuven_essential/leuvenA.jpg" \
+  "$DATA/opencv_samples/rubberwhale_flow/rubberwhale1.png" > "$OUT/manifest.jsonl"
+"$BIN" accuracy "$OUT/manifest.jsonl" > "$OUT/accuracy.jsonl"
+"$PY" bench/features/bench_opencv.py accuracy "$OUT/manifest.jsonl" >> "$OUT/accuracy.jsonl"
+
+PAR="$DATA/middlebury_mview/templeSparseRing/templeSR_par.txt"
+"$BIN" ring "$PAR" > "$OUT/ring.jsonl"
+"$PY" bench/features/bench_opencv.py ring "$PAR" >> "$OUT/ring.jsonl"
+
+"$PY" bench/features/bench_opencv.py report "$OUT/speed.jsonl" "$OUT/accuracy.jsonl" "$OUT/ring.jsonl" \
+  "$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $CORES cores, load average $(cut -d' ' -f1-3 /proc/loadavg) when the report was written" \
+  > bench/features/RESULTS.md
+cat bench/features/RESULTS.md

@@ -1,0 +1,246 @@
+//! Benchmark harness for `bench/features/run.sh` (prints JSON lines):
+//!
+//! - `speed THREADS REPS IMAGE...`: ms per image of SIFT and ORB, and of brute-force matching
+//!   of the first two images' SIFT descriptors.
+//! - `warps OUT IMAGE...`: writes exactly known similarity warps of each image (8-bit PNG) and
+//!   prints one manifest line per warp.
+//! - `accuracy MANIFEST`: SIFT and ORB repeatability and match precision on every warp.
+//! - `ring PAR`: verified SIFT matches of ring neighbours (< 30° apart) against the true cameras.
+
+use markerless_features::*;
+use markerless_geom::two_view::sampson_error;
+use markerless_geom::{rotation_distance, Camera, Se3};
+use markerless_image::{load_gray, sample_bilinear, save_gray, GrayF32Image, Image};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+type Res<T> = Result<T, Box<dyn std::error::Error + Send + Sync>>;
+
+fn main() -> Res<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("speed") => speed(args[1].parse()?, args[2].parse()?, &args[3..]),
+        Some("warps") => warps(Path::new(&args[1]), &args[2..]),
+        Some("accuracy") => accuracy(Path::new(&args[1])),
+        Some("ring") => ring(Path::new(&args[1])),
+        _ => Err("usage: bench_features speed THREADS REPS IMAGE... | warps OUT IMAGE... | accuracy MANIFEST | ring PAR".into()),
+    }
+}
+
+fn gray(path: &Path) -> Res<GrayF32Image> {
+    Ok(load_gray(path)?.to_f32())
+}
+
+/// Best-of-`reps` wall time of `f`, milliseconds.
+fn best_ms<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let r = f();
+        best = best.min(t.elapsed().as_secs_f64() * 1e3);
+        out = Some(r);
+    }
+    (best, out.expect("at least one repetition"))
+}
+
+fn speed(threads: usize, reps: usize, images: &[String]) -> Res<()> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    pool.install(|| -> Res<()> {
+        let mut first_two = Vec::new();
+        for path in images {
+            let img = gray(Path::new(path))?;
+            let (ms, f) = best_ms(reps, || sift(&img, &SiftParams::default()).unwrap());
+            println!(r#"{{"impl":"markerless","algo":"sift","image":"{path}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, f.keypoints.len());
+            let (ms, o) = best_ms(reps, || orb(&img, &OrbParams::default()).unwrap());
+            println!(r#"{{"impl":"markerless","algo":"orb","image":"{path}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, o.keypoints.len());
+            if first_two.len() < 2 {
+                first_two.push(f);
+            }
+        }
+        if let [a, b] = &first_two[..] {
+            let (ms, m) = best_ms(reps, || {
+                match_float(&a.descriptors, &b.descriptors, SIFT_DIM, &MatchParams::default()).unwrap()
+            });
+            println!(
+                r#"{{"impl":"markerless","algo":"match_sift","threads":{threads},"ms":{ms:.2},"query":{},"train":{},"matches":{}}}"#,
+                a.keypoints.len(),
+                b.keypoints.len(),
+                m.len()
+            );
+        }
+        Ok(())
+    })
+}
+
+/// The similarity warps measured: (name, rotation °, scale).
+const WARPS: [(&str, f32, f32); 4] =
+    [("rot15", 15.0, 1.0), ("rot45", 45.0, 1.0), ("scale0.7_rot-30", -30.0, 0.7), ("scale1.4_rot60", 60.0, 1.4)];
+
+fn warps(out: &Path, images: &[String]) -> Res<()> {
+    std::fs::create_dir_all(out)?;
+    for path in images {
+        let img = gray(Path::new(path))?;
+        let stem = Path::new(path).file_stem().and_then(|s| s.to_str()).unwrap_or("image").to_owned();
+        let src = out.join(format!("{stem}.png"));
+        save_gray(&img.to_u8(), &src)?;
+        let (w, h) = img.size();
+        for (name, deg, scale) in WARPS {
+            let (c, s) = (scale * deg.to_radians().cos(), scale * deg.to_radians().sin());
+            let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
+            let a = [[c, -s], [s, c]];
+            let t = [cx - c * cx + s * cy, cy - s * cx - c * cy];
+            // Pre-blur when shrinking so the warp does not alias.
+            let source = if scale < 1.0 {
+                markerless_image::gaussian_blur(&img, 0.5 * (1.0 / (scale * scale) - 1.0).sqrt())?
+            } else {
+                img.clone()
+            };
+            let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+            let warped = Image::from_fn(w, h, |x, y| {
+                let (qx, qy) = (x as f32 - t[0], y as f32 - t[1]);
+                let px = (a[1][1] * qx - a[0][1] * qy) / det;
+                let py = (-a[1][0] * qx + a[0][0] * qy) / det;
+                sample_bilinear(&source, px, py).unwrap_or(0.0)
+            });
+            let dst = out.join(format!("{stem}_{name}.png"));
+            save_gray(&warped.to_u8(), &dst)?;
+            println!(
+                r#"{{"src":"{}","warped":"{}","warp":"{name}","a":[{},{},{},{}],"t":[{},{}],"scale":{scale}}}"#,
+                src.display(),
+                dst.display(),
+                a[0][0],
+                a[0][1],
+                a[1][0],
+                a[1][1],
+                t[0],
+                t[1]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The value of `"key":` in a flat JSON line (strings unquoted, arrays as their inner text).
+fn field<'a>(line: &'a str, key: &str) -> Res<&'a str> {
+    let start = line.find(&format!("\"{key}\":")).ok_or(format!("no {key} in {line}"))? + key.len() + 3;
+    let rest = &line[start..];
+    let close = match rest.as_bytes().first() {
+        Some(b'"') => '"',
+        Some(b'[') => ']',
+        _ => return Ok(rest.split([',', '}']).next().unwrap_or("")),
+    };
+    let inner = &rest[1..];
+    Ok(&inner[..inner.find(close).ok_or("unterminated")?])
+}
+
+fn numbers(s: &str) -> Res<Vec<f32>> {
+    Ok(s.split(',').map(|v| v.trim().parse()).collect::<Result<_, _>>()?)
+}
+
+/// Fraction of `a`'s keypoints (mapped inside `b`'s image) with a keypoint of `b` within
+/// `tol` px whose size is within 1.5× of the mapped size.
+fn repeatability(a: &[Keypoint], b: &[Keypoint], map: &impl Fn(f32, f32) -> [f32; 2], scale: f32, w: usize, h: usize) -> f64 {
+    let tol = 1.5 * scale.max(1.0);
+    let (mut visible, mut found) = (0usize, 0usize);
+    for k in a {
+        let p = map(k.x, k.y);
+        if !(p[0] >= 16.0 && p[1] >= 16.0 && p[0] <= w as f32 - 17.0 && p[1] <= h as f32 - 17.0) {
+            continue;
+        }
+        visible += 1;
+        let want = k.size * scale;
+        if b.iter().any(|q| (q.x - p[0]).hypot(q.y - p[1]) < tol && q.size / want < 1.5 && want / q.size < 1.5) {
+            found += 1;
+        }
+    }
+    found as f64 / visible.max(1) as f64
+}
+
+fn accuracy(manifest: &Path) -> Res<()> {
+    for line in std::fs::read_to_string(manifest)?.lines().filter(|l| !l.trim().is_empty()) {
+        let (src, dst, warp) = (field(line, "src")?, field(line, "warped")?, field(line, "warp")?);
+        let (a, t, scale) = (numbers(field(line, "a")?)?, numbers(field(line, "t")?)?, field(line, "scale")?.parse::<f32>()?);
+        let map = |x: f32, y: f32| [a[0] * x + a[1] * y + t[0], a[2] * x + a[3] * y + t[1]];
+        let (i1, i2) = (gray(Path::new(src))?, gray(Path::new(dst))?);
+        let (w, h) = i2.size();
+        let correct = |p: &Keypoint, q: &Keypoint| {
+            let m = map(p.x, p.y);
+            (m[0] - q.x).hypot(m[1] - q.y) < 3.0
+        };
+        let (f1, f2) = (sift(&i1, &SiftParams::default())?, sift(&i2, &SiftParams::default())?);
+        let m = match_float(&f1.descriptors, &f2.descriptors, SIFT_DIM, &MatchParams::default())?;
+        let ok = m.iter().filter(|m| correct(&f1.keypoints[m.query], &f2.keypoints[m.train])).count();
+        let rep = repeatability(&f1.keypoints, &f2.keypoints, &map, scale, w, h);
+        println!(
+            r#"{{"impl":"markerless","algo":"sift","src":"{src}","warp":"{warp}","keypoints":{},"matches":{},"correct":{ok},"repeatability":{rep:.4}}}"#,
+            f1.keypoints.len(),
+            m.len()
+        );
+        let (o1, o2) = (orb(&i1, &OrbParams::default())?, orb(&i2, &OrbParams::default())?);
+        let m = match_binary(&o1.descriptors, &o2.descriptors, &MatchParams::default())?;
+        let ok = m.iter().filter(|m| correct(&o1.keypoints[m.query], &o2.keypoints[m.train])).count();
+        println!(
+            r#"{{"impl":"markerless","algo":"orb","src":"{src}","warp":"{warp}","keypoints":{},"matches":{},"correct":{ok}}}"#,
+            o1.keypoints.len(),
+            m.len()
+        );
+    }
+    Ok(())
+}
+
+fn ring(par: &Path) -> Res<()> {
+    let text = std::fs::read_to_string(par)?;
+    let dir = par.parent().unwrap_or(Path::new("."));
+    let views: Vec<(PathBuf, Camera, Se3)> = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|line| -> Res<_> {
+            let mut it = line.split_whitespace();
+            let name = it.next().ok_or("empty line")?;
+            let v: Vec<f64> = it.map(str::parse).collect::<Result<_, _>>()?;
+            let camera = Camera::pinhole(640, 480, v[0], v[4], v[2], v[5])?;
+            let r = Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(&v[9..18]));
+            Ok((dir.join(name), camera, Se3::new(UnitQuaternion::from_rotation_matrix(&r), Vector3::new(v[18], v[19], v[20]))))
+        })
+        .collect::<Res<_>>()?;
+    let feats: Vec<SiftFeatures> =
+        views.iter().map(|v| Ok(sift(&gray(&v.0)?, &SiftParams::default())?)).collect::<Res<_>>()?;
+    for i in 0..views.len() - 1 {
+        let (v1, v2) = (&views[i], &views[i + 1]);
+        let rel = v2.2 * v1.2.inverse();
+        if rel.rotation.angle().to_degrees() > 30.0 {
+            continue;
+        }
+        let kinv = |c: &Camera| {
+            let ((fx, fy), (cx, cy)) = (c.focal(), c.principal_point());
+            Matrix3::new(fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0).try_inverse().expect("invertible K")
+        };
+        let f_true = kinv(&v2.1).transpose()
+            * markerless_geom::lie::hat(&rel.translation)
+            * rel.rotation.to_rotation_matrix().into_inner()
+            * kinv(&v1.1);
+        let (a, b) = (&feats[i], &feats[i + 1]);
+        let m = match_float(&a.descriptors, &b.descriptors, SIFT_DIM, &MatchParams::default())?;
+        let px = |f: &SiftFeatures, k: usize| Vector2::new(f.keypoints[k].x as f64, f.keypoints[k].y as f64);
+        let x1: Vec<_> = m.iter().map(|m| px(a, m.query)).collect();
+        let x2: Vec<_> = m.iter().map(|m| px(b, m.train)).collect();
+        let good = |idx: &mut dyn Iterator<Item = usize>| {
+            let e: Vec<f64> = idx.map(|k| sampson_error(&f_true, &x1[k], &x2[k]).sqrt()).collect();
+            (e.iter().filter(|&&v| v < 2.0).count(), e.len())
+        };
+        let (pg, pn) = good(&mut (0..x1.len()));
+        let g = verify_calibrated(&v1.1, &v2.1, &x1, &x2, &VerifyParams::default())?;
+        let (ig, in_) = good(&mut g.inliers.iter().copied());
+        let rot = g.cam2_from_cam1.map_or(f64::NAN, |p| rotation_distance(&p.rotation, &rel.rotation).to_degrees());
+        println!(
+            r#"{{"impl":"markerless","pair":"{}-{}","putative":{pn},"putative_good":{pg},"inliers":{in_},"inliers_good":{ig},"rotation_error_deg":{rot:.3},"config":"{:?}"}}"#,
+            i + 1,
+            i + 2,
+            g.config
+        );
+    }
+    Ok(())
+}
