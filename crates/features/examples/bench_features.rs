@@ -75,8 +75,12 @@ fn speed(threads: usize, reps: usize, images: &[String]) -> Res<()> {
 }
 
 /// The similarity warps measured: (name, rotation °, scale).
-const WARPS: [(&str, f32, f32); 4] =
-    [("rot15", 15.0, 1.0), ("rot45", 45.0, 1.0), ("scale0.7_rot-30", -30.0, 0.7), ("scale1.4_rot60", 60.0, 1.4)];
+const WARPS: [(&str, f32, f32); 4] = [
+    ("rot15", 15.0, 1.0),
+    ("rot45", 45.0, 1.0),
+    ("scale0.7_rot-30", -30.0, 0.7),
+    ("scale1.4_rot60", 60.0, 1.4),
+];
 
 fn warps(out: &Path, images: &[String]) -> Res<()> {
     std::fs::create_dir_all(out)?;
@@ -141,7 +145,14 @@ fn numbers(s: &str) -> Res<Vec<f32>> {
 
 /// Fraction of `a`'s keypoints (mapped inside `b`'s image) with a keypoint of `b` within
 /// `tol` px whose size is within 1.5× of the mapped size.
-fn repeatability(a: &[Keypoint], b: &[Keypoint], map: &impl Fn(f32, f32) -> [f32; 2], scale: f32, w: usize, h: usize) -> f64 {
+fn repeatability(
+    a: &[Keypoint],
+    b: &[Keypoint],
+    map: &impl Fn(f32, f32) -> [f32; 2],
+    scale: f32,
+    w: usize,
+    h: usize,
+) -> f64 {
     let tol = 1.5 * scale.max(1.0);
     let (mut visible, mut found) = (0usize, 0usize);
     for k in a {
@@ -151,7 +162,9 @@ fn repeatability(a: &[Keypoint], b: &[Keypoint], map: &impl Fn(f32, f32) -> [f32
         }
         visible += 1;
         let want = k.size * scale;
-        if b.iter().any(|q| (q.x - p[0]).hypot(q.y - p[1]) < tol && q.size / want < 1.5 && want / q.size < 1.5) {
+        if b.iter()
+            .any(|q| (q.x - p[0]).hypot(q.y - p[1]) < tol && q.size / want < 1.5 && want / q.size < 1.5)
+        {
             found += 1;
         }
     }
@@ -161,7 +174,8 @@ fn repeatability(a: &[Keypoint], b: &[Keypoint], map: &impl Fn(f32, f32) -> [f32
 fn accuracy(manifest: &Path) -> Res<()> {
     for line in std::fs::read_to_string(manifest)?.lines().filter(|l| !l.trim().is_empty()) {
         let (src, dst, warp) = (field(line, "src")?, field(line, "warped")?, field(line, "warp")?);
-        let (a, t, scale) = (numbers(field(line, "a")?)?, numbers(field(line, "t")?)?, field(line, "scale")?.parse::<f32>()?);
+        let (a, t, scale) =
+            (numbers(field(line, "a")?)?, numbers(field(line, "t")?)?, field(line, "scale")?.parse::<f32>()?);
         let map = |x: f32, y: f32| [a[0] * x + a[1] * y + t[0], a[2] * x + a[3] * y + t[1]];
         let (i1, i2) = (gray(Path::new(src))?, gray(Path::new(dst))?);
         let (w, h) = i2.size();
@@ -203,7 +217,11 @@ fn ring(par: &Path) -> Res<()> {
             let v: Vec<f64> = it.map(str::parse).collect::<Result<_, _>>()?;
             let camera = Camera::pinhole(640, 480, v[0], v[4], v[2], v[5])?;
             let r = Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(&v[9..18]));
-            Ok((dir.join(name), camera, Se3::new(UnitQuaternion::from_rotation_matrix(&r), Vector3::new(v[18], v[19], v[20]))))
+            Ok((
+                dir.join(name),
+                camera,
+                Se3::new(UnitQuaternion::from_rotation_matrix(&r), Vector3::new(v[18], v[19], v[20])),
+            ))
         })
         .collect::<Res<_>>()?;
     let feats: Vec<SiftFeatures> =
@@ -234,7 +252,8 @@ fn ring(par: &Path) -> Res<()> {
         let (pg, pn) = good(&mut (0..x1.len()));
         let g = verify_calibrated(&v1.1, &v2.1, &x1, &x2, &VerifyParams::default())?;
         let (ig, in_) = good(&mut g.inliers.iter().copied());
-        let rot = g.cam2_from_cam1.map_or(f64::NAN, |p| rotation_distance(&p.rotation, &rel.rotation).to_degrees());
+        let rot =
+            g.cam2_from_cam1.map_or(f64::NAN, |p| rotation_distance(&p.rotation, &rel.rotation).to_degrees());
         println!(
             r#"{{"impl":"markerless","pair":"{}-{}","putative":{pn},"putative_good":{pg},"inliers":{in_},"inliers_good":{ig},"rotation_error_deg":{rot:.3},"config":"{:?}"}}"#,
             i + 1,

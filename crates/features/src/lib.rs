@@ -7,6 +7,7 @@
 //! y down. Angles are radians measured from +x towards +y (clockwise on screen).
 
 mod error;
+mod fast_math;
 mod keypoint;
 mod matching;
 mod orb;

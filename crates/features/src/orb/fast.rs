@@ -25,16 +25,40 @@ const CIRCLE: [(isize, isize); 16] = [
 /// Contiguous arc length.
 const ARC: usize = 9;
 
-/// Largest `t` for which `(x, y)` is a FAST-9 corner (0 when it is none for any `t > 0`);
-/// `(x, y)` must be at least 3 pixels inside the image.
+/// Does the 16-bit circular mask hold `ARC` consecutive set bits?
+#[inline]
+fn has_arc(mask: u32) -> bool {
+    let mut m = mask | (mask << 16);
+    // After k steps bit i is set iff bits i..i+k+1 were all set.
+    for _ in 1..ARC {
+        m &= m >> 1;
+    }
+    m & 0xffff != 0
+}
+
+/// Largest `t'` ≥ `t` for which `(x, y)` is a FAST-9 corner (the minimum difference over the
+/// best 9-arc), or 0 when it is no corner at threshold `t`; `(x, y)` must be 3 pixels inside.
 fn score(img: &GrayF32Image, x: usize, y: usize, t: f32) -> f32 {
-    let p = img.get(x, y);
-    let ring: [f32; 16] = std::array::from_fn(|i| {
-        img.get((x as isize + CIRCLE[i].0) as usize, (y as isize + CIRCLE[i].1) as usize) - p
-    });
+    let w = img.width();
+    let data = img.as_slice();
+    let centre = y * w + x;
+    let p = data[centre];
+    let at = |i: usize| {
+        let (dx, dy) = CIRCLE[i];
+        data[(centre as isize + dy * w as isize + dx) as usize] - p
+    };
     // Any 9-arc covers two of the four compass pixels: reject cheaply first.
-    let compass = [ring[0], ring[4], ring[8], ring[12]];
+    let compass = [at(0), at(4), at(8), at(12)];
     if compass.iter().filter(|&&d| d > t).count() < 2 && compass.iter().filter(|&&d| d < -t).count() < 2 {
+        return 0.0;
+    }
+    let ring: [f32; 16] = std::array::from_fn(at);
+    let (mut bright, mut dark) = (0u32, 0u32);
+    for (i, &d) in ring.iter().enumerate() {
+        bright |= u32::from(d > t) << i;
+        dark |= u32::from(d < -t) << i;
+    }
+    if !has_arc(bright) && !has_arc(dark) {
         return 0.0;
     }
     let mut best = 0.0f32;
@@ -99,5 +123,14 @@ mod tests {
         assert!(!c.is_empty());
         assert!(c.iter().all(|&(x, y, _)| (19..=21).contains(&x) && (19..=21).contains(&y)), "{c:?}");
         assert!(detect(&Image::filled(40, 40, 9.0), 20.0, 4).is_empty());
+    }
+
+    #[test]
+    fn arc_test_needs_nine_contiguous_bits_around_the_circle() {
+        assert!(has_arc(0b1_1111_1111));
+        assert!(!has_arc(0b1111_1111));
+        // Wrapping: bits 12..15 and 0..4 form a 9-arc.
+        assert!(has_arc(0b1111_0000_0001_1111));
+        assert!(!has_arc(0b1111_0000_0000_1111));
     }
 }

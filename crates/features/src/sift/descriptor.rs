@@ -2,6 +2,7 @@
 //! orientation bins, Gaussian-weighted and trilinearly interpolated, normalised, clamped at 0.2,
 //! renormalised; optionally mapped to RootSIFT (L1-normalised square roots).
 
+use crate::fast_math;
 use markerless_image::GrayF32Image;
 use std::f32::consts::TAU;
 
@@ -38,10 +39,21 @@ pub(crate) fn describe(
     let half = CELLS as f32 / 2.0 - 0.5;
     let mut hist = [0.0f32; HIST_SIDE * HIST_SIDE * HIST_ORI];
     let (cx, cy) = (x.round() as isize, y.round() as isize);
-    for py in (cy - radius).max(1)..=(cy + radius).min(h as isize - 2) {
+    let (x_lo, x_hi) = ((cx - radius).max(1), (cx + radius).min(w as isize - 2));
+    let (y_lo, y_hi) = ((cy - radius).max(1), (cy + radius).min(h as isize - 2));
+    if x_lo > x_hi || y_lo > y_hi {
+        out.fill(0.0);
+        return;
+    }
+    // The Gaussian weight exp(−(u² + v²)/8) depends on |offset| only, so it factors into
+    // per-column and per-row terms in image offsets.
+    let gauss = |d: f32| (d * d * weight_scale / (cell * cell)).exp();
+    let col_weight: Vec<f32> = (x_lo..=x_hi).map(|px| gauss(px as f32 - x)).collect();
+    for py in y_lo..=y_hi {
         let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
         let dy = py as f32 - y;
-        for px in (cx - radius).max(1)..=(cx + radius).min(w as isize - 2) {
+        let row_weight = gauss(dy);
+        for (px, &cw) in (x_lo..=x_hi).zip(&col_weight) {
             let dx = px as f32 - x;
             // Offsets in the keypoint frame, in cell widths.
             let u = dx * cos_t + dy * sin_t;
@@ -53,11 +65,21 @@ pub(crate) fn describe(
             let px_u = px as usize;
             let gx = row[px_u + 1] - row[px_u - 1];
             let gy = down[px_u] - up[px_u];
-            let mag = gx.hypot(gy) * ((u * u + v * v) * weight_scale).exp();
-            let obin = (gy.atan2(gx) - angle).rem_euclid(TAU) * (ORI_BINS as f32 / TAU);
-            let (r0, c0, o0) = (rbin.floor(), cbin.floor(), obin.floor());
-            let (fr, fc, fo) = (rbin - r0, cbin - c0, obin - o0);
-            let (r0, c0, o0) = ((r0 + 1.0) as usize, (c0 + 1.0) as usize, (o0 as usize).min(ORI_BINS - 1));
+            let mag = (gx * gx + gy * gy).sqrt() * row_weight * cw;
+            // Orientation relative to the keypoint, wrapped into [0, 2π) without a division.
+            let mut rel = fast_math::atan2(gy, gx) - angle;
+            if rel < 0.0 {
+                rel += TAU;
+            }
+            if rel < 0.0 {
+                rel += TAU;
+            }
+            let obin = (rel * (ORI_BINS as f32 / TAU)).min(ORI_BINS as f32 - 1e-3);
+            // rbin, cbin > −1 here, so truncation after +1 is the floor (clamped: `3.9999999 + 1`
+            // rounds to 5 in f32).
+            let (r0, c0, o0) =
+                (((rbin + 1.0) as usize).min(CELLS), ((cbin + 1.0) as usize).min(CELLS), obin as usize);
+            let (fr, fc, fo) = (rbin + 1.0 - r0 as f32, cbin + 1.0 - c0 as f32, obin - o0 as f32);
             for (dr, wr) in [(0, 1.0 - fr), (1, fr)] {
                 for (dc, wc) in [(0, 1.0 - fc), (1, fc)] {
                     let base = ((r0 + dr) * HIST_SIDE + c0 + dc) * HIST_ORI + o0;

@@ -39,14 +39,12 @@ pub(crate) struct ExtremaThresholds {
 /// larger (minima) than its 26 neighbours?
 fn is_extremum(dog: &[markerless_image::GrayF32Image], l: usize, x: usize, y: usize, v: f32) -> bool {
     let max = v > 0.0;
-    for img in &dog[l - 1..=l + 1] {
+    let beyond = |n: f32| if max { n > v } else { n < v };
+    // The own layer first: most candidates fail against an in-layer neighbour.
+    for img in [&dog[l], &dog[l - 1], &dog[l + 1]] {
         for yy in y - 1..=y + 1 {
             let row = &img.row(yy)[x - 1..=x + 1];
-            if max {
-                if row.iter().any(|&n| n > v) {
-                    return false;
-                }
-            } else if row.iter().any(|&n| n < v) {
+            if beyond(row[0]) || beyond(row[1]) || beyond(row[2]) {
                 return false;
             }
         }

@@ -2,6 +2,7 @@
 //! around the keypoint, smoothed, with every peak of at least 80 % of the highest kept and
 //! interpolated by a parabola.
 
+use crate::fast_math;
 use markerless_image::GrayF32Image;
 use std::f32::consts::TAU;
 
@@ -23,17 +24,19 @@ fn histogram(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> [f32; BINS] {
     let inv = -1.0 / (2.0 * win * win);
     let (cx, cy) = (x.round() as isize, y.round() as isize);
     let mut raw = [0.0f32; BINS];
+    let (x_lo, x_hi) = ((cx - radius).max(1), (cx + radius).min(w as isize - 2));
+    // exp(−(dx² + dy²)/2σ²) factors into per-column and per-row weights.
+    let col_weight: Vec<f32> = (x_lo..=x_hi).map(|px| ((px as f32 - x).powi(2) * inv).exp()).collect();
     for py in (cy - radius).max(1)..=(cy + radius).min(h as isize - 2) {
         let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
-        let dy2 = (py as f32 - y).powi(2);
-        for px in (cx - radius).max(1)..=(cx + radius).min(w as isize - 2) {
+        let row_weight = ((py as f32 - y).powi(2) * inv).exp();
+        for (px, &cw) in (x_lo..=x_hi).zip(&col_weight) {
             let px_u = px as usize;
             let gx = row[px_u + 1] - row[px_u - 1];
             let gy = down[px_u] - up[px_u];
-            let weight = ((dy2 + (px as f32 - x).powi(2)) * inv).exp();
-            let angle = gy.atan2(gx).rem_euclid(TAU);
+            let angle = fast_math::atan2(gy, gx).rem_euclid(TAU);
             let bin = ((angle * BINS as f32 / TAU).round() as usize) % BINS;
-            raw[bin] += weight * gx.hypot(gy);
+            raw[bin] += row_weight * cw * (gx * gx + gy * gy).sqrt();
         }
     }
     let at = |i: isize| raw[i.rem_euclid(BINS as isize) as usize];
