@@ -1,13 +1,15 @@
 //! Wide-baseline image features for markerless: a SIFT-class detector/descriptor (DoG scale
 //! space, RootSIFT), ORB (oriented FAST + rotated BRIEF), brute-force descriptor matching with
-//! the mutual and ratio tests, and two-view geometric verification (F / E / H with
-//! classification into general, planar and pure-rotation geometry).
+//! the mutual and ratio tests, approximate k-d tree search for large descriptor sets, and
+//! two-view geometric verification (F / E / H with classification into general, planar and
+//! pure-rotation geometry).
 //!
 //! Coordinates are input-image pixels with `(0, 0)` at the centre of the top-left pixel, x right,
 //! y down. Angles are radians measured from +x towards +y (clockwise on screen).
 
 mod error;
 mod fast_math;
+mod kdtree;
 mod keypoint;
 mod matching;
 mod orb;
@@ -16,6 +18,7 @@ mod sift;
 mod verify;
 
 pub use error::FeatureError;
+pub use kdtree::{match_approx, KdTree};
 pub use keypoint::Keypoint;
 pub use matching::{hamming, match_binary, match_float, Match, MatchParams};
 pub use orb::{orb, BinaryDescriptor, OrbFeatures, OrbParams};

@@ -1,0 +1,95 @@
+//! Two-view classification on synthetic scenes with exactly known geometry: general 3-D scene
+//! with baseline, a plane seen with baseline, and a pure rotation.
+
+use markerless_features::*;
+use markerless_geom::{rotation_distance, so3_exp, Camera, Se3};
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Pixel pairs of `points` (world = camera 1) seen by camera 1 and by `cam2_from_cam1`, with
+/// Gaussian-ish noise of about `noise` px and the first `outliers` pairs replaced by random pixels.
+fn pairs(
+    camera: &Camera,
+    points: &[Vector3<f64>],
+    pose: &Se3,
+    noise: f64,
+    outliers: usize,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<Vector2<f64>>, Vec<Vector2<f64>>) {
+    let mut jitter =
+        |p: Vector2<f64>| p + Vector2::new(rng.gen_range(-noise..noise), rng.gen_range(-noise..noise));
+    let mut x1 = Vec::new();
+    let mut x2 = Vec::new();
+    for p in points {
+        if let (Some(a), Some(b)) = (camera.project(p), camera.project(&pose.act(p))) {
+            if camera.contains(&a) && camera.contains(&b) {
+                x1.push(jitter(a));
+                x2.push(jitter(b));
+            }
+        }
+    }
+    for x in x2.iter_mut().take(outliers) {
+        *x = Vector2::new(rng.gen_range(0.0..640.0), rng.gen_range(0.0..480.0));
+    }
+    (x1, x2)
+}
+
+fn setup() -> (Camera, ChaCha8Rng) {
+    (Camera::pinhole(640, 480, 500.0, 500.0, 319.5, 239.5).unwrap(), ChaCha8Rng::seed_from_u64(5))
+}
+
+#[test]
+fn general_scene_with_baseline_is_calibrated_with_the_true_pose() {
+    let (camera, mut rng) = setup();
+    let points: Vec<_> = (0..300)
+        .map(|_| Vector3::new(rng.gen_range(-2.0..2.0), rng.gen_range(-1.5..1.5), rng.gen_range(3.0..8.0)))
+        .collect();
+    let pose = Se3::new(so3_exp(&Vector3::new(0.02, -0.15, 0.03)), Vector3::new(0.8, 0.05, 0.1));
+    let (x1, x2) = pairs(&camera, &points, &pose, 0.5, 40, &mut rng);
+    let g = verify_calibrated(&camera, &camera, &x1, &x2, &VerifyParams::default()).unwrap();
+    assert_eq!(g.config, TwoViewConfig::Calibrated);
+    assert!(g.inliers.iter().filter(|&&i| i < 40).count() <= 2, "outliers kept");
+    assert!(g.inliers.len() >= x1.len() - 45, "{} of {}", g.inliers.len(), x1.len());
+    let est = g.cam2_from_cam1.unwrap();
+    assert!(rotation_distance(&est.rotation, &pose.rotation).to_degrees() < 0.2);
+    assert!(est.translation.normalize().angle(&pose.translation.normalize()).to_degrees() < 2.0);
+    assert!(g.median_triangulation_angle.unwrap().to_degrees() > 3.0);
+    let u = verify_uncalibrated(&x1, &x2, 640, 480, &VerifyParams::default()).unwrap();
+    assert_eq!(u.config, TwoViewConfig::Uncalibrated);
+}
+
+#[test]
+fn plane_with_baseline_is_planar() {
+    let (camera, mut rng) = setup();
+    // The plane z = 5 + 0.3 x.
+    let points: Vec<_> = (0..300)
+        .map(|_| {
+            let (x, y) = (rng.gen_range(-3.0..3.0), rng.gen_range(-2.0..2.0));
+            Vector3::new(x, y, 5.0 + 0.3 * x)
+        })
+        .collect();
+    let pose = Se3::new(so3_exp(&Vector3::new(0.0, -0.1, 0.02)), Vector3::new(0.7, 0.0, 0.1));
+    let (x1, x2) = pairs(&camera, &points, &pose, 0.5, 30, &mut rng);
+    let g = verify_calibrated(&camera, &camera, &x1, &x2, &VerifyParams::default()).unwrap();
+    assert_eq!(g.config, TwoViewConfig::Planar);
+    assert!(g.inliers.iter().filter(|&&i| i < 30).count() <= 2, "outliers kept");
+    let u = verify_uncalibrated(&x1, &x2, 640, 480, &VerifyParams::default()).unwrap();
+    assert_eq!(u.config, TwoViewConfig::PlanarOrPureRotation);
+}
+
+#[test]
+fn pure_rotation_is_recognised_with_the_true_rotation() {
+    let (camera, mut rng) = setup();
+    let points: Vec<_> = (0..300)
+        .map(|_| Vector3::new(rng.gen_range(-3.0..3.0), rng.gen_range(-2.0..2.0), rng.gen_range(2.0..20.0)))
+        .collect();
+    let pose = Se3::new(so3_exp(&Vector3::new(0.05, 0.17, -0.04)), Vector3::zeros());
+    let (x1, x2) = pairs(&camera, &points, &pose, 0.5, 30, &mut rng);
+    let g = verify_calibrated(&camera, &camera, &x1, &x2, &VerifyParams::default()).unwrap();
+    assert_eq!(g.config, TwoViewConfig::PureRotation);
+    let est = g.cam2_from_cam1.unwrap();
+    assert!(rotation_distance(&est.rotation, &pose.rotation).to_degrees() < 0.1);
+    assert_eq!(est.translation, Vector3::zeros());
+    assert!(g.median_triangulation_angle.unwrap().to_degrees() < 0.2);
+}
