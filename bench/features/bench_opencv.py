@@ -7,7 +7,9 @@ accuracy MANIFEST: SIFT / ORB matches and precision (within 3 px of the known wa
 repeatability on the warps written by `bench_features warps`.
 ring PAR: SIFT matches of ring neighbours (< 30 deg apart) against the true cameras, verified by
 cv2.findEssentialMat (RANSAC, 0.999, 1 px) + recoverPose.
-report SPEED ACCURACY RING MACHINE: the markdown table of RESULTS.md.
+search CHECKS QUERY IMAGE...: one image's SIFT descriptors against all the others' pooled:
+BFMatcher vs FLANN (one k-d tree, CHECKS checks), agreement of the nearest neighbour.
+report SPEED ACCURACY RING SEARCH MACHINE: the markdown table of RESULTS.md.
 """
 
 import json
@@ -163,12 +165,32 @@ def ring(par):
                           "inliers_good": int((e_put[inl] < 2).sum()), "rotation_error_deg": round(rot, 3)}))
 
 
+def search(checks, query, database):
+    sift = cv2.SIFT_create()
+    _, q = sift.detectAndCompute(cv2.imread(query, cv2.IMREAD_GRAYSCALE), None)
+    pooled = np.vstack([sift.detectAndCompute(cv2.imread(p, cv2.IMREAD_GRAYSCALE), None)[1] for p in database])
+    bf = cv2.BFMatcher(cv2.NORM_L2)
+    brute_ms, exact = best_ms(3, lambda: bf.match(q, pooled))
+
+    def build():
+        fl = cv2.FlannBasedMatcher(dict(algorithm=1, trees=1), dict(checks=checks))
+        fl.add([pooled])
+        fl.train()
+        return fl
+    build_ms, fl = best_ms(3, build)
+    query_ms, approx = best_ms(3, lambda: fl.match(q))
+    same = sum(1 for a, b in zip(exact, approx) if a.trainIdx == b.trainIdx)
+    print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "search", "checks": checks, "queries": len(q),
+                      "database": len(pooled), "brute_ms": round(brute_ms, 2), "build_ms": round(build_ms, 2),
+                      "query_ms": round(query_ms, 2), "same_nn": round(same / max(len(exact), 1), 4)}))
+
+
 def load(path):
     return [json.loads(l) for l in open(path) if l.strip()]
 
 
-def report(speed_path, acc_path, ring_path, machine):
-    sp, acc, rg = load(speed_path), load(acc_path), load(ring_path)
+def report(speed_path, acc_path, ring_path, search_path, machine):
+    sp, acc, rg, se = load(speed_path), load(acc_path), load(ring_path), load(search_path)
     ours = lambda r: r["impl"] == "markerless"
     cv_name = next(r["impl"] for r in sp if not ours(r))
     out = ["# Features benchmark: markerless vs OpenCV", "",
@@ -228,6 +250,14 @@ def report(speed_path, acc_path, ring_path, machine):
         med = lambda xs: sorted(xs)[len(xs) // 2]
         out.append(f'| median | | | | | {med([r["rotation_error_deg"] for r, _ in rows]):.2f} | '
                    f'{med([c["rotation_error_deg"] for _, c in rows]):.2f} |')
+    out += ["", "## One image against many descriptors (k-d tree vs brute force)", "",
+            "templeSR0001's SIFT descriptors against those of all other temple and dino views pooled.",
+            "same NN = fraction of queries whose approximate nearest neighbour is the exact one.", "",
+            "| impl | checks | queries × database | brute force ms | tree build ms | tree query ms | same NN |",
+            "|---|---|---|---|---|---|---|"]
+    for r in se:
+        out.append(f'| {r["impl"]} | {r["checks"]} | {r["queries"]} × {r["database"]} | {r["brute_ms"]:.1f} | '
+                   f'{r["build_ms"]:.1f} | {r["query_ms"]:.1f} | {r["same_nn"]:.3f} |')
     print("\n".join(out))
 
 
@@ -240,4 +270,6 @@ if __name__ == "__main__":
     elif cmd == "ring":
         ring(sys.argv[2])
     elif cmd == "report":
-        report(*sys.argv[2:6])
+        report(*sys.argv[2:7])
+    elif cmd == "search":
+        search(int(sys.argv[2]), sys.argv[3], sys.argv[4:])

@@ -48,7 +48,15 @@ PAR="$DATA/middlebury_mview/templeSparseRing/templeSR_par.txt"
 "$BIN" ring "$PAR" > "$OUT/ring.jsonl"
 "$PY" bench/features/bench_opencv.py ring "$PAR" >> "$OUT/ring.jsonl"
 
-"$PY" bench/features/bench_opencv.py report "$OUT/speed.jsonl" "$OUT/accuracy.jsonl" "$OUT/ring.jsonl" \
+MV=$DATA/middlebury_mview
+DB=("$MV"/templeSparseRing/templeSR00{02..16}.png "$MV"/dinoSparseRing/dinoSR00{01..16}.png)
+: > "$OUT/search.jsonl"
+for checks in 32 128; do
+  "$BIN" search "$checks" "$MV/templeSparseRing/templeSR0001.png" "${DB[@]}" >> "$OUT/search.jsonl"
+  "$PY" bench/features/bench_opencv.py search "$checks" "$MV/templeSparseRing/templeSR0001.png" "${DB[@]}" >> "$OUT/search.jsonl"
+done
+
+"$PY" bench/features/bench_opencv.py report "$OUT/speed.jsonl" "$OUT/accuracy.jsonl" "$OUT/ring.jsonl" "$OUT/search.jsonl" \
   "$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $CORES cores, load average $(cut -d' ' -f1-3 /proc/loadavg) when the report was written" \
   > bench/features/RESULTS.md
 cat bench/features/RESULTS.md

@@ -6,6 +6,8 @@
 //!   prints one manifest line per warp.
 //! - `accuracy MANIFEST`: SIFT and ORB repeatability and match precision on every warp.
 //! - `ring PAR`: verified SIFT matches of ring neighbours (< 30° apart) against the true cameras.
+//! - `search CHECKS QUERY IMAGE...`: one image's SIFT descriptors against all the others' pooled:
+//!   brute force vs the k-d tree (build and query ms, agreement of the nearest neighbour).
 
 use markerless_features::*;
 use markerless_geom::two_view::sampson_error;
@@ -24,7 +26,8 @@ fn main() -> Res<()> {
         Some("warps") => warps(Path::new(&args[1]), &args[2..]),
         Some("accuracy") => accuracy(Path::new(&args[1])),
         Some("ring") => ring(Path::new(&args[1])),
-        _ => Err("usage: bench_features speed THREADS REPS IMAGE... | warps OUT IMAGE... | accuracy MANIFEST | ring PAR".into()),
+        Some("search") => search(args[1].parse()?, Path::new(&args[2]), &args[3..]),
+        _ => Err("usage: bench_features speed THREADS REPS IMAGE... | warps OUT IMAGE... | accuracy MANIFEST | ring PAR | search CHECKS QUERY IMAGE...".into()),
     }
 }
 
@@ -261,5 +264,25 @@ fn ring(par: &Path) -> Res<()> {
             g.config
         );
     }
+    Ok(())
+}
+
+fn search(checks: usize, query: &Path, database: &[String]) -> Res<()> {
+    let q = sift(&gray(query)?, &SiftParams::default())?;
+    let mut pooled = Vec::new();
+    for path in database {
+        pooled.extend(sift(&gray(Path::new(path))?, &SiftParams::default())?.descriptors);
+    }
+    let n = pooled.len() / SIFT_DIM;
+    let loose = MatchParams { ratio: 1.0, mutual: false, ..MatchParams::default() };
+    let (brute_ms, exact) = best_ms(3, || match_float(&q.descriptors, &pooled, SIFT_DIM, &loose).unwrap());
+    let (build_ms, tree) = best_ms(3, || KdTree::build(&pooled, SIFT_DIM).unwrap());
+    let (query_ms, approx) = best_ms(3, || match_approx(&q.descriptors, &tree, 1.0, checks).unwrap());
+    let same = exact.iter().zip(&approx).filter(|(a, b)| a.train == b.train).count();
+    println!(
+        r#"{{"impl":"markerless","algo":"search","checks":{checks},"queries":{},"database":{n},"brute_ms":{brute_ms:.2},"build_ms":{build_ms:.2},"query_ms":{query_ms:.2},"same_nn":{:.4}}}"#,
+        q.keypoints.len(),
+        same as f64 / exact.len().max(1) as f64
+    );
     Ok(())
 }
