@@ -9,7 +9,7 @@ mod fast;
 
 use crate::error::{check_finite, check_param};
 use crate::{FeatureError, Keypoint};
-use markerless_image::{gaussian_blur, sample_bilinear_clamped, sobel_gradients, GrayF32Image, Image};
+use markerless_image::{convolve_separable, sample_bilinear_clamped, GrayF32Image, Image};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -24,6 +24,17 @@ const HARRIS_K: f32 = 0.04;
 const HARRIS_BLOCK: usize = 7;
 /// σ of the smoothing before the binary tests, pixels.
 const DESCRIPTOR_BLUR: f32 = 2.0;
+/// Radius of that smoothing kernel (7 taps, as OpenCV's 7×7 `GaussianBlur`).
+const DESCRIPTOR_BLUR_RADIUS: i32 = 3;
+
+/// The normalised 7-tap Gaussian of σ = [`DESCRIPTOR_BLUR`].
+fn blur_kernel() -> Vec<f32> {
+    let k: Vec<f32> = (-DESCRIPTOR_BLUR_RADIUS..=DESCRIPTOR_BLUR_RADIUS)
+        .map(|i| (-(i * i) as f32 / (2.0 * DESCRIPTOR_BLUR * DESCRIPTOR_BLUR)).exp())
+        .collect();
+    let sum: f32 = k.iter().sum();
+    k.into_iter().map(|v| v / sum).collect()
+}
 /// Seed of the fixed test pattern.
 const PATTERN_SEED: u64 = 0x5eed_0f0b;
 
@@ -124,13 +135,17 @@ fn pyramid(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayF32Image> {
     levels
 }
 
-/// Harris measure `det − k·tr²` of the Sobel structure tensor summed over a 7×7 window.
-fn harris(grad: &markerless_image::Gradients, x: usize, y: usize) -> f32 {
+/// Harris measure `det − k·tr²` of the structure tensor of 3×3 Sobel gradients summed over a
+/// 7×7 window around `(x, y)` (which must be 4 pixels inside the image).
+fn harris(img: &GrayF32Image, x: usize, y: usize) -> f32 {
     let r = HARRIS_BLOCK / 2;
     let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
     for yy in y - r..=y + r {
+        let (up, row, down) = (img.row(yy - 1), img.row(yy), img.row(yy + 1));
         for xx in x - r..=x + r {
-            let (gx, gy) = (grad.gx.get(xx, yy), grad.gy.get(xx, yy));
+            let gx =
+                (up[xx + 1] - up[xx - 1]) + 2.0 * (row[xx + 1] - row[xx - 1]) + (down[xx + 1] - down[xx - 1]);
+            let gy = (down[xx - 1] - up[xx - 1]) + 2.0 * (down[xx] - up[xx]) + (down[xx + 1] - up[xx + 1]);
             a += gx * gx;
             b += gy * gy;
             c += gx * gy;
@@ -179,6 +194,7 @@ fn level_features(
     budget: usize,
     p: &OrbParams,
     tests: &[[f32; 4]],
+    blur_kernel: &[f32],
 ) -> Vec<(Keypoint, BinaryDescriptor)> {
     let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
     if corners.is_empty() || budget == 0 {
@@ -187,12 +203,11 @@ fn level_features(
     // Pre-select twice the budget by FAST score, then rank by Harris (as OpenCV does).
     corners.sort_by(|a, b| b.2.total_cmp(&a.2));
     corners.truncate(2 * budget);
-    let grad = sobel_gradients(level);
     let mut ranked: Vec<(usize, usize, f32)> =
-        corners.iter().map(|&(x, y, _)| (x, y, harris(&grad, x, y))).collect();
+        corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
     ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
     ranked.truncate(budget);
-    let blurred = gaussian_blur(level, DESCRIPTOR_BLUR).expect("positive sigma");
+    let blurred = convolve_separable(level, blur_kernel, blur_kernel).expect("odd kernel");
     let scale = p.scale_factor.powi(index as i32);
     ranked
         .into_iter()
@@ -240,10 +255,11 @@ pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, Featur
     }
     let levels = pyramid(img, params);
     let budget = budgets(params, levels.len());
+    let kernel = blur_kernel();
     let found: Vec<Vec<_>> = levels
         .par_iter()
         .enumerate()
-        .map(|(l, level)| level_features(level, l, budget[l], params, tests))
+        .map(|(l, level)| level_features(level, l, budget[l], params, tests, &kernel))
         .collect();
     let mut out = OrbFeatures::default();
     for (kp, d) in found.into_iter().flatten() {
