@@ -258,6 +258,16 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
     for r in se:
         out.append(f'| {r["impl"]} | {r["checks"]} | {r["queries"]} × {r["database"]} | {r["brute_ms"]:.1f} | '
                    f'{r["build_ms"]:.1f} | {r["query_ms"]:.1f} | {r["same_nn"]:.3f} |')
+    out += ["", "## Notes", "",
+            "- Timings are wall clock on a shared machine (see the load average above); the ratios, taken",
+            "  seconds apart in one script, are the meaningful part, and they move by ±30 % between runs.",
+            "- Our ORB uses a fixed Gaussian (BRIEF G II) test pattern, not OpenCV's learned rBRIEF table,",
+            "  so its bit strings are not interchangeable with OpenCV's and it keeps fewer correct matches.",
+            "- Ring rows compare whole pipelines: the putative columns isolate the features (same ratio and",
+            "  mutual tests), the rotation columns also include the estimator (ours: LO-RANSAC + LM on all",
+            "  inliers; OpenCV: plain RANSAC at 1 px).",
+            "- k-d tree `checks`: descriptors examined per query (ours: whole leaves of up to 8);",
+            "  FLANN's `checks` with one tree is comparable but not identical."]
     print("\n".join(out))
 
 
