@@ -41,6 +41,18 @@ pub enum FeatureError {
         /// Count in image 2.
         right: usize,
     },
+    /// A pixel lies where its camera model cannot unproject it.
+    #[error("point {index} of image {image} at ({x}, {y}) px cannot be unprojected by its camera model; drop it or check the camera file")]
+    Unprojectable {
+        /// 1 or 2.
+        image: u8,
+        /// Index of the correspondence.
+        index: usize,
+        /// Column, pixels.
+        x: f64,
+        /// Row, pixels.
+        y: f64,
+    },
     /// The geometry core rejected the input.
     #[error("geometric verification: {0}")]
     Geometry(#[from] markerless_geom::GeomError),

@@ -192,20 +192,12 @@ pub fn verify_uncalibrated(
 }
 
 /// Unit bearings of `pixels` through `camera`, naming the first pixel it cannot unproject.
-fn bearings(
-    camera: &Camera,
-    pixels: &[Vector2<f64>],
-    image: usize,
-) -> Result<Vec<Vector3<f64>>, FeatureError> {
+fn bearings(camera: &Camera, pixels: &[Vector2<f64>], image: u8) -> Result<Vec<Vector3<f64>>, FeatureError> {
     pixels
         .iter()
         .enumerate()
-        .map(|(i, p)| {
-            camera.unproject(p).ok_or(FeatureError::BadParameter {
-                name: if image == 1 { "x1" } else { "x2" },
-                value: i as f64,
-                requirement: "every pixel must lie where the camera model can unproject it (index given)",
-            })
+        .map(|(index, p)| {
+            camera.unproject(p).ok_or(FeatureError::Unprojectable { image, index, x: p.x, y: p.y })
         })
         .collect()
 }

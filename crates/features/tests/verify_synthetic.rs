@@ -93,3 +93,12 @@ fn pure_rotation_is_recognised_with_the_true_rotation() {
     assert_eq!(est.translation, Vector3::zeros());
     assert!(g.median_triangulation_angle.unwrap().to_degrees() < 0.2);
 }
+
+#[test]
+fn non_finite_pixels_are_a_typed_error() {
+    let (camera, _) = setup();
+    let mut x = vec![Vector2::new(100.0, 100.0); 20];
+    x[7] = Vector2::new(f64::NAN, 3.0);
+    let err = verify_calibrated(&camera, &camera, &x, &x, &VerifyParams::default()).unwrap_err();
+    assert!(matches!(err, FeatureError::Unprojectable { image: 1, index: 7, .. }), "{err}");
+}
