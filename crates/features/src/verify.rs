@@ -9,6 +9,7 @@ use markerless_geom::robust::{
     ransac, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
     RobustResult,
 };
+use markerless_geom::two_view::{refine_relative_pose, spherical_sampson};
 use markerless_geom::{kabsch, Camera, GeomError, Se3};
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 
@@ -45,6 +46,9 @@ pub struct VerifyParams {
     pub min_e_f_inlier_ratio: f64,
     /// Planar / pure rotation when H keeps more than this fraction of E's (or F's) inliers.
     pub max_h_inlier_ratio: f64,
+    /// The relative pose is polished on the inliers within this tighter error, pixels: the
+    /// verification threshold admits matches a few pixels off that bias the pose.
+    pub pose_error_px: f64,
     /// Seed of the RANSAC samplers.
     pub seed: u64,
 }
@@ -58,6 +62,7 @@ impl Default for VerifyParams {
             min_inliers: 15,
             min_e_f_inlier_ratio: 0.95,
             max_h_inlier_ratio: 0.8,
+            pose_error_px: 1.0,
             seed: 0,
         }
     }
@@ -102,7 +107,8 @@ fn check(params: &VerifyParams) -> Result<(), FeatureError> {
     check_param("confidence", p.confidence, p.confidence > 0.0 && p.confidence < 1.0, "in (0, 1)")?;
     check_param("max_iterations", p.max_iterations as f64, p.max_iterations > 0, "> 0")?;
     check_param("min_e_f_inlier_ratio", p.min_e_f_inlier_ratio, p.min_e_f_inlier_ratio >= 0.0, ">= 0")?;
-    check_param("max_h_inlier_ratio", p.max_h_inlier_ratio, p.max_h_inlier_ratio >= 0.0, ">= 0")
+    check_param("max_h_inlier_ratio", p.max_h_inlier_ratio, p.max_h_inlier_ratio >= 0.0, ">= 0")?;
+    check_param("pose_error_px", p.pose_error_px, p.pose_error_px > 0.0, "a positive number of pixels")
 }
 
 fn options(params: &VerifyParams, salt: u64) -> RansacOptions {
@@ -222,6 +228,38 @@ fn ray_angles(
     idx.iter().map(|&i| (rotation * b1[i]).angle(&b2[i])).collect()
 }
 
+/// Refits `pose` (`cam2_from_cam1`) by Levenberg–Marquardt on the inliers whose spherical
+/// Sampson error is below `threshold` (radians), re-selecting them for a few rounds; keeps
+/// `pose` when fewer than 5 qualify or a refit fails.
+fn polish_pose(
+    pose: Se3,
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    inliers: &[usize],
+    threshold: f64,
+) -> Se3 {
+    const ROUNDS: usize = 3;
+    let mut pose = pose;
+    for _ in 0..ROUNDS {
+        let e =
+            markerless_geom::lie::hat(&pose.translation) * pose.rotation.to_rotation_matrix().into_inner();
+        let close: Vec<usize> = inliers
+            .iter()
+            .copied()
+            .filter(|&i| spherical_sampson(&e, &b1[i], &b2[i]).abs() < threshold)
+            .collect();
+        if close.len() < 5 {
+            break;
+        }
+        let (c1, c2): (Vec<_>, Vec<_>) = close.iter().map(|&i| (b1[i], b2[i])).unzip();
+        match refine_relative_pose(&pose, &c1, &c2, 20) {
+            Ok(p) => pose = p,
+            Err(_) => break,
+        }
+    }
+    pose
+}
+
 /// Verifies correspondences `x1[i] ↔ x2[i]` (pixels) of two images of known cameras: adds the
 /// essential matrix, the relative pose, and the planar / pure-rotation distinction.
 pub fn verify_calibrated(
@@ -286,7 +324,9 @@ pub fn verify_calibrated(
         TwoViewConfig::Uncalibrated
     };
     if out.cam2_from_cam1.is_none() && e_wins && out.config != TwoViewConfig::Uncalibrated {
-        out.cam2_from_cam1 = e.as_ref().map(|r| r.model.pose);
+        let ransac_pose = e.as_ref().expect("E won").model.pose;
+        let threshold = params.pose_error_px / units.focal_px;
+        out.cam2_from_cam1 = Some(polish_pose(ransac_pose, &b1, &b2, &inliers, threshold));
     }
     if let Some(pose) = &out.cam2_from_cam1 {
         out.median_triangulation_angle = median(&mut ray_angles(&pose.rotation, &b1, &b2, &inliers));

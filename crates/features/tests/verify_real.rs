@@ -25,6 +25,7 @@ fn temple_ring_neighbours_satisfy_the_true_epipolar_geometry() {
     let params = SiftParams::default();
     let features: Vec<SiftFeatures> =
         views[..5].iter().map(|v| sift(&gray(&v.0), &params).unwrap()).collect();
+    let mut rotation_errors = Vec::new();
     // Neighbours 23° apart on the ring (templeSR_ang.txt; views 2 and 3 are 54° apart).
     for (i, j) in [(0, 1), (2, 3), (3, 4)] {
         let (v1, v2) = (&views[i], &views[j]);
@@ -53,12 +54,14 @@ fn temple_ring_neighbours_satisfy_the_true_epipolar_geometry() {
         );
         assert!(g.inliers.len() >= 50, "{} inliers", g.inliers.len());
         assert!(good >= 0.9, "only {:.1}% of inliers within 2 px of the true epipolar lines", 100.0 * good);
-        assert!(rot_err < 3.0, "rotation error {rot_err}°");
+        assert!(rot_err < 2.0, "rotation error {rot_err}°");
         assert!(dir_err < 5.0, "translation direction error {dir_err}°");
+        rotation_errors.push(rot_err);
     }
-    // Measured: 0.83°, 2.48°, 2.21°. The object fills a narrow field of view (f = 1520 px), so
-    // rotation and translation trade off: on views 3-4 the estimate fits its inliers better than
-    // the published pose does (mean squared spherical Sampson 0.12 vs 0.15 px²).
+    // Measured 0.11°, 0.98°, 1.49°: the object fills a narrow field of view (f = 1520 px), so
+    // rotation and translation trade off and a few tenths of a pixel of noise move R by ~1°.
+    rotation_errors.sort_by(f64::total_cmp);
+    assert!(rotation_errors[1] <= 1.0, "median rotation error {}°", rotation_errors[1]);
 }
 
 #[test]
