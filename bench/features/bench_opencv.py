@@ -236,7 +236,7 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
         out.append(f"| {a} | {t[0]} / {t[2]} | {t[0] / max(t[2], 1):.2f} | {t[0] / max(t[1], 1):.3f} | {t[2] / max(t[3], 1):.3f} |")
     out += ["", "## Middlebury templeSparseRing neighbours (true cameras)", "",
             "Consecutive views < 30° apart. good = Sampson distance to the true F < 2 px. Verification:",
-            "ours `verify_calibrated` (5-point LO-RANSAC, 4 px, COLMAP thresholds); OpenCV",
+            "ours `verify_calibrated` (5-point LO-RANSAC, 4 px, COLMAP thresholds; pose polished at 1 px); OpenCV",
             "`findEssentialMat` (RANSAC, 1 px) + `recoverPose`.", "",
             "| pair | putative good/all ours | putative good/all cv | inliers good/all ours | inliers good/all cv | rotation error ° ours | rotation error ° cv |",
             "|---|---|---|---|---|---|---|"]
@@ -264,8 +264,8 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
             "- Our ORB uses a fixed Gaussian (BRIEF G II) test pattern, not OpenCV's learned rBRIEF table,",
             "  so its bit strings are not interchangeable with OpenCV's and it keeps fewer correct matches.",
             "- Ring rows compare whole pipelines: the putative columns isolate the features (same ratio and",
-            "  mutual tests), the rotation columns also include the estimator (ours: LO-RANSAC + LM on all",
-            "  inliers; OpenCV: plain RANSAC at 1 px).",
+            "  mutual tests), the rotation columns also include the estimator (ours: LO-RANSAC at 4 px, then",
+            "  LM on the inliers within 1 px; OpenCV: RANSAC at 1 px).",
             "- k-d tree `checks`: descriptors examined per query (ours: whole leaves of up to 8);",
             "  FLANN's `checks` with one tree is comparable but not identical."]
     print("\n".join(out))
