@@ -77,6 +77,17 @@ pub(crate) fn null_vector(rows: &[[f64; 9]]) -> Option<SVector<f64, 9>> {
     (eig.eigenvalues[order[1]] / top > 1e-12).then(|| eig.eigenvectors.column(order[0]).into_owned())
 }
 
+/// Largest absolute value (0 for none; NaNs are skipped, so check finiteness separately).
+pub(crate) fn max_abs<'a>(values: impl IntoIterator<Item = &'a f64>) -> f64 {
+    let mut m = 0.0;
+    for v in values {
+        if v.abs() > m {
+            m = v.abs();
+        }
+    }
+    m
+}
+
 /// A 9-vector read row-major into a 3×3 matrix.
 pub(crate) fn mat3_from_row_major(v: &SVector<f64, 9>) -> Matrix3<f64> {
     Matrix3::new(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8])

@@ -113,6 +113,88 @@ fn five_point_recovers_essential_and_pose() {
     assert!(found as f64 >= 0.99 * trials as f64, "recovered {found}/{trials}");
 }
 
+/// Exact five-point problems over wide fields of view (bearings up to 80° off axis, both
+/// hemispheres' worth of directions), sideways and forward motion, rotations up to 90°.
+#[test]
+fn five_point_solutions_match_the_truth_on_many_random_problems() {
+    let mut r = rng(40);
+    let trials = 2000;
+    let mut errors = Vec::with_capacity(trials);
+    for _ in 0..trials {
+        let angle = uniform(&mut r, 0.0, 1.6);
+        let rel = Se3::new(rotation_by(&mut r, angle), gauss3(&mut r).normalize());
+        let (mut b1, mut b2) = (Vec::new(), Vec::new());
+        while b1.len() < 5 {
+            let x = gauss3(&mut r).normalize() * uniform(&mut r, 1.0, 20.0);
+            let y = rel.act(&x);
+            // Within 80° of either optical axis.
+            if x.z > 0.17 * x.norm() && y.z > 0.17 * y.norm() {
+                b1.push(x.normalize());
+                b2.push(y.normalize());
+            }
+        }
+        let es = essential_5point(&b1, &b2).unwrap();
+        assert!(es.len() <= 10);
+        for e in &es {
+            assert!((e.norm() - 1.0).abs() < 1e-12);
+            let worst = b1.iter().zip(&b2).map(|(p, q)| q.dot(&(e * p)).abs()).fold(0.0, f64::max);
+            let sv = e.svd(false, false).singular_values;
+            let mut s = sv.as_slice().to_vec();
+            s.sort_by(|a, b| b.total_cmp(a));
+            assert!(worst < 1e-8, "epipolar residual {worst}");
+            assert!((s[0] - s[1]).abs() < 1e-6 && s[2] < 1e-6, "not essential: {s:?}");
+        }
+        let poses = relative_pose_5point(&b1, &b2).unwrap();
+        let err = poses
+            .iter()
+            .map(|p| {
+                rotation_distance(&p.rotation, &rel.rotation)
+                    .max(angle_between(&p.translation, &rel.translation))
+            })
+            .fold(f64::INFINITY, f64::min);
+        errors.push(err);
+    }
+    errors.sort_by(f64::total_cmp);
+    let ok = errors.iter().filter(|&&e| e < 1e-8).count();
+    assert!(ok as f64 >= 0.998 * trials as f64, "recovered {ok}/{trials}");
+    assert!(errors[trials / 2] < 1e-11, "median error {} rad", errors[trials / 2]);
+}
+
+#[test]
+fn five_point_rejects_bad_input_with_typed_errors() {
+    let mut r = rng(41);
+    let s = scene(&mut r, 6);
+    let (b1, b2) = (&s.b1[..5], &s.b2[..5]);
+    assert!(matches!(
+        essential_5point(&s.b1, &s.b2),
+        Err(GeomError::InvalidParameter { name: "bearings", .. })
+    ));
+    assert!(matches!(
+        relative_pose_5point(b1, &s.b2[..4]),
+        Err(GeomError::LengthMismatch { left: 5, right: 4, .. })
+    ));
+    let mut nan = b2.to_vec();
+    nan[2].z = f64::NAN;
+    assert!(matches!(essential_5point(b1, &nan), Err(GeomError::NonFinite { index: 7, .. })));
+    let mut zero = b1.to_vec();
+    zero[4] = Vector3::zeros();
+    assert!(matches!(relative_pose_5point(&zero, b2), Err(GeomError::Degenerate { .. })));
+    // Four distinct correspondences and a repeated one: rank-deficient constraints.
+    let (mut rep1, mut rep2) = (b1.to_vec(), b2.to_vec());
+    (rep1[4], rep2[4]) = (rep1[0], rep2[0]);
+    assert!(matches!(essential_5point(&rep1, &rep2), Err(GeomError::Degenerate { .. })));
+    // Pure rotation leaves E undetermined: whatever comes back still satisfies the constraints.
+    let rot = rotation_by(&mut r, 0.3);
+    let rotated: Vec<_> = b1.iter().map(|b| rot * b).collect();
+    if let Ok(es) = essential_5point(b1, &rotated) {
+        for e in es {
+            assert!(e.iter().all(|v| v.is_finite()));
+            let worst = b1.iter().zip(&rotated).map(|(p, q)| q.dot(&(e * p)).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-6, "epipolar residual {worst}");
+        }
+    }
+}
+
 #[test]
 fn essential_8point_and_cheirality_pick_the_true_pose() {
     let mut r = rng(33);

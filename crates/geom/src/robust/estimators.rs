@@ -6,8 +6,8 @@ use crate::bearing::{tangent_basis, tangent_residual};
 use crate::error::{check_finite, check_pairs};
 use crate::lie::{hat, Se3};
 use crate::two_view::{
-    fundamental_7point, fundamental_8point, homography_dlt, homography_transfer_error, refine_relative_pose,
-    relative_pose_5point, sampson_error, spherical_sampson,
+    for_each_pose_5point, fundamental_7point, fundamental_8point, homography_dlt, homography_transfer_error,
+    refine_relative_pose, refine_relative_pose_truncated, sampson_error, spherical_sampson,
 };
 use crate::GeomError;
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -170,9 +170,10 @@ impl Estimator for RelativePoseEstimator {
     }
 
     fn solve_minimal(&self, sample: &[usize], models: &mut Vec<EssentialPose>) {
-        if let Ok(poses) = relative_pose_5point(&subset(&self.b1, sample), &subset(&self.b2, sample)) {
-            models.extend(poses.into_iter().map(EssentialPose::from));
-        }
+        let b1 = std::array::from_fn(|k| self.b1[sample[k]]);
+        let b2 = std::array::from_fn(|k| self.b2[sample[k]]);
+        // Degenerate samples give no models.
+        let _ = for_each_pose_5point(&b1, &b2, |pose| models.push(EssentialPose::from(pose)));
     }
 
     fn residual(&self, model: &EssentialPose, i: usize) -> f64 {
@@ -183,6 +184,17 @@ impl Estimator for RelativePoseEstimator {
         refine_relative_pose(&model.pose, &subset(&self.b1, inliers), &subset(&self.b2, inliers), 10)
             .ok()
             .map(EssentialPose::from)
+    }
+
+    fn refine_truncated(
+        &self,
+        model: &EssentialPose,
+        candidates: &[usize],
+        th2: f64,
+    ) -> Option<EssentialPose> {
+        let threshold = th2.sqrt() / self.units.focal_px;
+        let (b1, b2) = (subset(&self.b1, candidates), subset(&self.b2, candidates));
+        refine_relative_pose_truncated(&model.pose, &b1, &b2, threshold, 25).ok().map(EssentialPose::from)
     }
 
     fn background(&self) -> Option<Background> {

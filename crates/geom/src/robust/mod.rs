@@ -30,6 +30,14 @@ pub trait Estimator {
     fn refine(&self, _model: &Self::Model, _inliers: &[usize]) -> Option<Self::Model> {
         None
     }
+    /// Robust refit for local optimization: minimizes `Σ min(r², th2)` over `candidates` (the
+    /// data within a relaxed threshold of `model`), so data join and leave the inlier set as the
+    /// model moves. Defaults to [`Estimator::refine`] on the candidates within `th2`.
+    fn refine_truncated(&self, model: &Self::Model, candidates: &[usize], th2: f64) -> Option<Self::Model> {
+        let inliers: Vec<usize> =
+            candidates.iter().copied().filter(|&i| self.residual(model, i) <= th2).collect();
+        self.refine(model, &inliers)
+    }
     /// A contrario background model of the residuals (needed by [`ac_ransac`]).
     fn background(&self) -> Option<Background> {
         None

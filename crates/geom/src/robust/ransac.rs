@@ -118,6 +118,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
     let mut sample = Vec::with_capacity(s);
     let mut models = Vec::new();
     let mut best: Option<(Score, usize, E::Model)> = None;
+    let mut best_minimal: Option<Score> = None;
     let mut stats = RobustStats::default();
     let mut needed = options.max_iterations;
     while stats.iterations < needed.max(options.min_iterations).min(options.max_iterations) {
@@ -128,9 +129,14 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
         for model in models.drain(..) {
             stats.models += 1;
             let (sc, count) = score(est, &model, th2, options.scoring);
-            if best.as_ref().is_some_and(|(b, _, _)| sc >= *b) {
+            // Local optimization starts from every minimal model that beats the best *minimal*
+            // model so far (Chum et al. 2003). Comparing against the locally optimized best
+            // instead would let one polished wrong model veto the rough all-inlier samples
+            // that come later.
+            if best_minimal.is_some_and(|b| sc >= b) {
                 continue;
             }
+            best_minimal = Some(sc);
             let mut candidate = (sc, count, model);
             if options.local_optimization {
                 if let Some(improved) = local_optimization(est, &candidate, th2, options.scoring) {
@@ -138,18 +144,20 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
                     stats.local_optimizations += 1;
                 }
             }
-            needed = required_iterations(candidate.1 as f64 / n as f64, s, options.confidence);
-            best = Some(candidate);
+            if best.as_ref().is_none_or(|(b, _, _)| candidate.0 < *b) {
+                needed = required_iterations(candidate.1 as f64 / n as f64, s, options.confidence);
+                best = Some(candidate);
+            }
         }
     }
     let Some((best_score, _, mut model)) = best.filter(|(_, count, _)| *count >= s) else {
         return Err(GeomError::NoSolution { method: METHOD });
     };
-    // Final polish on the inliers, kept when it scores better.
-    if let Some(refined) = est.refine(&model, &inliers_of(est, &model, th2)) {
-        if score(est, &refined, th2, options.scoring).0 < best_score {
-            model = refined;
-        }
+    // Final polish: the same robust refits, kept when they score better.
+    if let Some((_, _, refined)) =
+        local_optimization(est, &(best_score, 0, model.clone()), th2, options.scoring)
+    {
+        model = refined;
     }
     let (final_score, _) = score(est, &model, th2, options.scoring);
     let inliers = inliers_of(est, &model, th2);
@@ -161,8 +169,13 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
     Ok(RobustResult { model, inliers, threshold: options.threshold, stats })
 }
 
-/// Iterated refits on the inliers while the score improves (at most 4 rounds); `None` when the
-/// first refit does not beat `start`.
+/// Squared-threshold factor of the candidate set handed to [`Estimator::refine_truncated`]: data
+/// within `√5 τ` of the current model, so a rough minimal model still reaches inliers just
+/// outside `τ` (the relaxation PoseLib's local optimization uses).
+const RELAXED_TH2_FACTOR: f64 = 5.0;
+
+/// Iterated robust refits while the score improves (at most 4 rounds), each on the data within the
+/// relaxed threshold of the current model; `None` when the first refit does not beat `start`.
 fn local_optimization<E: Estimator>(
     est: &E,
     start: &(Score, usize, E::Model),
@@ -172,11 +185,11 @@ fn local_optimization<E: Estimator>(
     let mut best: Option<(Score, usize, E::Model)> = None;
     for _ in 0..4 {
         let current = best.as_ref().unwrap_or(start);
-        let inliers = inliers_of(est, &current.2, th2);
-        if inliers.len() < est.sample_size() {
+        let candidates = inliers_of(est, &current.2, RELAXED_TH2_FACTOR * th2);
+        if candidates.len() < est.sample_size() {
             break;
         }
-        let Some(model) = est.refine(&current.2, &inliers) else { break };
+        let Some(model) = est.refine_truncated(&current.2, &candidates, th2) else { break };
         let (sc, count) = score(est, &model, th2, scoring);
         if sc >= current.0 {
             break;

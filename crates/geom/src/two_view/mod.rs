@@ -6,17 +6,17 @@
 //! `E = [t]× R` for the relative pose `cam2_from_cam1 = (R, t)`; `x2 ~ H x1`.
 
 mod essential;
+mod five_point;
 mod fundamental;
 mod homography;
 mod refine;
 
-pub use essential::{
-    decompose_essential, essential_5point, essential_8point, relative_pose_5point,
-    relative_pose_from_essential,
-};
+pub use essential::{decompose_essential, essential_8point, relative_pose_from_essential};
+pub(crate) use five_point::for_each_pose_5point;
+pub use five_point::{essential_5point, relative_pose_5point};
 pub use fundamental::{fundamental_7point, fundamental_8point};
 pub use homography::{homography_dlt, homography_transfer_error};
-pub use refine::{refine_relative_pose, spherical_sampson};
+pub use refine::{refine_relative_pose, refine_relative_pose_truncated, spherical_sampson};
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 

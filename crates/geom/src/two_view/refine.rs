@@ -1,4 +1,5 @@
-//! Levenberg–Marquardt refinement of a relative pose on the spherical Sampson error.
+//! Levenberg–Marquardt refinement of a relative pose on the spherical Sampson error: least
+//! squares, or the truncated quadratic `Σ min(r², τ²)` that robust local optimization uses.
 
 use crate::bearing::tangent_basis;
 use crate::error::{check_finite, check_pairs};
@@ -33,15 +34,47 @@ pub fn refine_relative_pose(
     b2: &[Vector3<f64>],
     max_iterations: usize,
 ) -> Result<Se3, GeomError> {
-    const METHOD: &str = "refine_relative_pose";
-    check_pairs(METHOD, b1.len(), b2.len(), 5)?;
-    check_finite(METHOD, b1.iter().chain(b2))?;
+    levenberg_marquardt("refine_relative_pose", pose, b1, b2, max_iterations, f64::INFINITY)
+}
+
+/// Like [`refine_relative_pose`], but minimizes the truncated quadratic `Σ min(r², τ²)` of the
+/// spherical Sampson errors `r` (radians) with `τ = threshold`: pairs farther than `τ` from
+/// the current epipolar geometry do not pull on it, and pairs join or leave as it moves.
+pub fn refine_relative_pose_truncated(
+    pose: &Se3,
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    threshold: f64,
+    max_iterations: usize,
+) -> Result<Se3, GeomError> {
+    const METHOD: &str = "refine_relative_pose_truncated";
+    if threshold.is_nan() || threshold <= 0.0 {
+        return Err(GeomError::InvalidParameter {
+            method: METHOD,
+            name: "threshold",
+            requirement: "positive",
+        });
+    }
+    levenberg_marquardt(METHOD, pose, b1, b2, max_iterations, threshold * threshold)
+}
+
+/// LM on `Σ min(r², truncation)` (`truncation = ∞` for least squares).
+fn levenberg_marquardt(
+    method: &'static str,
+    pose: &Se3,
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    max_iterations: usize,
+    truncation: f64,
+) -> Result<Se3, GeomError> {
+    check_pairs(method, b1.len(), b2.len(), 5)?;
+    check_finite(method, b1.iter().chain(b2))?;
     if pose.translation.norm() == 0.0 {
-        return Err(GeomError::ZeroBaseline { method: METHOD });
+        return Err(GeomError::ZeroBaseline { method });
     }
     let cost = |p: &Se3| -> f64 {
         let e = essential(p);
-        b1.iter().zip(b2).map(|(a, b)| spherical_sampson(&e, a, b).powi(2)).sum()
+        b1.iter().zip(b2).map(|(a, b)| spherical_sampson(&e, a, b).powi(2).min(truncation)).sum()
     };
     let mut current = Se3::new(pose.rotation, pose.translation.normalize());
     let mut current_cost = cost(&current);
@@ -71,6 +104,9 @@ pub fn refine_relative_pose(
                 continue;
             }
             let r = c / d;
+            if r * r >= truncation || r.is_nan() {
+                continue;
+            }
             let j = SVector::<f64, 5>::from_fn(|k, _| {
                 let u = d_e[k] * a;
                 let v = d_e[k].transpose() * b;
