@@ -103,7 +103,7 @@ def main(out_dir, count):
     problems["homography4"] = hom
     for ratio in (0.1, 0.5, 0.8):
         abs_rows, rel_rows = [], []
-        for _ in range(max(count // 100, 20)):
+        for _ in range(max(count // 40, 20)):
             n = 200
             n_out = int(round(ratio * n))
             R, t, X, Xc = absolute_scene(n)

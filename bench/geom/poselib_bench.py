@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Solves the generated problems with PoseLib (Python bindings) and writes timings/accuracy.
 
-Per-solve times include the pybind11 call and numpy conversion overhead of the bindings.
+Per-solve times include the pybind11 call and numpy conversion overhead of the bindings. Times
+are CPU time of the calling thread (time.thread_time), fastest of several repetitions.
 """
 import json
 import sys
@@ -21,16 +22,24 @@ def load(d, name):
     return data["camera"], data["problems"]
 
 
-def timed(fn, items, min_seconds=0.5):
-    """Mean seconds per call of fn over items, repeating the whole list for at least min_seconds."""
-    reps, start = 0, time.perf_counter()
-    while True:
-        for it in items:
-            fn(it)
-        reps += 1
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_seconds:
-            return elapsed / (reps * len(items))
+REPETITIONS = 5
+
+
+def timed(fn, items, min_seconds=1.0):
+    """CPU seconds of this thread per call of fn over items: each of REPETITIONS passes repeats
+    the list for at least min_seconds / REPETITIONS; the fastest pass counts."""
+    best = float("inf")
+    for _ in range(REPETITIONS):
+        reps, start = 0, time.thread_time()
+        while True:
+            for it in items:
+                fn(it)
+            reps += 1
+            elapsed = time.thread_time() - start
+            if elapsed >= min_seconds / REPETITIONS:
+                best = min(best, elapsed / (reps * len(items)))
+                break
+    return best
 
 
 def minimal(d, name, solve, err_fn):
@@ -77,19 +86,21 @@ def main(d, out):
         for ratio in (10, 50, 80):
             cam, rows = load(d, f"ransac_{kind}_{ratio}")
             camera = poselib.Camera("PINHOLE", [cam["fx"], cam["fy"], cam["cx"], cam["cy"]], cam["width"], cam["height"])
-            ok, times = 0, []
-            for r in rows:
-                R_gt, t_gt = np.array(r["R"]).reshape(3, 3), np.array(r["t"])
-                start = time.perf_counter()
-                if kind == "abs":
-                    pose, _ = poselib.estimate_absolute_pose(np.array(r["x"]), np.array(r["points"]), camera,
-                                                             {**RANSAC, "max_reproj_error": 4.0}, {})
-                else:
-                    pose, _ = poselib.estimate_relative_pose(np.array(r["x1"]), np.array(r["x2"]), camera, camera,
-                                                             {**RANSAC, "max_epipolar_error": 2.0}, {})
-                times.append(time.perf_counter() - start)
-                ok += ransac_success(kind, pose.R, pose.t, R_gt, t_gt)
-            res[f"ransac_{kind}_{ratio}"] = {"time_us": float(np.mean(times)) * 1e6, "success": ok / len(rows)}
+            if kind == "abs":
+                items = [(np.array(r["x"]), np.array(r["points"])) for r in rows]
+                solve = lambda it: poselib.estimate_absolute_pose(it[0], it[1], camera,
+                                                                  {**RANSAC, "max_reproj_error": 4.0}, {})[0]
+            else:
+                items = [(np.array(r["x1"]), np.array(r["x2"])) for r in rows]
+                solve = lambda it: poselib.estimate_relative_pose(it[0], it[1], camera, camera,
+                                                                  {**RANSAC, "max_epipolar_error": 2.0}, {})[0]
+            # Seeded, so every timing pass solves the same problems the same way.
+            t = timed(solve, items)
+            ok = 0
+            for it, r in zip(items, rows):
+                pose = solve(it)
+                ok += ransac_success(kind, pose.R, pose.t, np.array(r["R"]).reshape(3, 3), np.array(r["t"]))
+            res[f"ransac_{kind}_{ratio}"] = {"time_us": t * 1e6, "success": ok / len(rows)}
     Path(out).write_text(json.dumps(res, indent=1))
     print(f"wrote {out}")
 

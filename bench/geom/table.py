@@ -25,11 +25,16 @@ def fmt_time(us):
 
 def main(rust_path, poselib_path, out_path, command):
     ours, peer = json.loads(Path(rust_path).read_text()), json.loads(Path(poselib_path).read_text())
+    n_ransac = ours.get("ransac_problems", "?")
     lines = [
         "## Geometry solvers vs PoseLib (`crates/geom`)",
         "",
         f"Command: `{command}` (machine: {platform.machine()}, shared 2-core box; both sides solve the",
         "same generated problem files). Ratio = our time / PoseLib time (≤ 1.0 is the target).",
+        "Times are CPU time of the calling thread (`/proc/thread-self/schedstat` for Rust,",
+        "`time.thread_time()` for Python), so other jobs on the box do not inflate them: minimal",
+        "solvers and RANSAC take the fastest of 5 timing passes over all problems of a row (2000",
+        f"minimal problems; {n_ransac} seeded RANSAC problems), each pass at least 0.2 s of CPU.",
         f"Peer: {peer['tool']}; its per-solve times include the pybind11 call and numpy conversion,",
         "so minimal-solver ratios flatter us by that overhead (a few µs per call). RANSAC: same threshold",
         "(4 px absolute, 2 px epipolar), confidence 0.9999, 10–10000 iterations, 200 correspondences with",
@@ -52,14 +57,21 @@ def main(rust_path, poselib_path, out_path, command):
         "",
         "Misses of the ratio ≤ 1.0 target: " + (", ".join(misses) if misses else "none") + ".",
         "",
-        "Notes: timings on this shared box vary by up to 2x between runs with the load of other jobs;",
-        "both sides run back to back in one script. Our 5-point solver takes the real eigenvalues of",
-        "a 10x10 action matrix by a bounded Schur iteration (PoseLib isolates the roots of a degree-10",
-        "polynomial by Sturm sequences), which is where its time goes. Relative-pose RANSAC at 80%",
-        "outliers inherits that cost per hypothesis; at 50% and 80% outliers it met the success",
-        "criterion less often than PoseLib on the same 10000-iteration cap (PoseLib multiplies its",
-        "adaptive trial count by 3); the failures we inspected were rotation errors of 1-3 degrees",
-        "(translation direction up to ~10 degrees), not wrong poses.",
+        "Notes. 5-point: Nistér's hidden-variable form (orthonormal null-space basis, elimination in",
+        "his monomial order, `det B(z)` of degree 10), real roots isolated by Sturm sequences and",
+        "bisection on Fujiwara's bound and refined by bracketed Newton steps, each root then polished",
+        "by Gauss–Newton on the ten original cubic constraints (which keeps clustered roots accurate",
+        "and rejects spurious ones), poses by an SVD-free decomposition of the exact E; no heap",
+        "allocation inside the solve. Relative-pose RANSAC: local optimization starts from every",
+        "minimal model that beats the best minimal model so far (before, a minimal model had to beat",
+        "the locally optimized best, so one polished wrong model vetoed the rough all-inlier samples",
+        "that came later), and refits by LM on a truncated Sampson loss over the data within √5 τ.",
+        "Adaptive stopping is the textbook count (PoseLib multiplies it by 3), so at 10% and 50%",
+        "outliers we draw about a third of PoseLib's samples. At 80% outliers both sides hit the",
+        "10000-iteration cap: 40 inliers in 200 give an all-inlier 5-sample with probability",
+        "2.6e-4, about 2.6 such samples per run, and only about a third of those (1 px noise) lead",
+        "local optimization to the maximum-likelihood inlier set; the failing runs end with a higher",
+        "MSAC cost than the pose refined from the truth, i.e. they are sampling failures.",
     ]
     Path(out_path).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -2,7 +2,8 @@
 //! (the same files PoseLib solves in `bench/geom/poselib_bench.py`); writes a JSON summary.
 //!
 //! Usage: `bench_solvers PROBLEM_DIR OUT.json [--smoke]` (`--smoke`: a few problems, no timing
-//! repetitions, for CI).
+//! repetitions, for CI). Times are CPU time of the calling thread, fastest of several
+//! repetitions.
 
 use markerless_geom::absolute_pose::p3p;
 use markerless_geom::robust::{
@@ -24,6 +25,14 @@ type Res<T> = Result<T, Box<dyn Error>>;
 type P3pItem = ([Vector3<f64>; 3], [Vector3<f64>; 3], Se3);
 /// A relative-pose problem: bearings in view 1 and 2, true `cam2_from_cam1`.
 type RelItem = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Se3);
+/// What a RANSAC problem gives besides the pixels of (the second) view: world points, or the
+/// pixels of view 1.
+enum RansacInput {
+    Absolute(Vec<Vector3<f64>>),
+    Relative(Vec<Vector2<f64>>),
+}
+/// A RANSAC problem: input, pixels, true pose.
+type RansacItem = (RansacInput, Vec<Vector2<f64>>, Se3);
 /// A homography problem: pixels in view 1 and 2, true unit-norm H.
 type HomItem = (Vec<Vector2<f64>>, Vec<Vector2<f64>>, Matrix3<f64>);
 
@@ -74,20 +83,40 @@ fn load(dir: &Path, name: &str, smoke: bool) -> Res<Vec<Value>> {
     Ok(problems)
 }
 
-/// Mean seconds per call of `f` over `items`, repeating the list for at least `min_seconds`.
+/// CPU seconds used so far by the calling thread (Linux `/proc/thread-self/schedstat`, updated at
+/// scheduler ticks, so only differences over many milliseconds are meaningful), so that other
+/// jobs on a shared machine do not inflate the timings; wall-clock seconds elsewhere.
+fn thread_seconds(wall_start: Instant) -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or_else(|| wall_start.elapsed().as_secs_f64(), |ns| ns * 1e-9)
+}
+
+/// Repetitions of every timing; the fastest is reported.
+const REPETITIONS: usize = 5;
+
+/// CPU seconds per call of `f` over `items`: each of [`REPETITIONS`] passes repeats the list for
+/// at least `min_seconds / REPETITIONS`; the fastest pass counts.
 fn timed<T, R>(items: &[T], min_seconds: f64, mut f: impl FnMut(&T) -> R) -> f64 {
-    let start = Instant::now();
-    let mut reps = 0;
-    loop {
-        for it in items {
-            black_box(f(it));
-        }
-        reps += 1;
-        let elapsed = start.elapsed().as_secs_f64();
-        if elapsed >= min_seconds {
-            return elapsed / (reps * items.len()) as f64;
+    let wall = Instant::now();
+    let mut best = f64::INFINITY;
+    for _ in 0..REPETITIONS {
+        let start = thread_seconds(wall);
+        let mut reps = 0;
+        loop {
+            for it in items {
+                black_box(f(it));
+            }
+            reps += 1;
+            let elapsed = thread_seconds(wall) - start;
+            if elapsed >= min_seconds / REPETITIONS as f64 {
+                best = best.min(elapsed / (reps * items.len()) as f64);
+                break;
+            }
         }
     }
+    best
 }
 
 fn summary(time: f64, errs: &mut [f64]) -> Value {
@@ -103,7 +132,7 @@ fn main() -> Res<()> {
     }
     let (dir, out) = (Path::new(&args[1]), Path::new(&args[2]));
     let smoke = args.iter().any(|a| a == "--smoke");
-    let min_seconds = if smoke { 0.0 } else { 0.5 };
+    let min_seconds = if smoke { 0.0 } else { 1.0 };
     let mut result = serde_json::Map::new();
     result.insert("tool".into(), json!("markerless-geom"));
 
@@ -174,49 +203,61 @@ fn main() -> Res<()> {
         px.iter().map(|p| camera.unproject(p).unwrap_or_else(Vector3::z)).collect()
     };
     for kind in ["abs", "rel"] {
+        let options = RansacOptions {
+            threshold: if kind == "abs" { 4.0 } else { 2.0 },
+            min_iterations: 10,
+            max_iterations: 10_000,
+            confidence: 0.9999,
+            ..Default::default()
+        };
         for ratio in [10, 50, 80] {
-            let problems = load(dir, &format!("ransac_{kind}_{ratio}"), smoke)?;
-            let (mut ok, mut total) = (0usize, 0.0f64);
-            for p in &problems {
-                let gt = truth(p)?;
-                let start = Instant::now();
-                let options = RansacOptions {
-                    threshold: if kind == "abs" { 4.0 } else { 2.0 },
-                    min_iterations: 10,
-                    max_iterations: 10_000,
-                    confidence: 0.9999,
-                    ..Default::default()
-                };
-                let pose = if kind == "abs" {
-                    let points = vec3s(&p["points"])?;
-                    let est = AbsolutePoseEstimator::new(&unproject(&vec2s(&p["x"])?), &points, units)?;
-                    ransac(&est, &options).map(|r| r.model).ok()
-                } else {
-                    let est = RelativePoseEstimator::new(
-                        &unproject(&vec2s(&p["x1"])?),
-                        &unproject(&vec2s(&p["x2"])?),
-                        units,
-                    )?;
-                    ransac(&est, &options).map(|r| r.model.pose).ok()
-                };
-                total += start.elapsed().as_secs_f64();
-                let success = pose.is_some_and(|s| {
-                    rot_err_deg(&s, &gt) < 1.0
-                        && if kind == "abs" {
-                            (s.centre() - gt.centre()).norm() < 0.1
-                        } else {
-                            angle_between(&s.translation, &gt.translation).to_degrees() < 3.0
-                        }
-                });
-                ok += success as usize;
-            }
-            let n = problems.len() as f64;
+            // (pixels or world points of view 1, pixels of view 2, true pose), parsed up front.
+            let items: Vec<RansacItem> = load(dir, &format!("ransac_{kind}_{ratio}"), smoke)?
+                .iter()
+                .map(|p| {
+                    Ok(if kind == "abs" {
+                        (RansacInput::Absolute(vec3s(&p["points"])?), vec2s(&p["x"])?, truth(p)?)
+                    } else {
+                        (RansacInput::Relative(vec2s(&p["x1"])?), vec2s(&p["x2"])?, truth(p)?)
+                    })
+                })
+                .collect::<Res<_>>()?;
+            let solve = |(first, x2, _): &RansacItem| -> Option<Se3> {
+                match first {
+                    RansacInput::Absolute(points) => {
+                        let est = AbsolutePoseEstimator::new(&unproject(x2), points, units).ok()?;
+                        ransac(&est, &options).map(|r| r.model).ok()
+                    }
+                    RansacInput::Relative(x1) => {
+                        let est = RelativePoseEstimator::new(&unproject(x1), &unproject(x2), units).ok()?;
+                        ransac(&est, &options).map(|r| r.model.pose).ok()
+                    }
+                }
+            };
+            // Seeded, so every timing pass solves the same problems the same way.
+            let time = timed(&items, min_seconds, solve);
+            let ok = items
+                .iter()
+                .filter(|item| {
+                    let gt = &item.2;
+                    solve(item).is_some_and(|s| {
+                        rot_err_deg(&s, gt) < 1.0
+                            && match item.0 {
+                                RansacInput::Absolute(_) => (s.centre() - gt.centre()).norm() < 0.1,
+                                RansacInput::Relative(_) => {
+                                    angle_between(&s.translation, &gt.translation).to_degrees() < 3.0
+                                }
+                            }
+                    })
+                })
+                .count();
             result.insert(
                 format!("ransac_{kind}_{ratio}"),
-                json!({"time_us": total / n * 1e6, "success": ok as f64 / n}),
+                json!({"time_us": time * 1e6, "success": ok as f64 / items.len() as f64}),
             );
         }
     }
+    result.insert("ransac_problems".into(), json!(load(dir, "ransac_rel_80", smoke)?.len()));
     std::fs::write(out, serde_json::to_string_pretty(&Value::Object(result))?)?;
     eprintln!("wrote {}", out.display());
     Ok(())

@@ -52,9 +52,22 @@ impl Default for RansacOptions {
 struct Score(f64, f64);
 
 fn score<E: Estimator>(est: &E, model: &E::Model, th2: f64, scoring: Scoring) -> (Score, usize) {
+    score_unless_worse(est, model, th2, scoring, None).expect("no bound to prune against")
+}
+
+/// [`score`], or `None` as soon as the model provably cannot beat `bound` (its MSAC cost already
+/// reached the bound's, or too few data remain to exceed its inlier count).
+fn score_unless_worse<E: Estimator>(
+    est: &E,
+    model: &E::Model,
+    th2: f64,
+    scoring: Scoring,
+    bound: Option<Score>,
+) -> Option<(Score, usize)> {
+    let n = est.num_data();
     let mut cost = 0.0;
     let mut count = 0;
-    for i in 0..est.num_data() {
+    for i in 0..n {
         let r = est.residual(model, i);
         if r <= th2 {
             cost += r;
@@ -62,12 +75,21 @@ fn score<E: Estimator>(est: &E, model: &E::Model, th2: f64, scoring: Scoring) ->
         } else {
             cost += th2;
         }
+        if let Some(b) = bound {
+            let hopeless = match scoring {
+                Scoring::Msac => cost >= b.0,
+                Scoring::InlierCount => ((count + n - 1 - i) as f64) < -b.0,
+            };
+            if hopeless {
+                return None;
+            }
+        }
     }
     let primary = match scoring {
         Scoring::InlierCount => -(count as f64),
         Scoring::Msac => cost,
     };
-    (Score(primary, cost), count)
+    Some((Score(primary, cost), count))
 }
 
 pub(crate) fn inliers_of<E: Estimator>(est: &E, model: &E::Model, th2: f64) -> Vec<usize> {
@@ -128,7 +150,10 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
         est.solve_minimal(&sample, &mut models);
         for model in models.drain(..) {
             stats.models += 1;
-            let (sc, count) = score(est, &model, th2, options.scoring);
+            let Some((sc, count)) = score_unless_worse(est, &model, th2, options.scoring, best_minimal)
+            else {
+                continue;
+            };
             // Local optimization starts from every minimal model that beats the best *minimal*
             // model so far (Chum et al. 2003). Comparing against the locally optimized best
             // instead would let one polished wrong model veto the rough all-inlier samples
