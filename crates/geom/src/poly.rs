@@ -206,8 +206,9 @@ fn refine_bracketed(p: &[f64; MAX_DEGREE + 1], n: usize, mut lo: f64, mut hi: f6
         }
         let newton = x - f / df;
         let inside = newton.is_finite() && (newton - lo) * (newton - hi) <= 0.0;
-        // Converged: a Newton step this small is at the rounding-noise floor of the evaluation.
-        if inside && (newton - x).abs() <= 1e-12 * x.abs().max(1e-300) {
+        // Converged: Newton converges quadratically, so after a step of relative size 1e-8 the
+        // error is at the rounding-noise floor of the evaluation.
+        if inside && (newton - x).abs() <= 1e-8 * x.abs().max(1e-300) {
             return Some(newton);
         }
         if (hi - lo).abs() <= 4.0 * f64::EPSILON * x.abs().max(1e-300) {

@@ -199,7 +199,10 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
 /// outside `τ` (the relaxation PoseLib's local optimization uses).
 const RELAXED_TH2_FACTOR: f64 = 5.0;
 
-/// Iterated robust refits while the score improves (at most 4 rounds), each on the data within the
+/// Most refits of one local optimization.
+const LO_ROUNDS: usize = 2;
+
+/// Iterated robust refits while the score improves (at most [`LO_ROUNDS`]), each on the data within the
 /// relaxed threshold of the current model; `None` when the first refit does not beat `start`.
 fn local_optimization<E: Estimator>(
     est: &E,
@@ -208,7 +211,7 @@ fn local_optimization<E: Estimator>(
     scoring: Scoring,
 ) -> Option<(Score, usize, E::Model)> {
     let mut best: Option<(Score, usize, E::Model)> = None;
-    for _ in 0..4 {
+    for _ in 0..LO_ROUNDS {
         let current = best.as_ref().unwrap_or(start);
         let candidates = inliers_of(est, &current.2, RELAXED_TH2_FACTOR * th2);
         if candidates.len() < est.sample_size() {
