@@ -52,9 +52,22 @@ impl Default for RansacOptions {
 struct Score(f64, f64);
 
 fn score<E: Estimator>(est: &E, model: &E::Model, th2: f64, scoring: Scoring) -> (Score, usize) {
+    score_unless_worse(est, model, th2, scoring, None).expect("no bound to prune against")
+}
+
+/// [`score`], or `None` as soon as the model provably cannot beat `bound` (its MSAC cost already
+/// reached the bound's, or too few data remain to exceed its inlier count).
+fn score_unless_worse<E: Estimator>(
+    est: &E,
+    model: &E::Model,
+    th2: f64,
+    scoring: Scoring,
+    bound: Option<Score>,
+) -> Option<(Score, usize)> {
+    let n = est.num_data();
     let mut cost = 0.0;
     let mut count = 0;
-    for i in 0..est.num_data() {
+    for i in 0..n {
         let r = est.residual(model, i);
         if r <= th2 {
             cost += r;
@@ -62,12 +75,21 @@ fn score<E: Estimator>(est: &E, model: &E::Model, th2: f64, scoring: Scoring) ->
         } else {
             cost += th2;
         }
+        if let Some(b) = bound {
+            let hopeless = match scoring {
+                Scoring::Msac => cost >= b.0,
+                Scoring::InlierCount => ((count + n - 1 - i) as f64) < -b.0,
+            };
+            if hopeless {
+                return None;
+            }
+        }
     }
     let primary = match scoring {
         Scoring::InlierCount => -(count as f64),
         Scoring::Msac => cost,
     };
-    (Score(primary, cost), count)
+    Some((Score(primary, cost), count))
 }
 
 pub(crate) fn inliers_of<E: Estimator>(est: &E, model: &E::Model, th2: f64) -> Vec<usize> {
@@ -118,6 +140,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
     let mut sample = Vec::with_capacity(s);
     let mut models = Vec::new();
     let mut best: Option<(Score, usize, E::Model)> = None;
+    let mut best_minimal: Option<Score> = None;
     let mut stats = RobustStats::default();
     let mut needed = options.max_iterations;
     while stats.iterations < needed.max(options.min_iterations).min(options.max_iterations) {
@@ -127,10 +150,18 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
         est.solve_minimal(&sample, &mut models);
         for model in models.drain(..) {
             stats.models += 1;
-            let (sc, count) = score(est, &model, th2, options.scoring);
-            if best.as_ref().is_some_and(|(b, _, _)| sc >= *b) {
+            let Some((sc, count)) = score_unless_worse(est, &model, th2, options.scoring, best_minimal)
+            else {
+                continue;
+            };
+            // Local optimization starts from every minimal model that beats the best *minimal*
+            // model so far (Chum et al. 2003). Comparing against the locally optimized best
+            // instead would let one polished wrong model veto the rough all-inlier samples
+            // that come later.
+            if best_minimal.is_some_and(|b| sc >= b) {
                 continue;
             }
+            best_minimal = Some(sc);
             let mut candidate = (sc, count, model);
             if options.local_optimization {
                 if let Some(improved) = local_optimization(est, &candidate, th2, options.scoring) {
@@ -138,18 +169,20 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
                     stats.local_optimizations += 1;
                 }
             }
-            needed = required_iterations(candidate.1 as f64 / n as f64, s, options.confidence);
-            best = Some(candidate);
+            if best.as_ref().is_none_or(|(b, _, _)| candidate.0 < *b) {
+                needed = required_iterations(candidate.1 as f64 / n as f64, s, options.confidence);
+                best = Some(candidate);
+            }
         }
     }
     let Some((best_score, _, mut model)) = best.filter(|(_, count, _)| *count >= s) else {
         return Err(GeomError::NoSolution { method: METHOD });
     };
-    // Final polish on the inliers, kept when it scores better.
-    if let Some(refined) = est.refine(&model, &inliers_of(est, &model, th2)) {
-        if score(est, &refined, th2, options.scoring).0 < best_score {
-            model = refined;
-        }
+    // Final polish: the same robust refits, kept when they score better.
+    if let Some((_, _, refined)) =
+        local_optimization(est, &(best_score, 0, model.clone()), th2, options.scoring)
+    {
+        model = refined;
     }
     let (final_score, _) = score(est, &model, th2, options.scoring);
     let inliers = inliers_of(est, &model, th2);
@@ -161,8 +194,16 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
     Ok(RobustResult { model, inliers, threshold: options.threshold, stats })
 }
 
-/// Iterated refits on the inliers while the score improves (at most 4 rounds); `None` when the
-/// first refit does not beat `start`.
+/// Squared-threshold factor of the candidate set handed to [`Estimator::refine_truncated`]: data
+/// within `√5 τ` of the current model, so a rough minimal model still reaches inliers just
+/// outside `τ` (the relaxation PoseLib's local optimization uses).
+const RELAXED_TH2_FACTOR: f64 = 5.0;
+
+/// Most refits of one local optimization.
+const LO_ROUNDS: usize = 2;
+
+/// Iterated robust refits while the score improves (at most [`LO_ROUNDS`]), each on the data within the
+/// relaxed threshold of the current model; `None` when the first refit does not beat `start`.
 fn local_optimization<E: Estimator>(
     est: &E,
     start: &(Score, usize, E::Model),
@@ -170,13 +211,13 @@ fn local_optimization<E: Estimator>(
     scoring: Scoring,
 ) -> Option<(Score, usize, E::Model)> {
     let mut best: Option<(Score, usize, E::Model)> = None;
-    for _ in 0..4 {
+    for _ in 0..LO_ROUNDS {
         let current = best.as_ref().unwrap_or(start);
-        let inliers = inliers_of(est, &current.2, th2);
-        if inliers.len() < est.sample_size() {
+        let candidates = inliers_of(est, &current.2, RELAXED_TH2_FACTOR * th2);
+        if candidates.len() < est.sample_size() {
             break;
         }
-        let Some(model) = est.refine(&current.2, &inliers) else { break };
+        let Some(model) = est.refine_truncated(&current.2, &candidates, th2) else { break };
         let (sc, count) = score(est, &model, th2, scoring);
         if sc >= current.0 {
             break;
