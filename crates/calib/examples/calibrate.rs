@@ -20,7 +20,12 @@ fn main() {
         match &d.corners {
             Ok(_) => {
                 let v = view.next().expect("one view per detection");
-                println!("{}: rms {:.3} px{}", d.path.display(), v.rms_px, if v.outlier { " OUTLIER" } else { "" });
+                println!(
+                    "{}: rms {:.3} px{}",
+                    d.path.display(),
+                    v.rms_px,
+                    if v.outlier { " OUTLIER" } else { "" }
+                );
             }
             Err(e) => println!("{}: rejected: {e}", d.path.display()),
         }

@@ -14,7 +14,12 @@ fn main() {
         let result = detect_chessboard(&img, board);
         let ms = t.elapsed().as_secs_f64() * 1e3;
         match result {
-            Ok(corners) => println!("{path}: {} corners in {ms:.1} ms, first {:?} last {:?}", corners.len(), corners[0], corners[corners.len() - 1]),
+            Ok(corners) => println!(
+                "{path}: {} corners in {ms:.1} ms, first {:?} last {:?}",
+                corners.len(),
+                corners[0],
+                corners[corners.len() - 1]
+            ),
             Err(e) => println!("{path}: {e} ({ms:.1} ms)"),
         }
     }

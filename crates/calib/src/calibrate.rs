@@ -106,7 +106,11 @@ pub fn calibrate(
         let w = Rotation3::from_matrix_unchecked(r).scaled_axis();
         let pose = problem.add_camera_block(&[w.x, w.y, w.z, t.x, t.y, t.z])?;
         for (x, u) in object.iter().zip(corners) {
-            problem.add_residual(BoardReprojection::new(&camera, *x, *u)?, &[pose, intrinsics], Loss::Trivial)?;
+            problem.add_residual(
+                BoardReprojection::new(&camera, *x, *u)?,
+                &[pose, intrinsics],
+                Loss::Trivial,
+            )?;
         }
         poses.push(pose);
     }
@@ -118,10 +122,18 @@ pub fn calibrate(
         ..SolverOptions::default()
     };
     let summary = solve(&mut problem, &options)?;
-    let camera = camera
-        .with_params(problem.values(intrinsics)?)
-        .map_err(|_| CalibError::Degenerate { view: None })?;
-    finish(&problem, camera, &object, views, intrinsics, &poses, summary.iterations, summary.termination.converged())
+    let camera =
+        camera.with_params(problem.values(intrinsics)?).map_err(|_| CalibError::Degenerate { view: None })?;
+    finish(
+        &problem,
+        camera,
+        &object,
+        views,
+        intrinsics,
+        &poses,
+        summary.iterations,
+        summary.termination.converged(),
+    )
 }
 
 /// Errors, standard deviations and outlier flags at the solution.
@@ -144,13 +156,16 @@ fn finish(
         let cam_from_board = Se3::new(UnitQuaternion::from_scaled_axis(w), Vector3::new(v[3], v[4], v[5]));
         let mut sum = 0.0;
         for (x, u) in object.iter().zip(corners) {
-            let p = camera
-                .project(&cam_from_board.act(x))
-                .ok_or(CalibError::Degenerate { view: Some(view) })?;
+            let p =
+                camera.project(&cam_from_board.act(x)).ok_or(CalibError::Degenerate { view: Some(view) })?;
             sum += (p - u).norm_squared();
         }
         total += sum;
-        results.push(ViewResult { cam_from_board, rms_px: (sum / corners.len() as f64).sqrt(), outlier: false });
+        results.push(ViewResult {
+            cam_from_board,
+            rms_px: (sum / corners.len() as f64).sqrt(),
+            outlier: false,
+        });
     }
     let mut sorted: Vec<f64> = results.iter().map(|r| r.rms_px).collect();
     sorted.sort_by(f64::total_cmp);

@@ -62,7 +62,10 @@ const MAX_SEEDS: usize = 60;
 /// from its front) and the first row runs as far to the image right as possible (for square
 /// boards the rotation with the row direction nearest to image +x). Board point (c, r) thus sits
 /// at `(c·s, r·s, 0)` in board coordinates for square size s.
-pub fn detect_chessboard(img: &GrayF32Image, board: BoardSize) -> Result<Vec<Vector2<f64>>, DetectionFailure> {
+pub fn detect_chessboard(
+    img: &GrayF32Image,
+    board: BoardSize,
+) -> Result<Vec<Vector2<f64>>, DetectionFailure> {
     let candidates = saddle_candidates(img);
     let points: Vec<Vector2<f64>> = candidates.iter().map(|c| c.position).collect();
     let grid = grow_best_grid(&points, MAX_SEEDS, board.count()).ok_or(DetectionFailure::NoCorners)?;

@@ -9,7 +9,9 @@ pub enum CalibError {
     #[error("square size {0} is invalid: give the side of one chessboard square in metres (e.g. 0.025)")]
     InvalidSquare(f64),
     /// The board size has fewer than 2 inner corners along a side.
-    #[error("board {cols}x{rows} is invalid: give the inner-corner counts COLSxROWS, each at least 2 (e.g. 9x6)")]
+    #[error(
+        "board {cols}x{rows} is invalid: give the inner-corner counts COLSxROWS, each at least 2 (e.g. 9x6)"
+    )]
     InvalidBoard {
         /// Inner corners per row.
         cols: usize,

@@ -34,7 +34,8 @@ pub struct FolderCalibration {
 
 /// The `.png`, `.jpg` and `.jpeg` files of `dir` (any case), sorted by name.
 pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>, CalibError> {
-    let entries = std::fs::read_dir(dir).map_err(|e| CalibError::Folder { path: dir.to_path_buf(), message: e.to_string() })?;
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| CalibError::Folder { path: dir.to_path_buf(), message: e.to_string() })?;
     let mut paths: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -80,7 +81,12 @@ pub fn load_images(paths: &[PathBuf]) -> Result<Vec<GrayF32Image>, CalibError> {
 
 /// Detects `board` in every image of `dir` and calibrates a `lens` camera from the images where
 /// the full board was found, with squares of `square` metres.
-pub fn calibrate_folder(dir: &Path, board: BoardSize, square: f64, lens: Lens) -> Result<FolderCalibration, CalibError> {
+pub fn calibrate_folder(
+    dir: &Path,
+    board: BoardSize,
+    square: f64,
+    lens: Lens,
+) -> Result<FolderCalibration, CalibError> {
     if board.cols < 2 || board.rows < 2 {
         return Err(CalibError::InvalidBoard { cols: board.cols, rows: board.rows });
     }
@@ -105,5 +111,10 @@ pub fn calibrate_folder(dir: &Path, board: BoardSize, square: f64, lens: Lens) -
     let (w, h) = images[0].size();
     let start = Instant::now();
     let calibration = calibrate(&views, board, square, (w as u32, h as u32), lens)?;
-    Ok(FolderCalibration { images: detections, calibration, detection_s, calibration_s: start.elapsed().as_secs_f64() })
+    Ok(FolderCalibration {
+        images: detections,
+        calibration,
+        detection_s,
+        calibration_s: start.elapsed().as_secs_f64(),
+    })
 }

@@ -10,9 +10,9 @@
 //! evaluation for the pinhole model's 64-direction monotonicity search, cheap for fisheye).
 
 use markerless_geom::{Camera, CameraModel};
-use markerless_optim::OptimError;
 use markerless_optim::residuals::{PinholeReprojection, Residual};
 use markerless_optim::rotation::rotate_with_jacobian;
+use markerless_optim::OptimError;
 use nalgebra::{Vector2, Vector3};
 
 /// Pixel reprojection error of a known board point.
@@ -45,12 +45,7 @@ impl BoardReprojection {
             CameraModel::Pinhole { .. } => Projection::Pinhole(pinhole),
             _ => Projection::Camera(camera.clone()),
         };
-        Ok(Self {
-            projection,
-            point: [point.x, point.y, point.z],
-            observed,
-            sizes: [6, camera.num_params()],
-        })
+        Ok(Self { projection, point: [point.x, point.y, point.z], observed, sizes: [6, camera.num_params()] })
     }
 }
 
@@ -63,7 +58,12 @@ impl Residual for BoardReprojection {
         &self.sizes
     }
 
-    fn evaluate(&self, params: &[&[f64]], residual: &mut [f64], jacobians: Option<&mut [&mut [f64]]>) -> bool {
+    fn evaluate(
+        &self,
+        params: &[&[f64]],
+        residual: &mut [f64],
+        jacobians: Option<&mut [&mut [f64]]>,
+    ) -> bool {
         let (pose, intrinsics) = (params[0], params[1]);
         let camera = match &self.projection {
             Projection::Pinhole(r) => return pinhole(r, pose, intrinsics, &self.point, residual, jacobians),

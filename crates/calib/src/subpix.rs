@@ -24,7 +24,11 @@ impl Default for SubpixParams {
 
 /// Refines `start` (pixels) on `img`; `None` when the gradient structure is degenerate (flat or
 /// a single edge) or the estimate leaves the window around `start`.
-pub fn refine_corner(img: &GrayF32Image, start: &Vector2<f64>, params: &SubpixParams) -> Option<Vector2<f64>> {
+pub fn refine_corner(
+    img: &GrayF32Image,
+    start: &Vector2<f64>,
+    params: &SubpixParams,
+) -> Option<Vector2<f64>> {
     let h = params.half_window as i64;
     // Gaussian weight with σ = half window / 2, as a flat table over the window.
     let sigma2 = (0.5 * h.max(1) as f64).powi(2);
@@ -37,8 +41,12 @@ pub fn refine_corner(img: &GrayF32Image, start: &Vector2<f64>, params: &SubpixPa
             for dx in -h..=h {
                 let (x, y) = (q.x + dx as f64, q.y + dy as f64);
                 let (xf, yf) = (x as f32, y as f32);
-                let gx = 0.5 * (sample_bilinear_clamped(img, xf + 1.0, yf) - sample_bilinear_clamped(img, xf - 1.0, yf));
-                let gy = 0.5 * (sample_bilinear_clamped(img, xf, yf + 1.0) - sample_bilinear_clamped(img, xf, yf - 1.0));
+                let gx = 0.5
+                    * (sample_bilinear_clamped(img, xf + 1.0, yf)
+                        - sample_bilinear_clamped(img, xf - 1.0, yf));
+                let gy = 0.5
+                    * (sample_bilinear_clamped(img, xf, yf + 1.0)
+                        - sample_bilinear_clamped(img, xf, yf - 1.0));
                 let w = weight(dx) * weight(dy);
                 let (gx, gy) = (gx as f64, gy as f64);
                 let m = Matrix2::new(gx * gx, gx * gy, gx * gy, gy * gy) * w;

@@ -138,7 +138,10 @@ pub fn centred_intrinsics(homographies: &[Matrix3<f64>], width: u32, height: u32
         let (a, b) = (h.column(0), h.column(1));
         let rows = [
             (Vector2::new(a[0] * b[0], a[1] * b[1]), -a[2] * b[2]),
-            (Vector2::new(a[0] * a[0] - b[0] * b[0], a[1] * a[1] - b[1] * b[1]), -(a[2] * a[2] - b[2] * b[2])),
+            (
+                Vector2::new(a[0] * a[0] - b[0] * b[0], a[1] * a[1] - b[1] * b[1]),
+                -(a[2] * a[2] - b[2] * b[2]),
+            ),
         ];
         for (r, rhs) in rows {
             ata += r * r.transpose();
@@ -146,7 +149,12 @@ pub fn centred_intrinsics(homographies: &[Matrix3<f64>], width: u32, height: u32
         }
     }
     let x = ata.try_inverse()? * atb;
-    (x[0] > 0.0 && x[1] > 0.0).then(|| Intrinsics { fx: x[0].sqrt().recip(), fy: x[1].sqrt().recip(), cx, cy })
+    (x[0] > 0.0 && x[1] > 0.0).then(|| Intrinsics {
+        fx: x[0].sqrt().recip(),
+        fy: x[1].sqrt().recip(),
+        cx,
+        cy,
+    })
 }
 
 /// Board pose `cam_from_board` as `(R, t)` from its homography and the intrinsics: the first two
