@@ -1,6 +1,7 @@
 //! One module per subcommand; each exposes `Args` and `run`.
 
 mod ba;
+mod calibrate;
 mod demo;
 mod export;
 mod imu_check;
@@ -23,6 +24,8 @@ pub enum Command {
     Scale(scale::Args),
     /// Bundle-adjust a BAL problem and report initial/final cost, iterations and time.
     Ba(ba::Args),
+    /// Calibrate a camera from chessboard photos and write camera.json.
+    Calibrate(calibrate::Args),
     /// Simulate the default synthetic pile and measure it, printing the estimate against the truth.
     Demo(demo::Args),
     /// Write a synthetic recording (video, frames, IMU log, camera, exact ground truth).
@@ -44,6 +47,7 @@ pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
         Command::Scale(args) => scale::run(args, out),
         Command::Ba(args) => ba::run(args, out),
         Command::Demo(args) => demo::run(args, out),
+        Command::Calibrate(args) => calibrate::run(args, out),
         Command::Simulate(args) => simulate::run(args, out),
         Command::Export(args) => export::run(args, out),
         Command::Reconstruct(args) => reconstruct::run(args, out),
