@@ -55,7 +55,8 @@ pub fn refine_corner(
             }
         }
         let det = a.determinant();
-        if !(det.abs() > 1e-9 * a.trace().powi(2)) {
+        let conditioned = det.abs() > 1e-9 * a.trace().powi(2);
+        if !conditioned {
             return None;
         }
         let next = a.try_inverse()? * b;

@@ -112,7 +112,8 @@ pub fn zhang_intrinsics(homographies: &[Matrix3<f64>], width: u32, height: u32) 
     }
     let v0 = (b12 * b13 - b11 * b23) / d;
     let lambda = b33 - (b13 * b13 + v0 * (b12 * b13 - b11 * b23)) / b11;
-    if !(lambda / b11 > 0.0) {
+    let positive = lambda / b11 > 0.0;
+    if !positive {
         return None;
     }
     let alpha = (lambda / b11).sqrt();
