@@ -28,7 +28,7 @@ pub use heightfield::HeightField;
 pub use input::{View, Views};
 pub use level::ground_up;
 pub use ply::{write_points_ply, write_surface_ply};
-pub use report::{write_report_html, VolumeReport};
+pub use report::{write_report_html, Plot, Series, VolumeReport};
 pub use ruler::{red_blobs, ruler_scale, MarkBlob, RulerError, RulerParams, RulerScale};
 pub use stereo::{dense_points, DensePoint, StereoParams};
 pub use toe::{select_pile, PileRegion};

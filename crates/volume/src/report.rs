@@ -237,6 +237,85 @@ fn cross_section_svg(e: &VolumeEstimate) -> String {
     )
 }
 
+/// One named line of a [`Plot`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// CSS colour, e.g. `#c33`.
+    pub colour: String,
+    /// `(x, y)` points in the plot's units, in drawing order.
+    pub points: Vec<[f64; 2]>,
+}
+
+/// A line plot for the report, e.g. the IMU scale fit (speed from the scaled camera path against
+/// the IMU-aligned speed over time).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plot {
+    /// Element id suffix (the SVG is `plot-<id>`), letters, digits and `-` only.
+    pub id: String,
+    /// Heading.
+    pub title: String,
+    /// Caption under the heading.
+    pub caption: String,
+    /// Horizontal axis label with unit.
+    pub x_label: String,
+    /// Vertical axis label with unit.
+    pub y_label: String,
+    /// The lines.
+    pub series: Vec<Series>,
+}
+
+/// The plot as inline SVG: axes with min/max ticks, one polyline per series, a legend.
+fn plot_svg(p: &Plot) -> String {
+    let (w, h, left, bottom) = (480.0, 220.0, 48.0, 30.0);
+    let pts =
+        || p.series.iter().flat_map(|s| s.points.iter()).filter(|q| q[0].is_finite() && q[1].is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for q in pts() {
+        (x0, x1, y0, y1) = (x0.min(q[0]), x1.max(q[0]), y0.min(q[1]), y1.max(q[1]));
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let (xs, ys) = ((w - left - 10.0) / (x1 - x0).max(1e-9), (h - bottom - 10.0) / (y1 - y0).max(1e-9));
+    let map = |q: &[f64; 2]| format!("{:.1},{:.1}", left + (q[0] - x0) * xs, h - bottom - (q[1] - y0) * ys);
+    let id: String = p.id.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-').collect();
+    let mut s = format!(
+        "<svg id=\"plot-{id}\" xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" style=\"background:#fff;font-size:11px\">\
+         <line x1=\"{left}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"#444\"/><line x1=\"{left}\" y1=\"10\" x2=\"{left}\" y2=\"{b}\" stroke=\"#444\"/>\
+         <text x=\"{left}\" y=\"{tb}\">{x0:.3}</text><text x=\"{r}\" y=\"{tb}\" text-anchor=\"end\">{x1:.3}</text>\
+         <text x=\"{mx}\" y=\"{tb}\" text-anchor=\"middle\">{xl}</text>\
+         <text x=\"2\" y=\"{b}\">{y0:.3}</text><text x=\"2\" y=\"20\">{y1:.3}</text>\
+         <text x=\"2\" y=\"{my}\">{yl}</text>",
+        b = h - bottom,
+        r = w - 10.0,
+        tb = h - bottom + 16.0,
+        mx = 0.5 * (w + left),
+        my = 0.5 * (h - bottom),
+        xl = escape(&p.x_label),
+        yl = escape(&p.y_label),
+    );
+    for (i, series) in p.series.iter().enumerate() {
+        let line: Vec<String> =
+            series.points.iter().filter(|q| q[0].is_finite() && q[1].is_finite()).map(map).collect();
+        let colour = escape(&series.colour).replace('"', "");
+        let _ = write!(
+            s,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>\
+             <rect x=\"{lx}\" y=\"{ly}\" width=\"10\" height=\"3\" fill=\"{colour}\"/><text x=\"{tx}\" y=\"{ty}\">{}</text>",
+            line.join(" "),
+            escape(&series.name),
+            lx = left + 10.0,
+            ly = 14.0 + 14.0 * i as f64,
+            tx = left + 24.0,
+            ty = 18.0 + 14.0 * i as f64,
+        );
+    }
+    s + "</svg>"
+}
+
 const VIEWER_JS: &str = r#"
 (function(){const c=document.getElementById('pts');const g=c.getContext('2d');const P=POINTS;
 let yaw=0.6,pitch=0.5,drag=null;let cx=0,cy=0,cz=0;for(const p of P){cx+=p[0];cy+=p[1];cz+=p[2];}
@@ -254,12 +333,14 @@ draw();})();
 /// Writes `report.html`: the volume summary and warnings, a top view of the height map with the
 /// toe line and camera path, a cross-section with the base, keyframe thumbnails with the pile
 /// tinted, and an interactive 3D view of (up to 20 000 of) the dense points. `extra` is extra
-/// key → value rows for the summary table (e.g. scale source and timings from the CLI).
+/// key → value rows for the summary table (e.g. scale source and timings from the CLI); `plots`
+/// are drawn after the cross-section (e.g. the IMU scale fit).
 pub fn write_report_html(
     path: &Path,
     views: &Views,
     e: &VolumeEstimate,
     extra: &[(String, String)],
+    plots: &[Plot],
 ) -> Result<(), VolumeError> {
     let r = VolumeReport::from(e);
     let mut rows = vec![
@@ -313,6 +394,9 @@ pub fn write_report_html(
         "<h2>Cross-section</h2><p>Through the footprint's middle row: surface brown, base red.</p>{}",
         cross_section_svg(e)
     );
+    for p in plots {
+        let _ = write!(html, "<h2>{}</h2><p>{}</p>{}", escape(&p.title), escape(&p.caption), plot_svg(p));
+    }
     html.push_str("<h2>Keyframes</h2><div>");
     let n = views.views.len();
     for i in (0..n).step_by(n.div_ceil(8).max(1)) {

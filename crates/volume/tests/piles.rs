@@ -42,7 +42,7 @@ fn check_outputs(views: &Views, est: &VolumeEstimate) {
     assert_eq!(back["volume_m3"].as_f64().unwrap(), est.volume_m3);
     assert_eq!(back["volume_ci95_m3"][1].as_f64().unwrap(), est.ci95_m3[1]);
     let html_path = dir.path().join("report.html");
-    write_report_html(&html_path, views, est, &[("Scale".into(), "true poses".into())]).unwrap();
+    write_report_html(&html_path, views, est, &[("Scale".into(), "true poses".into())], &[]).unwrap();
     let html = std::fs::read_to_string(&html_path).unwrap();
     for needle in [
         "<svg id=\"top\"",
