@@ -41,7 +41,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let config = markerless_sim::Config { seed: args.seed, ..markerless_sim::Config::default() };
     eprintln!("simulating a walk around a synthetic pile (seed {}) into {}", args.seed, recording.display());
     let (_, truth) = write_recording(&config, &recording, Format::Mp4, out)?;
-    eprintln!("measuring it from video.mp4 and imu.csv alone (the offset and scale are estimated)");
+    eprintln!("measuring it from video.mp4 and imu.csv alone (the offset and scale are estimated; the ruler is a cross-check)");
     let workspace = dir.join("workspace");
     let volume_args = VolumeArgs {
         video: recording.join("video.mp4"),
@@ -52,6 +52,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
             imu_to_camera: markerless_imu::ImuToCamera::Android,
             scale_method: Method::VisualInertial,
         },
+        ruler_length: Some(truth.ruler.length_m),
         base: Default::default(),
         out: workspace.clone(),
         seed: 0,

@@ -1,13 +1,13 @@
 //! `markerless volume`: the whole stockpile job — track, reconstruct, scale, measure, report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use markerless_geom::Camera;
+use markerless_geom::lie::Sim3;
+use markerless_geom::{Camera, Se3};
 use markerless_imu::{estimate_scale, ImuLog};
-use markerless_sfm::{map_tracks, MapperOptions, Scene};
-use markerless_video::OpenOptions;
+use markerless_sfm::{map_tracks, MapperOptions};
 use markerless_volume::{
     estimate_volume, write_points_ply, write_report_html, write_surface_ply, BaseChoice, View, Views,
     VolumeParams, VolumeReport,
@@ -15,7 +15,10 @@ use markerless_volume::{
 use nalgebra::{Isometry3, Translation3, Vector3};
 use serde::Serialize;
 
-use super::scale::{metric_from_model, metric_scene, timed_poses, write_metric, ImuArgs, ScaleReport};
+use super::scale::{
+    imu_fit_plot, measure_ruler, metric_from_model, metric_from_ruler, metric_scene, model_views,
+    timed_poses, write_metric, ImuArgs, RulerReport, ScaleReport,
+};
 use super::track::{track_video, Tracked};
 use crate::output::Output;
 
@@ -28,7 +31,7 @@ pub struct Args {
     /// Camera intrinsics (`camera.json`).
     #[arg(long)]
     pub camera: PathBuf,
-    /// The phone's IMU log; metric volume needs it.
+    /// The phone's IMU log; a metric volume needs it or --ruler-length.
     #[arg(long)]
     pub imu: Option<PathBuf>,
     /// Frame timestamps on the IMU clock (`frames.csv`); without it the offset is estimated.
@@ -36,6 +39,10 @@ pub struct Args {
     pub frames: Option<PathBuf>,
     #[command(flatten)]
     pub imu_args: ImuArgs,
+    /// Tip-to-tip length (m) of a ruler with red end marks lying on the ground in view: gives the
+    /// scale without an IMU (up from the ground plane), or a cross-check with one.
+    #[arg(long)]
+    pub ruler_length: Option<f64>,
     /// Base surface the volume is measured against: plane, lowest or triangulated.
     #[arg(long, default_value = "plane", value_parser = clap::value_parser!(BaseChoice))]
     pub base: BaseChoice,
@@ -62,7 +69,9 @@ pub struct Report {
     #[serde(flatten)]
     volume: VolumeReport,
     scale: ScaleReport,
-    imu_time_offset_s: f64,
+    imu_time_offset_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ruler: Option<RulerReport>,
     keyframes: usize,
     registered_keyframes: usize,
     reprojection_rmse_px: f64,
@@ -81,29 +90,14 @@ impl Report {
     }
 }
 
-/// The registered keyframes' images, decoded again from the video.
-fn keyframe_views(video: &Path, frames: Option<PathBuf>, scene: &Scene) -> anyhow::Result<Vec<View>> {
-    let wanted: std::collections::BTreeMap<u32, Isometry3<f64>> = scene
-        .frames
-        .iter()
-        .filter(|f| f.registered)
-        .map(|f| {
-            let p = &f.cam_from_world;
-            (f.index, Isometry3::from_parts(Translation3::from(p.translation), p.rotation))
-        })
-        .collect();
-    let mut source =
-        markerless_video::open(video, &OpenOptions { frames_csv: frames, ..OpenOptions::default() })?;
-    let mut views = Vec::with_capacity(wanted.len());
-    while let Some(frame) = source.next_frame()? {
-        if let Some(pose) = wanted.get(&(frame.index as u32)) {
-            views.push(View { image: frame.image, cam_from_world: *pose });
-        }
-        if views.len() == wanted.len() {
-            break;
-        }
+/// A model-frame keyframe moved into the metric frame of `sim`.
+fn metric_view(sim: &Sim3, v: View) -> View {
+    let p = &v.cam_from_world;
+    let q = sim.transform_pose(&Se3::new(p.rotation, p.translation.vector));
+    View {
+        image: v.image,
+        cam_from_world: Isometry3::from_parts(Translation3::from(q.translation), q.rotation),
     }
-    Ok(views)
 }
 
 /// Runs the whole job and writes the workspace; returns the report.
@@ -123,30 +117,49 @@ pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
     scene.save(&sparse.join("scene.bin"))?;
     let sfm_s = start.elapsed().as_secs_f64();
 
-    let Some(imu) = &args.imu else {
+    if args.imu.is_none() && args.ruler_length.is_none() {
         bail!(
-            "reconstructed {} of {} keyframes (up to scale, in {}), but a metric volume needs the phone's IMU log: pass --imu",
+            "reconstructed {} of {} keyframes up to scale (model in {}); a metric volume needs the phone's IMU log (--imu imu.csv) or a ruler of known length in view (--ruler-length M)",
             map.registered,
             map.keyframes,
             sparse.display()
         );
-    };
+    }
     let start = Instant::now();
-    let log = ImuLog::read(imu)?;
-    let poses = timed_poses(&scene, &tracks.timestamps)?;
-    let m = estimate_scale(&poses, &log, &args.imu_args.options(args.frames.is_some()))
-        .with_context(|| format!("metric scale from {}", imu.display()))?;
-    let metric = metric_scene(&scene, &metric_from_model(&m));
+    let views = model_views(&args.video, args.frames.clone(), &scene)?;
+    let ruler = args.ruler_length.map(|length| measure_ruler(&camera, &views, length, &args.video));
+    let (sim, scale, imu_time_offset_s, ruler, plots) = match &args.imu {
+        Some(imu) => {
+            let log = ImuLog::read(imu)?;
+            let poses = timed_poses(&scene, &tracks.timestamps)?;
+            let m = estimate_scale(&poses, &log, &args.imu_args.options(args.frames.is_some()))
+                .with_context(|| format!("metric scale from {}", imu.display()))?;
+            let ruler = ruler.map(|r| match r {
+                Ok(r) => RulerReport::measured(&r, Some(m.metres_per_unit)),
+                Err(e) => RulerReport::Failed { error: format!("{e:#}") },
+            });
+            let scale = ScaleReport { metres_per_unit: m.metres_per_unit, std: m.std, source: "imu" };
+            let plots: Vec<_> = imu_fit_plot(&m, &poses).into_iter().collect();
+            (metric_from_model(&m), scale, Some(m.time_offset_s), ruler, plots)
+        }
+        None => {
+            let r = ruler.context("--ruler-length checked above")??;
+            let (sim, _) = metric_from_ruler(&r, &scene, &views)?;
+            let scale = ScaleReport { metres_per_unit: r.metres_per_unit, std: Some(r.std), source: "ruler" };
+            (sim, scale, None, Some(RulerReport::measured(&r, None)), Vec::new())
+        }
+    };
+    let metric = metric_scene(&scene, &sim);
     write_metric(&args.out, &metric)?;
     let scale_s = start.elapsed().as_secs_f64();
 
     let start = Instant::now();
     let views = Views {
         camera: camera.clone(),
-        views: keyframe_views(&args.video, args.frames.clone(), &metric)?,
+        views: views.into_iter().map(|v| metric_view(&sim, v)).collect(),
         points: metric.points.iter().map(|p| p.xyz).collect(),
         gravity_up: Vector3::z(),
-        scale_rel_sigma: m.std.map_or(0.05, |s| s / m.metres_per_unit),
+        scale_rel_sigma: scale.std.map_or(0.05, |s| s / scale.metres_per_unit),
     };
     let params = VolumeParams { base: args.base, ..VolumeParams::default() };
     let estimate = estimate_volume(&views, &params)?;
@@ -154,8 +167,9 @@ pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
 
     let report = Report {
         volume: VolumeReport::from(&estimate),
-        scale: ScaleReport { metres_per_unit: m.metres_per_unit, std: m.std, source: "imu" },
-        imu_time_offset_s: m.time_offset_s,
+        scale: scale.clone(),
+        imu_time_offset_s,
+        ruler: ruler.clone(),
         keyframes: map.keyframes,
         registered_keyframes: map.registered,
         reprojection_rmse_px: map.reprojection_rmse_px,
@@ -164,16 +178,29 @@ pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
     let json_path = args.out.join("report.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
-    let extra = [
-        ("Scale".to_string(), format!("{:.5} m per model unit (IMU)", m.metres_per_unit)),
-        ("IMU–video offset".to_string(), format!("{:.4} s", m.time_offset_s)),
+    let source = if scale.source == "imu" { "IMU" } else { "ruler; up from the ground plane" };
+    let mut extra = vec![(
+        "Scale".to_string(),
+        format!(
+            "{:.5}{} m per model unit ({source})",
+            scale.metres_per_unit,
+            scale.std.map_or(String::new(), |s| format!(" ± {s:.5}"))
+        ),
+    )];
+    if let Some(offset) = imu_time_offset_s {
+        extra.push(("IMU–video offset".to_string(), format!("{offset:.4} s")));
+    }
+    if let (Some(r), Some(_)) = (&ruler, imu_time_offset_s) {
+        extra.push(("Ruler cross-check".to_string(), r.human()));
+    }
+    extra.extend([
         ("Keyframes registered".to_string(), format!("{} of {}", map.registered, map.keyframes)),
         (
             "Time per stage".to_string(),
             format!("track {track_s:.1} s, reconstruct {sfm_s:.1} s, scale {scale_s:.1} s, volume {volume_s:.1} s"),
         ),
-    ];
-    write_report_html(&args.out.join("report.html"), &views, &estimate, &extra)?;
+    ]);
+    write_report_html(&args.out.join("report.html"), &views, &estimate, &extra, &plots)?;
     write_points_ply(&args.out.join("points.ply"), &estimate.dense)?;
     write_surface_ply(&args.out.join("pile.ply"), &estimate)?;
     Ok(report)
