@@ -117,6 +117,84 @@ impl HeightField {
     }
 }
 
+impl HeightField {
+    /// [`HeightField::filled`], then every enclosed unseen patch (4-connected unseen cells of
+    /// `mask` that touch neither the grid border nor a cell outside `mask`) is raised halfway
+    /// towards the least-squares quadratic `h(a, b)` through the seen cells within `band_m` of
+    /// it, where that is higher. A top hidden from eye height lies between the harmonic fill
+    /// (flat, the lowest smooth surface) and the quadratic (its curvature continued, capped at
+    /// `cap_m` above the patch's highest seen neighbour); the midpoint halves the worst case.
+    pub fn dome_filled(&self, mask: &[bool], band_m: f64, cap_m: f64) -> Vec<f64> {
+        let mut h = self.filled(mask);
+        let unseen: Vec<bool> = (0..mask.len()).map(|k| mask[k] && self.height[k].is_nan()).collect();
+        let band = (band_m / self.cell_m).ceil().max(1.0) as isize;
+        for patch in crate::toe::components4(self.nx, &unseen) {
+            let open = patch.iter().any(|&k| {
+                let (i, j) = (k % self.nx, k / self.nx);
+                i == 0
+                    || j == 0
+                    || i + 1 == self.nx
+                    || j + 1 == self.ny
+                    || self.neighbours4(k).any(|q| !mask[q])
+            });
+            if open {
+                continue;
+            }
+            let mut near = vec![false; mask.len()];
+            for &k in &patch {
+                let (i, j) = ((k % self.nx) as isize, (k / self.nx) as isize);
+                for dj in -band..=band {
+                    for di in -band..=band {
+                        let (x, y) = (i + di, j + dj);
+                        if x >= 0 && y >= 0 && (x as usize) < self.nx && (y as usize) < self.ny {
+                            near[y as usize * self.nx + x as usize] = true;
+                        }
+                    }
+                }
+            }
+            let ring: Vec<usize> =
+                (0..mask.len()).filter(|&k| near[k] && mask[k] && self.height[k].is_finite()).collect();
+            let Some(q) = fit_quadratic(self, &ring) else { continue };
+            let top = ring.iter().map(|&k| self.height[k]).fold(f64::NEG_INFINITY, f64::max) + cap_m;
+            for &k in &patch {
+                let [a, b] = self.centre(k);
+                let v = quadratic_at(&q, a, b).min(top);
+                if v > h[k] {
+                    h[k] += 0.5 * (v - h[k]);
+                }
+            }
+        }
+        h
+    }
+}
+
+/// Least-squares `h = q0 + q1 a + q2 b + q3 a² + q4 ab + q5 b²` through the heights of `cells`
+/// (coordinates relative to the first cell, for conditioning); `None` with fewer than 12 cells
+/// or a singular system.
+fn fit_quadratic(field: &HeightField, cells: &[usize]) -> Option<([f64; 6], [f64; 2])> {
+    if cells.len() < 12 {
+        return None;
+    }
+    let o = field.centre(cells[0]);
+    let mut ata = nalgebra::Matrix6::<f64>::zeros();
+    let mut atb = nalgebra::Vector6::<f64>::zeros();
+    for &k in cells {
+        let [a, b] = field.centre(k);
+        let (a, b) = (a - o[0], b - o[1]);
+        let row = nalgebra::Vector6::new(1.0, a, b, a * a, a * b, b * b);
+        ata += row * row.transpose();
+        atb += row * field.height[k];
+    }
+    let q = ata.cholesky()?.solve(&atb);
+    q.iter().all(|v| v.is_finite()).then(|| ([q[0], q[1], q[2], q[3], q[4], q[5]], o))
+}
+
+fn quadratic_at(q: &([f64; 6], [f64; 2]), a: f64, b: f64) -> f64 {
+    let (c, o) = q;
+    let (a, b) = (a - o[0], b - o[1]);
+    c[0] + c[1] * a + c[2] * b + c[3] * a * a + c[4] * a * b + c[5] * b * b
+}
+
 fn median(v: &mut [f64]) -> f64 {
     let m = v.len() / 2;
     let (_, mid, _) = v.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
@@ -147,5 +225,40 @@ mod tests {
         // A smooth fill of a linear function is exact.
         let [a, b] = f.centre(k);
         assert!((h[k] - (0.5 * a + 0.2 * b)).abs() < 0.03, "{} vs {}", h[k], 0.5 * a + 0.2 * b);
+    }
+
+    #[test]
+    fn dome_fill_keeps_a_hidden_top_round() {
+        // Paraboloid h = 1.5 (1 − r²/9) over r < 3 m; its top (r < 1.2 m) is unseen.
+        let dome = |a: f64, b: f64| (1.5 * (1.0 - (a * a + b * b) / 9.0)).max(0.0);
+        let mut pts = Vec::new();
+        for i in 0..80 {
+            for j in 0..80 {
+                let (a, b) = (i as f64 * 0.1 - 3.95, j as f64 * 0.1 - 3.95);
+                if a.hypot(b) > 1.2 {
+                    pts.push([a, b, dome(a, b)]);
+                }
+            }
+        }
+        let f = HeightField::from_points(&pts, [-4.0, 4.0, -4.0, 4.0], 0.1, 1);
+        let mask: Vec<bool> = (0..f.height.len())
+            .map(|k| {
+                let [a, b] = f.centre(k);
+                a.hypot(b) < 3.0
+            })
+            .collect();
+        let volume = |h: &[f64]| (0..h.len()).filter(|&k| mask[k]).map(|k| h[k] * 0.01).sum::<f64>();
+        let truth: f64 = (0..mask.len())
+            .filter(|&k| mask[k])
+            .map(|k| {
+                let [a, b] = f.centre(k);
+                dome(a, b) * 0.01
+            })
+            .sum();
+        let (flat, round) = (volume(&f.filled(&mask)), volume(&f.dome_filled(&mask, 0.6, 0.5)));
+        assert!((truth - flat) / truth > 0.015, "harmonic {flat} vs {truth}: the test needs a visible loss");
+        // Halfway between the flat cap and the exact quadratic: half the loss is recovered.
+        let half = 0.5 * (truth + flat);
+        assert!((round - half).abs() / truth < 0.002, "dome fill {round} vs {half}");
     }
 }

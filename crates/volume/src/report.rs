@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::base::BaseChoice;
 use crate::error::VolumeError;
 use crate::input::Views;
-use crate::volume::VolumeEstimate;
+use crate::volume::{Method, PhaseTimes, VolumeEstimate};
 
 /// Volume fields of `report.json` (the CLI adds scale, timings and tracking fields).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -27,6 +27,8 @@ pub struct VolumeReport {
     pub net_m3: f64,
     /// Base the volume is measured against.
     pub base: BaseChoice,
+    /// How the volume was measured.
+    pub method: Method,
     /// Net volume against `[plane, lowest, triangulated]` (m³).
     pub volume_by_base_m3: [f64; 3],
     /// Footprint area (m²).
@@ -51,6 +53,8 @@ pub struct VolumeReport {
     pub sigma_surface_m3: f64,
     /// Human-readable warnings.
     pub warnings: Vec<String>,
+    /// Wall time of the volume stage's phases (s).
+    pub volume_phases_s: PhaseTimes,
 }
 
 impl From<&VolumeEstimate> for VolumeReport {
@@ -62,6 +66,7 @@ impl From<&VolumeEstimate> for VolumeReport {
             cut_m3: e.cut_m3,
             net_m3: e.fill_m3 - e.cut_m3,
             base: e.base,
+            method: e.method,
             volume_by_base_m3: e.volume_by_base_m3,
             footprint_area_m2: e.area_m2,
             max_height_m: e.max_height_m,
@@ -74,6 +79,7 @@ impl From<&VolumeEstimate> for VolumeReport {
             sigma_scale_m3: e.sigma_scale_m3,
             sigma_surface_m3: e.sigma_surface_m3,
             warnings: e.warnings.iter().map(|w| w.to_string()).collect(),
+            volume_phases_s: e.timings_s,
         }
     }
 }

@@ -1,5 +1,6 @@
-//! Dense multi-view stereo: per-keyframe depth maps by plane sweep with windowed ZNCC against
-//! neighbouring keyframes on a downscaled pyramid level, then cross-view consistency filtering.
+//! Dense multi-view stereo: depth maps of reference keyframes spread along the walk, by plane
+//! sweep with windowed ZNCC against stereo partners at a useful triangulation angle, on a
+//! downscaled pyramid level, then cross-view consistency filtering between references.
 //!
 //! Depth is the range along the unit bearing of a pixel (m), so any lens model works. Sweep
 //! planes are spheres of constant range around the reference centre, spaced uniformly in inverse
@@ -11,6 +12,7 @@ use rayon::prelude::*;
 
 use crate::error::VolumeError;
 use crate::input::Views;
+use crate::pairing::{spread_indices, stereo_partners, Viewpoint};
 
 /// Settings of the plane sweep and its filters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,8 +23,14 @@ pub struct StereoParams {
     pub planes: usize,
     /// ZNCC window radius (px at the working level; window is `2r+1` square).
     pub window: usize,
-    /// Neighbouring keyframes matched against each reference.
+    /// Keyframes that get a depth map, spread evenly along the walk.
+    pub references: usize,
+    /// Stereo partners matched against each reference; also the number of neighbouring
+    /// references its depths are checked against.
     pub neighbours: usize,
+    /// Triangulation angle (degrees) the stereo partners are chosen for, at the reference's
+    /// median scene range.
+    pub partner_angle_deg: f64,
     /// Minimum mean ZNCC of the winning hypothesis.
     pub min_zncc: f32,
     /// Minimum grey-level standard deviation in the window (0–255 scale).
@@ -37,9 +45,11 @@ impl Default for StereoParams {
     fn default() -> Self {
         Self {
             max_width: 480,
-            planes: 64,
+            planes: 48,
             window: 3,
+            references: 24,
             neighbours: 2,
+            partner_angle_deg: 8.0,
             min_zncc: 0.6,
             min_std: 3.0,
             consistency_rel: 0.015,
@@ -83,7 +93,9 @@ fn level_of(width: usize, max_width: usize) -> u32 {
     l
 }
 
-fn range_bounds(views: &Views, pose: &Isometry3<f64>) -> Option<(f64, f64)> {
+/// Sweep range bounds and median range (m) of the sparse points a pose sees, `None` when it
+/// sees fewer than 10.
+fn range_bounds(views: &Views, pose: &Isometry3<f64>) -> Option<(f64, f64, f64)> {
     let cam = &views.camera;
     let mut r: Vec<f64> = views
         .points
@@ -100,10 +112,10 @@ fn range_bounds(views: &Views, pose: &Isometry3<f64>) -> Option<(f64, f64)> {
     r.sort_by(|a, b| a.total_cmp(b));
     let lo = r[r.len() / 50];
     let hi = r[r.len() - 1 - r.len() / 50];
-    Some((lo * 0.8, hi * 1.25))
+    Some((lo * 0.8, r[r.len() / 2], hi * 1.25))
 }
 
-fn build_level(views: &Views, i: usize, level: u32) -> LevelView {
+fn build_level(views: &Views, i: usize, level: u32, range: Option<(f64, f64)>) -> LevelView {
     let v = &views.views[i];
     let mut gray = v.image.to_gray_f32();
     for _ in 0..level {
@@ -118,13 +130,7 @@ fn build_level(views: &Views, i: usize, level: u32) -> LevelView {
             views.camera.unproject(&px).map_or(Vector3::zeros(), |b| (world_from_cam * b.normalize()).cast())
         })
         .collect();
-    LevelView {
-        gray,
-        rays,
-        pose: v.cam_from_world,
-        centre: v.centre(),
-        range: range_bounds(views, &v.cam_from_world),
-    }
+    LevelView { gray, rays, pose: v.cam_from_world, centre: v.centre(), range }
 }
 
 /// Sum over the `(2r+1)²` window of each pixel by prefix sums (f64); NaN where the window
@@ -186,14 +192,6 @@ impl LevelProjection<'_> {
             }
         }
     }
-}
-
-fn neighbours_of(levels: &[LevelView], i: usize, k: usize) -> Vec<usize> {
-    let c = levels[i].centre;
-    let mut others: Vec<(f64, usize)> =
-        (0..levels.len()).filter(|&j| j != i).map(|j| ((levels[j].centre - c).norm(), j)).collect();
-    others.sort_by(|a, b| a.0.total_cmp(&b.0));
-    others.into_iter().filter(|(d, _)| *d > 1e-3).take(k).map(|(_, j)| j).collect()
 }
 
 /// Plane-sweep depth map of reference `r` against `nbs`.
@@ -309,48 +307,90 @@ fn colour_at(img: &RgbImage, x: f64, y: f64) -> [u8; 3] {
     img.get((x.round().max(0.0) as usize).min(w - 1), (y.round().max(0.0) as usize).min(h - 1))
 }
 
-/// Dense world points of all keyframes: plane-sweep depth maps against the `neighbours` nearest
-/// keyframes, kept where at least `min_consistent` neighbour depth maps agree within
-/// `consistency_rel`.
+/// Dense world points: plane-sweep depth maps of `references` keyframes spread along the walk,
+/// each against `neighbours` stereo partners at about `partner_angle_deg`, kept where at least
+/// `min_consistent` of the `neighbours` nearest other references agree within `consistency_rel`.
 pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, VolumeError> {
     views.validate()?;
-    if p.planes < 3 || p.neighbours == 0 {
-        return Err(VolumeError::BadInput("stereo needs at least 3 planes and 1 neighbour".into()));
+    if p.planes < 3 || p.neighbours == 0 || p.references == 0 {
+        return Err(VolumeError::BadInput(
+            "stereo needs at least 3 planes, 1 reference and 1 neighbour".into(),
+        ));
+    }
+    if !(p.partner_angle_deg.is_finite() && p.partner_angle_deg > 0.0) {
+        return Err(VolumeError::BadInput(format!(
+            "stereo partner angle must be positive degrees, is {}",
+            p.partner_angle_deg
+        )));
     }
     let level = level_of(views.camera.width() as usize, p.max_width);
     let f = (1u32 << level) as f64;
-    let levels: Vec<LevelView> =
-        (0..views.views.len()).into_par_iter().map(|i| build_level(views, i, level)).collect();
-    let nbs: Vec<Vec<usize>> = (0..levels.len()).map(|i| neighbours_of(&levels, i, p.neighbours)).collect();
-    let maps: Vec<DepthMap> =
-        (0..levels.len()).into_par_iter().map(|r| sweep(views, &levels, r, &nbs[r], p, f)).collect();
-    let pts = (0..levels.len())
+    let ranges: Vec<Option<(f64, f64, f64)>> =
+        views.views.par_iter().map(|v| range_bounds(views, &v.cam_from_world)).collect();
+    let viewpoints: Vec<Viewpoint> = views
+        .views
+        .iter()
+        .zip(&ranges)
+        .map(|(v, r)| Viewpoint::new(&v.cam_from_world, r.map(|r| r.1)))
+        .collect();
+    let refs = spread_indices(views.views.len(), p.references);
+    let target = p.partner_angle_deg.to_radians();
+    let partners: Vec<Vec<usize>> =
+        refs.iter().map(|&r| stereo_partners(&viewpoints, r, p.neighbours, target)).collect();
+    // Working-level images of the references and their partners only.
+    let mut needed: Vec<usize> = refs.iter().chain(partners.iter().flatten()).copied().collect();
+    needed.sort_unstable();
+    needed.dedup();
+    let built: Vec<LevelView> =
+        needed.par_iter().map(|&i| build_level(views, i, level, ranges[i].map(|r| (r.0, r.2)))).collect();
+    let slot = |i: usize| needed.binary_search(&i).expect("every used keyframe is built");
+    let maps: Vec<DepthMap> = (0..refs.len())
         .into_par_iter()
-        .flat_map_iter(|r| {
-            let rv = &levels[r];
+        .map(|k| {
+            let nbs: Vec<usize> = partners[k].iter().map(|&j| slot(j)).collect();
+            sweep(views, &built, slot(refs[k]), &nbs, p, f)
+        })
+        .collect();
+    // Consistency partners: the nearest other references.
+    let checks: Vec<Vec<usize>> = (0..refs.len())
+        .map(|k| {
+            let c = viewpoints[refs[k]].centre;
+            let mut o: Vec<(f64, usize)> = (0..refs.len())
+                .filter(|&m| m != k)
+                .map(|m| ((viewpoints[refs[m]].centre - c).norm(), m))
+                .collect();
+            o.sort_by(|a, b| a.0.total_cmp(&b.0));
+            o.into_iter().take(p.neighbours).map(|(_, m)| m).collect()
+        })
+        .collect();
+    let pts = (0..refs.len())
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let rv = &built[slot(refs[k])];
             let w = rv.gray.width();
-            let (levels, maps, nbs) = (&levels, &maps, &nbs);
-            maps[r].range.iter().enumerate().filter(|(_, d)| **d > 0.0).filter_map(move |(px, &d)| {
+            let (built, maps, checks, refs, slot) = (&built, &maps, &checks, &refs, &slot);
+            maps[k].range.iter().enumerate().filter(|(_, d)| **d > 0.0).filter_map(move |(px, &d)| {
                 let x = rv.centre + rv.rays[px].cast::<f64>() * d as f64;
-                let agree = nbs[r]
+                let agree = checks[k]
                     .iter()
-                    .filter(|&&j| {
-                        let xc = levels[j].pose * x;
+                    .filter(|&&m| {
+                        let other = &built[slot(refs[m])];
+                        let xc = other.pose * x;
                         let Some(q) = views.camera.project(&xc.coords) else { return false };
                         let (qx, qy) = ((q.x / f).round(), (q.y / f).round());
-                        let (lw, lh) = levels[j].gray.size();
+                        let (lw, lh) = other.gray.size();
                         if qx < 0.0 || qy < 0.0 || qx >= lw as f64 || qy >= lh as f64 {
                             return false;
                         }
-                        let dj = maps[j].range[qy as usize * lw + qx as usize] as f64;
+                        let dj = maps[m].range[qy as usize * lw + qx as usize] as f64;
                         let rho = xc.coords.norm();
                         dj > 0.0 && (dj - rho).abs() < p.consistency_rel * rho
                     })
                     .count();
                 (agree >= p.min_consistent).then(|| DensePoint {
                     position: x.coords,
-                    colour: colour_at(&views.views[r].image, (px % w) as f64 * f, (px / w) as f64 * f),
-                    view: r,
+                    colour: colour_at(&views.views[refs[k]].image, (px % w) as f64 * f, (px / w) as f64 * f),
+                    view: refs[k],
                 })
             })
         })

@@ -23,6 +23,15 @@ pub struct PileRegion {
 
 /// 8-connected components of the true cells of a row-major `nx`-wide grid, as index lists.
 pub(crate) fn components(nx: usize, cells: &[bool]) -> Vec<Vec<usize>> {
+    connected(nx, cells, true)
+}
+
+/// 4-connected components of the true cells of a row-major `nx`-wide grid, as index lists.
+pub(crate) fn components4(nx: usize, cells: &[bool]) -> Vec<Vec<usize>> {
+    connected(nx, cells, false)
+}
+
+fn connected(nx: usize, cells: &[bool], diagonal: bool) -> Vec<Vec<usize>> {
     let ny = (cells.len() / nx.max(1)) as isize;
     let nx = nx as isize;
     let mut label = vec![false; cells.len()];
@@ -41,7 +50,7 @@ pub(crate) fn components(nx: usize, cells: &[bool]) -> Vec<Vec<usize>> {
             for dj in -1..=1 {
                 for di in -1..=1 {
                     let (x, y) = (i + di, j + dj);
-                    if x < 0 || y < 0 || x >= nx || y >= ny {
+                    if x < 0 || y < 0 || x >= nx || y >= ny || (!diagonal && di != 0 && dj != 0) {
                         continue;
                     }
                     let n = (y * nx + x) as usize;
@@ -80,6 +89,24 @@ fn step(field: &HeightField, mask: &[bool], grow: bool) -> Vec<bool> {
             }
         })
         .collect()
+}
+
+/// Grows `mask` by up to `steps` 8-neighbour rings into seen cells standing more than `floor_m`
+/// above the base, i.e. down the pile's flanks to its toe.
+fn follow_flanks(field: &HeightField, above: &[f64], floor_m: f64, steps: usize, mask: &mut [bool]) {
+    for _ in 0..steps {
+        let grown = step(field, mask, true);
+        let mut changed = false;
+        for k in 0..mask.len() {
+            if grown[k] && !mask[k] && above[k] > floor_m {
+                mask[k] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
 }
 
 /// Signed turns (1 = one full circle) the path `(a, b)` makes around `c`.
@@ -124,18 +151,35 @@ fn convex_hull(mut p: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     hull
 }
 
+/// Where the pile's foot is searched for, around the cells clearly above the base.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToeParams {
+    /// Height above the base (m) from which a cell is certainly pile.
+    pub threshold_m: f64,
+    /// Height above the base (m) down to which the flanks are followed outwards to the toe.
+    pub floor_m: f64,
+    /// Farthest the toe is followed outwards from the certain pile (m).
+    pub search_m: f64,
+    /// Smallest footprint (m²) accepted as a pile.
+    pub min_area_m2: f64,
+    /// Horizontal `(a, b)` (m) of a point on the pile to measure (`--region`); `None` picks the
+    /// pile the walk circles.
+    pub at: Option<[f64; 2]>,
+}
+
 /// Picks the pile: cells whose height above the base (`above`, NaN unseen) exceeds
 /// `threshold_m`, grouped into 8-connected components of at least `min_area_m2`; the component
 /// the camera path (`path`, horizontal `(a, b)` of the keyframe centres in walk order) winds
-/// around most is chosen (ties: the larger). Its footprint is morphologically closed, grown by
-/// one cell and filled (enclosed unseen or low cells belong to the pile).
+/// around most is chosen (ties: the larger), or with `at` the one nearest that point. Its footprint follows the flanks outwards through
+/// seen cells above `floor_m` (at most `search_m`), is morphologically closed, grown by one cell
+/// and filled (enclosed unseen or low cells belong to the pile).
 pub fn select_pile(
     field: &HeightField,
     above: &[f64],
-    threshold_m: f64,
-    min_area_m2: f64,
+    toe: &ToeParams,
     path: &[[f64; 2]],
 ) -> Result<PileRegion, VolumeError> {
+    let ToeParams { threshold_m, floor_m, search_m, min_area_m2, at } = *toe;
     let cells: Vec<bool> = above.iter().map(|h| *h > threshold_m).collect();
     let area = field.cell_m * field.cell_m;
     let comps: Vec<Vec<usize>> =
@@ -151,15 +195,28 @@ pub fn select_pile(
             (winding(path, [sa / n, sb / n]).abs(), c.len())
         })
         .collect();
-    let best = (0..comps.len()).max_by(|&i, &j| {
-        let (wi, ni) = scored[i];
-        let (wj, nj) = scored[j];
-        if (wi - wj).abs() > 0.25 {
-            wi.total_cmp(&wj)
-        } else {
-            ni.cmp(&nj)
-        }
-    });
+    let best = match at {
+        Some(p) => (0..comps.len()).min_by(|&i, &j| {
+            let d = |c: &Vec<usize>| {
+                c.iter()
+                    .map(|&k| {
+                        let q = field.centre(k);
+                        (q[0] - p[0]).hypot(q[1] - p[1])
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            d(&comps[i]).total_cmp(&d(&comps[j]))
+        }),
+        None => (0..comps.len()).max_by(|&i, &j| {
+            let (wi, ni) = scored[i];
+            let (wj, nj) = scored[j];
+            if (wi - wj).abs() > 0.25 {
+                wi.total_cmp(&wj)
+            } else {
+                ni.cmp(&nj)
+            }
+        }),
+    };
     let Some(best) = best else {
         return Err(VolumeError::NoPile(format!(
             "no area of at least {min_area_m2} m² stands more than {threshold_m} m above the base"
@@ -169,6 +226,7 @@ pub fn select_pile(
     for &k in &comps[best] {
         mask[k] = true;
     }
+    follow_flanks(field, above, floor_m, (search_m / field.cell_m).round() as usize, &mut mask);
     // Morphological closing (bridges unseen gaps of up to 2·CLOSE cells in the footprint's
     // outline), then one more cell of growth so the toe wedge below the threshold is included.
     const CLOSE: usize = 3;
@@ -248,7 +306,9 @@ mod tests {
                     [centre + 4.0 * t.cos(), 4.0 * t.sin()]
                 })
                 .collect();
-            let r = select_pile(&f, &above, 0.05, 0.5, &path).unwrap();
+            let toe =
+                ToeParams { threshold_m: 0.2, floor_m: 0.05, search_m: 1.0, min_area_m2: 0.5, at: None };
+            let r = select_pile(&f, &above, &toe, &path).unwrap();
             assert!((r.winding - 1.0).abs() < 0.05, "{}", r.winding);
             assert_eq!(r.other_piles, 1);
             let area = r.mask.iter().filter(|m| **m).count() as f64 * 0.01;
@@ -260,11 +320,57 @@ mod tests {
     }
 
     #[test]
+    fn region_point_picks_the_other_pile() {
+        let (f, above) = two_piles();
+        // The walk circles the left pile; the point asks for the right one.
+        let path: Vec<[f64; 2]> = (0..=36)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 36.0;
+                [-5.0 + 4.0 * t.cos(), 4.0 * t.sin()]
+            })
+            .collect();
+        let toe = ToeParams {
+            threshold_m: 0.2,
+            floor_m: 0.02,
+            search_m: 1.0,
+            min_area_m2: 0.5,
+            at: Some([4.0, 0.5]),
+        };
+        let r = select_pile(&f, &above, &toe, &path).unwrap();
+        assert!(r.mask[f.index(5.0, 0.0).unwrap()] && !r.mask[f.index(-5.0, 0.0).unwrap()]);
+    }
+
+    #[test]
+    fn flanks_are_followed_down_to_the_floor() {
+        let (f, above) = two_piles();
+        let path: Vec<[f64; 2]> = (0..=36)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 36.0;
+                [-5.0 + 4.0 * t.cos(), 4.0 * t.sin()]
+            })
+            .collect();
+        let area = |floor_m: f64, search_m: f64| {
+            let toe = ToeParams { threshold_m: 0.5, floor_m, search_m, min_area_m2: 0.5, at: None };
+            select_pile(&f, &above, &toe, &path).unwrap().mask.iter().filter(|m| **m).count() as f64 * 0.01
+        };
+        // Cone of radius 2 m and height 1 m: above 0.5 m it has radius 1 m.
+        let truth = std::f64::consts::PI * 4.0;
+        let (near, followed) = (area(0.02, 0.0), area(0.02, 1.5));
+        assert!(near < 0.5 * truth, "without following {near} m²");
+        assert!((followed - truth).abs() / truth < 0.1, "followed {followed} vs {truth} m²");
+    }
+
+    #[test]
     fn flat_ground_has_no_pile() {
         let (f, above) = two_piles();
         let flat: Vec<f64> = above.iter().map(|_| 0.0).collect();
         assert!(matches!(
-            select_pile(&f, &flat, 0.05, 0.5, &[[0.0, 0.0], [1.0, 1.0]]),
+            select_pile(
+                &f,
+                &flat,
+                &ToeParams { threshold_m: 0.05, floor_m: 0.02, search_m: 1.0, min_area_m2: 0.5, at: None },
+                &[[0.0, 0.0], [1.0, 1.0]]
+            ),
             Err(VolumeError::NoPile(_))
         ));
     }

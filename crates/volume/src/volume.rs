@@ -1,21 +1,51 @@
 //! The volume stage end to end: base plane, dense stereo, height field, pile footprint, volume
 //! against the chosen base with a 95 % interval, and warnings.
 
+use std::time::Instant;
+
 use markerless_geom::Camera;
 use nalgebra::{Isometry3, Point3, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::base::{fit_ground_plane, BaseChoice, GroundPlane, PlaneFitParams};
+use crate::carve::{carve_threshold_volume, CarveParams};
 use crate::error::VolumeError;
 use crate::frame::GravityFrame;
 use crate::heightfield::HeightField;
 use crate::input::Views;
 use crate::stereo::{dense_points, DensePoint, StereoParams};
-use crate::toe::{select_pile, PileRegion};
+use crate::toe::{select_pile, PileRegion, ToeParams};
+
+/// How the volume is measured (`--method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Dense stereo height field integrated over the toe polygon.
+    #[default]
+    HeightField,
+    /// The published baseline: colour-threshold silhouette carving ([`carve_threshold_volume`])
+    /// over the footprint's bounding box; its interval holds the scale's uncertainty only.
+    CarveThreshold,
+}
+
+impl std::str::FromStr for Method {
+    type Err = VolumeError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "height-field" => Ok(Self::HeightField),
+            "carve-threshold" => Ok(Self::CarveThreshold),
+            other => Err(VolumeError::BadInput(format!(
+                "unknown method '{other}'; use height-field or carve-threshold"
+            ))),
+        }
+    }
+}
 
 /// Settings of [`estimate_volume`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VolumeParams {
+    /// How the volume is measured.
+    pub method: Method,
     /// Surface the volume is measured against.
     pub base: BaseChoice,
     /// Ground-plane RANSAC settings.
@@ -24,24 +54,26 @@ pub struct VolumeParams {
     pub stereo: StereoParams,
     /// Height-field cell side (m); grown automatically if the grid would exceed 250 000 cells.
     pub cell_m: f64,
-    /// Height above the base (m) from which a cell counts as pile.
-    pub toe_threshold_m: f64,
-    /// Smallest footprint (m²) accepted as a pile.
-    pub min_pile_area_m2: f64,
+    /// The pile's certain part and how far its foot is followed.
+    pub toe: ToeParams,
     /// Dense points needed for a cell to count as seen.
     pub min_points_per_cell: usize,
+    /// Fill enclosed unseen patches with the quadratic through the seen cells within this
+    /// distance (m) where it is higher than the harmonic fill; 0 keeps the harmonic fill only.
+    pub dome_band_m: f64,
 }
 
 impl Default for VolumeParams {
     fn default() -> Self {
         Self {
+            method: Method::HeightField,
             base: BaseChoice::Plane,
             plane: PlaneFitParams::default(),
             stereo: StereoParams::default(),
             cell_m: 0.1,
-            toe_threshold_m: 0.1,
-            min_pile_area_m2: 0.5,
+            toe: ToeParams { threshold_m: 0.1, floor_m: 0.03, search_m: 1.0, min_area_m2: 0.5, at: None },
             min_points_per_cell: 3,
+            dome_band_m: 0.6,
         }
     }
 }
@@ -125,6 +157,8 @@ pub struct VolumeEstimate {
     pub seen_fraction: f64,
     /// Base the volume is measured against.
     pub base: BaseChoice,
+    /// How the volume was measured.
+    pub method: Method,
     /// The fitted ground plane.
     pub plane: GroundPlane,
     /// The gravity-aligned frame of the grid.
@@ -146,6 +180,19 @@ pub struct VolumeEstimate {
     pub pile_at_border: Vec<bool>,
     /// Warnings for the report.
     pub warnings: Vec<Warning>,
+    /// Wall time of the phases (s).
+    pub timings_s: PhaseTimes,
+}
+
+/// Wall time (s) of the phases of [`estimate_volume`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PhaseTimes {
+    /// Ground plane fit.
+    pub base: f64,
+    /// Dense stereo (depth maps, consistency, points).
+    pub stereo: f64,
+    /// Height field, toe, fill, integration and checks.
+    pub surface: f64,
 }
 
 fn percentile_bounds(v: &mut [f64]) -> (f64, f64) {
@@ -166,6 +213,17 @@ fn grid_bounds(local_points: &[[f64; 3]], path: &[[f64; 3]]) -> [f64; 4] {
         b1 = b1.max(p[1]);
     }
     [a0, a1, b0, b1]
+}
+
+/// Horizontal box `[a0, a1, b0, b1]` (m) around the true cells of `mask`, grown by `margin_m`.
+fn footprint_box(field: &HeightField, mask: &[bool], margin_m: f64) -> [f64; 4] {
+    let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    for k in (0..mask.len()).filter(|&k| mask[k]) {
+        let [x, y] = field.centre(k);
+        b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
+    }
+    let m = margin_m + 0.5 * field.cell_m;
+    [b[0] - m, b[1] + m, b[2] - m, b[3] + m]
 }
 
 /// Base height per cell of `mask` for `choice`.
@@ -268,7 +326,9 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         return Err(VolumeError::BadInput(format!("cell size must be positive, is {}", params.cell_m)));
     }
     let frame = GravityFrame::new(views.gravity_up);
+    let t0 = Instant::now();
     let plane = fit_ground_plane(&views.points, &frame, &params.plane)?;
+    let t1 = Instant::now();
     let path: Vec<[f64; 3]> = views.views.iter().map(|v| frame.to_local(&v.centre().coords)).collect();
     let sparse_local: Vec<[f64; 3]> = views.points.iter().map(|p| frame.to_local(p)).collect();
     let bounds = grid_bounds(&sparse_local, &path);
@@ -277,6 +337,7 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         cell *= 1.25;
     }
     let dense = dense_points(views, &params.stereo)?;
+    let t2 = Instant::now();
     let dense_local: Vec<[f64; 3]> = dense.iter().map(|p| frame.to_local(&p.position)).collect();
     let field = HeightField::from_points(&dense_local, bounds, cell, params.min_points_per_cell);
     let above: Vec<f64> = (0..field.height.len())
@@ -288,13 +349,17 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         })
         .collect();
     let walk: Vec<[f64; 2]> = path.iter().map(|p| [p[0], p[1]]).collect();
-    let region = select_pile(&field, &above, params.toe_threshold_m, params.min_pile_area_m2, &walk)?;
-    let surface = field.filled(&region.mask);
+    let region = select_pile(&field, &above, &params.toe, &walk)?;
+    let surface = if params.dome_band_m > 0.0 {
+        field.dome_filled(&region.mask, params.dome_band_m, 0.5)
+    } else {
+        field.filled(&region.mask)
+    };
     let area = cell * cell;
     let by_base = [BaseChoice::Plane, BaseChoice::Lowest, BaseChoice::Triangulated]
         .map(|c| integrate(&surface, &base_heights(c, &field, &plane, &region), &region.mask, area));
     let base_height = base_heights(params.base, &field, &plane, &region);
-    let (volume, fill, cut) = integrate(&surface, &base_height, &region.mask, area);
+    let (mut volume, mut fill, mut cut) = integrate(&surface, &base_height, &region.mask, area);
 
     let inside: Vec<usize> = (0..region.mask.len()).filter(|&k| region.mask[k]).collect();
     let unseen: Vec<usize> = inside.iter().copied().filter(|&k| field.height[k].is_nan()).collect();
@@ -311,11 +376,23 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
     let footprint = inside.len() as f64 * area;
     let sigma_base = plane.rms_m / (plane.inliers.max(1) as f64).sqrt() * footprint;
     let sigma_method = 0.5 * (by_base[0].0 - by_base[2].0).abs();
-    let sigma_surface =
+    let mut sigma_surface =
         ((0.5 * unseen_volume).powi(2) + sigma_base.powi(2) + sigma_method.powi(2) + noise_var).sqrt();
+    let max_height_m = inside.iter().map(|&k| surface[k] - base_height[k]).fold(0.0, f64::max);
+    if params.method == Method::CarveThreshold {
+        let box_bounds = footprint_box(&field, &region.mask, 0.5);
+        let carved = carve_threshold_volume(
+            views,
+            &frame,
+            &plane,
+            box_bounds,
+            1.5 * max_height_m.max(0.1),
+            &CarveParams::default(),
+        )?;
+        (volume, fill, cut, sigma_surface) = (carved, carved, 0.0, 0.0);
+    }
     let sigma_scale = 3.0 * views.scale_rel_sigma * volume.abs();
     let half = 1.96 * (sigma_surface.powi(2) + sigma_scale.powi(2)).sqrt();
-    let max_height_m = inside.iter().map(|&k| surface[k] - base_height[k]).fold(0.0, f64::max);
 
     let pile_at_border = border_views(views, &frame, &field, &surface, &region.mask);
     let mut warnings = Vec::new();
@@ -344,6 +421,7 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         max_height_m,
         seen_fraction,
         base: params.base,
+        method: params.method,
         plane,
         frame,
         field,
@@ -354,5 +432,10 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         path,
         pile_at_border,
         warnings,
+        timings_s: PhaseTimes {
+            base: (t1 - t0).as_secs_f64(),
+            stereo: (t2 - t1).as_secs_f64(),
+            surface: t2.elapsed().as_secs_f64(),
+        },
     })
 }
