@@ -222,10 +222,11 @@ fn half_walk_is_flagged() {
 }
 
 /// Known failure, kept to measure progress: a broad 1.4 m pile (4.0 × 2.6 m radii) walked at
-/// 9.5 m is underestimated by about 22 %: its seen heights are biased low by 4–16 cm (growing
-/// with height) and a third of the footprint (the top) is unseen from eye height.
+/// 9.5 m with 18 keyframes is underestimated by about 16 % (22 % with the harmonic fill only):
+/// a third of the footprint (the top) is unseen from eye height and only half of the hidden
+/// top's curvature is credited.
 #[test]
-#[ignore = "known failure: -22 % on a broad pile seen at grazing angles; run with --ignored"]
+#[ignore = "known failure: -16 % on a broad pile seen at grazing angles; run with --ignored"]
 fn broad_pile_seen_at_grazing_angles_within_3_percent() {
     check(
         Pile {

@@ -11,8 +11,9 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-/// Known failure, kept to measure progress: −15 % (harmonic fill; seen heights biased low, 22 %
-/// of the footprint unseen).
+/// Known failure, kept to measure progress: −15.6 % (harmonic fill alone) with 18 keyframes at
+/// 320×180 (24 % of the footprint unseen). At the pipeline's density (200 keyframes at 960×540,
+/// the `sim_pile` example) the same pile is +0.15 %, too slow to render for a unit test.
 #[test]
 #[ignore = "known failure: -15 % on the simulator's default pile; run with --ignored"]
 fn simulated_default_pile_within_3_percent() {

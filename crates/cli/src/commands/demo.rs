@@ -54,6 +54,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         },
         ruler_length: Some(truth.ruler.length_m),
         base: Default::default(),
+        method: Default::default(),
+        region: None,
         out: workspace.clone(),
         seed: 0,
     };

@@ -9,7 +9,7 @@ use markerless_geom::{Camera, Se3};
 use markerless_imu::{estimate_scale, ImuLog};
 use markerless_sfm::{map_tracks, MapperOptions};
 use markerless_volume::{
-    estimate_volume, write_points_ply, write_report_html, write_surface_ply, BaseChoice, View, Views,
+    estimate_volume, write_points_ply, write_report_html, write_surface_ply, BaseChoice, Method, View, Views,
     VolumeParams, VolumeReport,
 };
 use nalgebra::{Isometry3, Translation3, Vector3};
@@ -46,12 +46,34 @@ pub struct Args {
     /// Base surface the volume is measured against: plane, lowest or triangulated.
     #[arg(long, default_value = "plane", value_parser = clap::value_parser!(BaseChoice))]
     pub base: BaseChoice,
+    /// How the volume is measured: height-field (dense stereo, default) or carve-threshold (the
+    /// published colour-threshold carving baseline, for comparison).
+    #[arg(long, default_value = "height-field", value_parser = clap::value_parser!(Method))]
+    pub method: Method,
+    /// Which pile to measure when several are in view: `X,Y`, a point on it in the metric,
+    /// gravity-aligned world frame (m, as in `metric/points3D.txt`); default: the pile the walk
+    /// goes around.
+    #[arg(long, value_parser = parse_region)]
+    pub region: Option<[f64; 2]>,
     /// Workspace folder for all outputs.
     #[arg(long)]
     pub out: PathBuf,
     /// Seed of the robust estimators.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+}
+
+/// `X,Y` in metres.
+fn parse_region(s: &str) -> Result<[f64; 2], String> {
+    let xy: Vec<f64> = s
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("--region {s}: {e}; give X,Y in metres, e.g. --region 2.5,-1.0"))?;
+    match xy[..] {
+        [x, y] if x.is_finite() && y.is_finite() => Ok([x, y]),
+        _ => Err(format!("--region {s}: give two finite numbers X,Y in metres, e.g. --region 2.5,-1.0")),
+    }
 }
 
 /// Wall time per stage, seconds.
@@ -161,7 +183,8 @@ pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
         gravity_up: Vector3::z(),
         scale_rel_sigma: scale.std.map_or(0.05, |s| s / scale.metres_per_unit),
     };
-    let params = VolumeParams { base: args.base, ..VolumeParams::default() };
+    let mut params = VolumeParams { base: args.base, method: args.method, ..VolumeParams::default() };
+    params.toe.at = args.region;
     let estimate = estimate_volume(&views, &params)?;
     let volume_s = start.elapsed().as_secs_f64();
 
