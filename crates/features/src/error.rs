@@ -33,6 +33,40 @@ pub enum FeatureError {
         /// Values per descriptor.
         dim: usize,
     },
+    /// k-means was asked for more clusters than there are descriptors.
+    #[error(
+        "{have} training descriptors for {clusters} clusters: use fewer clusters or more images/features"
+    )]
+    TooFewDescriptors {
+        /// Descriptors available.
+        have: usize,
+        /// Clusters requested.
+        clusters: usize,
+    },
+    /// An image has no descriptors, so it has no global vector.
+    #[error("image {image} has no descriptors: drop it from retrieval or lower the detector threshold")]
+    NoDescriptors {
+        /// Index of the image.
+        image: usize,
+    },
+    /// A descriptor or global vector holds a NaN or infinite value.
+    #[error("descriptor {index} of image {image:?} is not finite: check the feature extractor")]
+    NonFiniteDescriptor {
+        /// Index of the image (`None`: the pooled training set).
+        image: Option<usize>,
+        /// Index of the descriptor (of the value, for a global vector).
+        index: usize,
+    },
+    /// Global vectors of different lengths cannot be compared.
+    #[error("global vector of image {image} has {len} values but image 0 has {expected}: compute all with one codebook")]
+    GlobalLength {
+        /// Index of the image.
+        image: usize,
+        /// Its length.
+        len: usize,
+        /// Length of image 0's vector.
+        expected: usize,
+    },
     /// Paired keypoint lists of different lengths.
     #[error("{left} points in image 1 but {right} in image 2: correspondences must be paired")]
     LengthMismatch {
