@@ -26,7 +26,7 @@ pub enum FeatureError {
     /// A descriptor buffer is not a whole number of descriptors.
     #[error("{which} descriptors hold {len} values, not a multiple of the descriptor length {dim}")]
     DescriptorLength {
-        /// `"query"` or `"train"`.
+        /// `"query"`, `"train"` or `"training"` (a codebook's).
         which: &'static str,
         /// Values supplied.
         len: usize,
@@ -42,6 +42,16 @@ pub enum FeatureError {
         have: usize,
         /// Clusters requested.
         clusters: usize,
+    },
+    /// One image's descriptor buffer is not a whole number of descriptors.
+    #[error("image {image}: {len} descriptor values, not a multiple of the codebook's descriptor length {dim}; extract all images with one detector")]
+    ImageDescriptorLength {
+        /// Index of the image.
+        image: usize,
+        /// Values supplied.
+        len: usize,
+        /// Values per descriptor.
+        dim: usize,
     },
     /// An image has no descriptors, so it has no global vector.
     #[error("image {image} has no descriptors: drop it from retrieval or lower the detector threshold")]

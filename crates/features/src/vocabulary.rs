@@ -49,7 +49,7 @@ impl Codebook {
         check_param("dim", dim as f64, dim > 0, "at least 1 value per descriptor")?;
         check_param("clusters", params.clusters as f64, params.clusters > 0, "at least 1 codeword")?;
         check_param("iterations", params.iterations as f64, params.iterations > 0, "at least 1 iteration")?;
-        if descriptors.len() % dim != 0 {
+        if !descriptors.len().is_multiple_of(dim) {
             return Err(FeatureError::DescriptorLength { which: "training", len: descriptors.len(), dim });
         }
         let available = descriptors.len() / dim;
@@ -151,8 +151,8 @@ impl Codebook {
             if d.is_empty() {
                 return Err(FeatureError::NoDescriptors { image });
             }
-            if d.len() % self.dim != 0 {
-                return Err(FeatureError::DescriptorLength { which: "image", len: d.len(), dim: self.dim });
+            if !d.len().is_multiple_of(self.dim) {
+                return Err(FeatureError::ImageDescriptorLength { image, len: d.len(), dim: self.dim });
             }
             if let Some(i) = d.iter().position(|v| !v.is_finite()) {
                 return Err(FeatureError::NonFiniteDescriptor { image: Some(image), index: i / self.dim });
@@ -291,5 +291,9 @@ mod tests {
         let book = Codebook::train(&data, 3, &p(2)).unwrap();
         assert_eq!(book.clusters(), 2);
         assert_eq!(book.vlad_vectors(&[&data, &[]]), Err(FeatureError::NoDescriptors { image: 1 }));
+        assert_eq!(
+            book.vlad_vectors(&[&data, &data[..4]]),
+            Err(FeatureError::ImageDescriptorLength { image: 1, len: 4, dim: 3 })
+        );
     }
 }
