@@ -10,7 +10,6 @@ use apex_manifolds::so3::SO3;
 use apex_manifolds::LieGroup;
 use apex_solver::core::loss_functions::HuberLoss;
 use apex_solver::core::problem::Problem;
-use apex_solver::core::variable::ManifoldVariable;
 use apex_solver::core::VarKey;
 use apex_solver::factors::visual::ProjectionFactor;
 use apex_solver::factors::SelfCalibration;
