@@ -2,6 +2,7 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+use std::io::Write;
 
 /// How a command reports its result and progress.
 pub struct Output {
@@ -23,7 +24,12 @@ impl Output {
     /// Prints the result: `value` as one JSON object on stdout under `--json`, else `human` on stderr.
     pub fn emit<T: Serialize>(&self, value: &T, human: &str) -> anyhow::Result<()> {
         if self.json {
-            println!("{}", serde_json::to_string_pretty(value)?);
+            let text = serde_json::to_string_pretty(value)?;
+            // A reader that closed the pipe early (`| head`) is not an error of the command.
+            match writeln!(std::io::stdout().lock(), "{text}") {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => return Err(e.into()),
+                _ => {}
+            }
         } else {
             eprintln!("{human}");
         }

@@ -9,7 +9,7 @@ use markerless_geom::robust::{
     ransac, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
     RobustResult,
 };
-use markerless_geom::two_view::{refine_relative_pose, spherical_sampson};
+use markerless_geom::two_view::{refine_relative_pose, relative_pose_from_essential, spherical_sampson};
 use markerless_geom::{kabsch, Camera, GeomError, Se3};
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 
@@ -228,6 +228,14 @@ fn ray_angles(
     idx.iter().map(|&i| (rotation * b1[i]).angle(&b2[i])).collect()
 }
 
+/// The decomposition of `pose`'s essential matrix that puts the most inliers in front of both
+/// cameras: the Sampson error cannot tell `t` from `−t`, so a refit may converge to either.
+fn in_front(pose: Se3, b1: &[Vector3<f64>], b2: &[Vector3<f64>], inliers: &[usize]) -> Se3 {
+    let e = markerless_geom::lie::hat(&pose.translation) * pose.rotation.to_rotation_matrix().into_inner();
+    let (c1, c2): (Vec<_>, Vec<_>) = inliers.iter().map(|&i| (b1[i], b2[i])).unzip();
+    relative_pose_from_essential(&e, &c1, &c2).unwrap_or(pose)
+}
+
 /// Refits `pose` (`cam2_from_cam1`) by Levenberg–Marquardt on the inliers whose spherical
 /// Sampson error is below `threshold` (radians), re-selecting them for a few rounds; keeps
 /// `pose` when fewer than 5 qualify or a refit fails.
@@ -326,7 +334,8 @@ pub fn verify_calibrated(
     if out.cam2_from_cam1.is_none() && e_wins && out.config != TwoViewConfig::Uncalibrated {
         let ransac_pose = e.as_ref().expect("E won").model.pose;
         let threshold = params.pose_error_px / units.focal_px;
-        out.cam2_from_cam1 = Some(polish_pose(ransac_pose, &b1, &b2, &inliers, threshold));
+        let polished = polish_pose(ransac_pose, &b1, &b2, &inliers, threshold);
+        out.cam2_from_cam1 = Some(in_front(polished, &b1, &b2, &inliers));
     }
     if let Some(pose) = &out.cam2_from_cam1 {
         out.median_triangulation_angle = median(&mut ray_angles(&pose.rotation, &b1, &b2, &inliers));

@@ -53,7 +53,13 @@ fn general_scene_with_baseline_is_calibrated_with_the_true_pose() {
     assert!(g.inliers.len() >= x1.len() - 45, "{} of {}", g.inliers.len(), x1.len());
     let est = g.cam2_from_cam1.unwrap();
     assert!(rotation_distance(&est.rotation, &pose.rotation).to_degrees() < 0.2);
-    assert!(est.translation.normalize().angle(&pose.translation.normalize()).to_degrees() < 2.0);
+    let t_err = est.translation.normalize().angle(&pose.translation.normalize()).to_degrees();
+    eprintln!(
+        "rotation {}°, translation direction {t_err}°, inliers {}",
+        rotation_distance(&est.rotation, &pose.rotation).to_degrees(),
+        g.inliers.len()
+    );
+    assert!(t_err < 2.0, "translation direction off by {t_err}°");
     assert!(g.median_triangulation_angle.unwrap().to_degrees() > 3.0);
     let u = verify_uncalibrated(&x1, &x2, 640, 480, &VerifyParams::default()).unwrap();
     assert_eq!(u.config, TwoViewConfig::Uncalibrated);
