@@ -296,16 +296,21 @@ mod tests {
         (f, above)
     }
 
+    /// A closed walk of 36 steps around `(cx, 0)` at `radius`, metres.
+    fn circle(cx: f64, radius: f64) -> Vec<[f64; 2]> {
+        (0..=36)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::TAU / 36.0;
+                [cx + radius * t.cos(), radius * t.sin()]
+            })
+            .collect()
+    }
+
     #[test]
     fn picks_the_pile_the_walk_circles() {
         let (f, above) = two_piles();
         for (centre, radius) in [(-5.0, 2.0), (5.0, 1.5)] {
-            let path: Vec<[f64; 2]> = (0..=36)
-                .map(|k| {
-                    let t = k as f64 * std::f64::consts::TAU / 36.0;
-                    [centre + 4.0 * t.cos(), 4.0 * t.sin()]
-                })
-                .collect();
+            let path = circle(centre, 4.0);
             let toe =
                 ToeParams { threshold_m: 0.2, floor_m: 0.05, search_m: 1.0, min_area_m2: 0.5, at: None };
             let r = select_pile(&f, &above, &toe, &path).unwrap();
@@ -323,12 +328,7 @@ mod tests {
     fn region_point_picks_the_other_pile() {
         let (f, above) = two_piles();
         // The walk circles the left pile; the point asks for the right one.
-        let path: Vec<[f64; 2]> = (0..=36)
-            .map(|k| {
-                let t = k as f64 * std::f64::consts::TAU / 36.0;
-                [-5.0 + 4.0 * t.cos(), 4.0 * t.sin()]
-            })
-            .collect();
+        let path = circle(-5.0, 4.0);
         let toe = ToeParams {
             threshold_m: 0.2,
             floor_m: 0.02,
@@ -343,12 +343,7 @@ mod tests {
     #[test]
     fn flanks_are_followed_down_to_the_floor() {
         let (f, above) = two_piles();
-        let path: Vec<[f64; 2]> = (0..=36)
-            .map(|k| {
-                let t = k as f64 * std::f64::consts::TAU / 36.0;
-                [-5.0 + 4.0 * t.cos(), 4.0 * t.sin()]
-            })
-            .collect();
+        let path = circle(-5.0, 4.0);
         let area = |floor_m: f64, search_m: f64| {
             let toe = ToeParams { threshold_m: 0.5, floor_m, search_m, min_area_m2: 0.5, at: None };
             select_pile(&f, &above, &toe, &path).unwrap().mask.iter().filter(|m| **m).count() as f64 * 0.01

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use crate::commands::scale::{ImuArgs, Method};
 use crate::commands::simulate::{write_recording, Format};
+use crate::commands::track::VideoArgs;
 use crate::commands::volume::{measure, Args as VolumeArgs};
 use crate::output::Output;
 
@@ -44,10 +45,12 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     eprintln!("measuring it from video.mp4 and imu.csv alone (the offset and scale are estimated; the ruler is a cross-check)");
     let workspace = dir.join("workspace");
     let volume_args = VolumeArgs {
-        video: recording.join("video.mp4"),
-        camera: recording.join("camera.json"),
+        input: VideoArgs {
+            video: recording.join("video.mp4"),
+            camera: recording.join("camera.json"),
+            frames: None,
+        },
         imu: Some(recording.join("imu.csv")),
-        frames: None,
         imu_args: ImuArgs {
             imu_to_camera: markerless_imu::ImuToCamera::Android,
             scale_method: Method::VisualInertial,

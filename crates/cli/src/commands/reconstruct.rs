@@ -9,21 +9,14 @@ use markerless_geom::Camera;
 use markerless_sfm::{colmap, map_tracks, MapperOptions, RegistrationFailure, SceneSummary};
 use serde::Serialize;
 
-use super::track::{track_video, Tracked};
+use super::track::{track_video, Tracked, VideoArgs};
 use crate::output::Output;
 
 /// Arguments of `reconstruct`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The video: an MP4/MOV file or a folder of images (sorted by name).
-    #[arg(long)]
-    video: PathBuf,
-    /// Camera intrinsics (`camera.json`), held fixed.
-    #[arg(long)]
-    camera: PathBuf,
-    /// Frame timestamps (`frames.csv`, header `frame,t`) replacing the video's own.
-    #[arg(long)]
-    frames: Option<PathBuf>,
+    #[command(flatten)]
+    input: VideoArgs,
     /// Workspace folder; receives `tracks.bin` and `sparse/`.
     #[arg(long)]
     out: PathBuf,
@@ -57,9 +50,8 @@ struct Summary {
 
 /// Tracks the video, maps the keyframes and writes the workspace.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let camera = Camera::from_json_file(&args.camera)?;
-    let Tracked { tracks, seconds: track_seconds, .. } =
-        track_video(&args.video, &args.camera, args.frames.clone(), args.max_corners, out)?;
+    let camera = Camera::from_json_file(&args.input.camera)?;
+    let Tracked { tracks, seconds: track_seconds, .. } = track_video(&args.input, args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     tracks.save(&args.out.join("tracks.bin"))?;
 
@@ -68,7 +60,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let options = MapperOptions { seed: args.seed, ..MapperOptions::default() };
     let mapped = map_tracks(&tracks, &camera, &options);
     bar.finish_and_clear();
-    let (scene, report) = mapped.with_context(|| format!("{}: mapping failed", args.video.display()))?;
+    let (scene, report) =
+        mapped.with_context(|| format!("{}: mapping failed", args.input.video.display()))?;
     let sfm_seconds = start.elapsed().as_secs_f64();
 
     let sparse = args.out.join("sparse");

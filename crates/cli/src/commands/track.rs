@@ -1,6 +1,6 @@
 //! `markerless track`: KLT tracks and keyframes of a video, written to `DIR/tracks.bin`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
@@ -11,18 +11,26 @@ use serde::Serialize;
 
 use crate::output::Output;
 
+/// The video and its camera, shared by the commands that track one.
+#[derive(clap::Args)]
+pub struct VideoArgs {
+    /// The video: an MP4/MOV file or a folder of images (sorted by name).
+    #[arg(long)]
+    pub video: PathBuf,
+    /// Camera intrinsics (`camera.json`); its width and height must match the video's.
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// Frame timestamps (`frames.csv`, header `frame,t`) replacing the video's own; times on the
+    /// IMU clock make the IMU–video offset zero, without them it is estimated.
+    #[arg(long)]
+    pub frames: Option<PathBuf>,
+}
+
 /// Arguments of `track`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The video: an MP4/MOV file or a folder of images (sorted by name).
-    #[arg(long)]
-    video: PathBuf,
-    /// Camera intrinsics (`camera.json`); its width and height must match the video's.
-    #[arg(long)]
-    camera: PathBuf,
-    /// Frame timestamps (`frames.csv`, header `frame,t`) replacing the video's own.
-    #[arg(long)]
-    frames: Option<PathBuf>,
+    #[command(flatten)]
+    input: VideoArgs,
     /// Workspace folder; receives `tracks.bin`.
     #[arg(long)]
     out: PathBuf,
@@ -53,17 +61,12 @@ pub(crate) struct Tracked {
     pub(crate) seconds: f64,
 }
 
-/// Decodes `video` frame by frame (timestamps from `frames` when given) and tracks it; fails
-/// when the camera size differs from the video's or the video has no frames.
-pub(crate) fn track_video(
-    video: &Path,
-    camera_file: &Path,
-    frames: Option<PathBuf>,
-    max_corners: usize,
-    out: &Output,
-) -> anyhow::Result<Tracked> {
+/// Decodes the video frame by frame (timestamps from `frames.csv` when given) and tracks it;
+/// fails when the camera size differs from the video's or the video has no frames.
+pub(crate) fn track_video(input: &VideoArgs, max_corners: usize, out: &Output) -> anyhow::Result<Tracked> {
+    let VideoArgs { video, camera: camera_file, frames } = input;
     let camera = Camera::from_json_file(camera_file)?;
-    let options = OpenOptions { frames_csv: frames, ..OpenOptions::default() };
+    let options = OpenOptions { frames_csv: frames.clone(), ..OpenOptions::default() };
     let mut source = markerless_video::open(video, &options)?;
     let info = source.info().clone();
     if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
@@ -101,8 +104,7 @@ pub(crate) fn track_video(
 
 /// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let Tracked { tracks, alive, seconds } =
-        track_video(&args.video, &args.camera, args.frames.clone(), args.max_corners, out)?;
+    let Tracked { tracks, alive, seconds } = track_video(&args.input, args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let tracks_file = args.out.join("tracks.bin");
     tracks.save(&tracks_file)?;

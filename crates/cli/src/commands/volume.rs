@@ -19,24 +19,18 @@ use super::scale::{
     imu_fit_plot, measure_ruler, metric_from_model, metric_from_ruler, metric_scene, model_views,
     timed_poses, write_metric, ImuArgs, RulerReport, ScaleReport,
 };
-use super::track::{track_video, Tracked};
+use super::track::{track_video, Tracked, VideoArgs};
 use crate::output::Output;
 
 /// Arguments of `volume`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The walk around the pile: an MP4/MOV file or a folder of images.
-    #[arg(long)]
-    pub video: PathBuf,
-    /// Camera intrinsics (`camera.json`).
-    #[arg(long)]
-    pub camera: PathBuf,
+    /// The walk around the pile, its camera and frame times.
+    #[command(flatten)]
+    pub input: VideoArgs,
     /// The phone's IMU log; a metric volume needs it or --ruler-length.
     #[arg(long)]
     pub imu: Option<PathBuf>,
-    /// Frame timestamps on the IMU clock (`frames.csv`); without it the offset is estimated.
-    #[arg(long)]
-    pub frames: Option<PathBuf>,
     #[command(flatten)]
     pub imu_args: ImuArgs,
     /// Tip-to-tip length (m) of a ruler with red end marks lying on the ground in view: gives the
@@ -124,16 +118,15 @@ fn metric_view(sim: &Sim3, v: View) -> View {
 
 /// Runs the whole job and writes the workspace; returns the report.
 pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
-    let camera = Camera::from_json_file(&args.camera)?;
+    let camera = Camera::from_json_file(&args.input.camera)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let Tracked { tracks, seconds: track_s, .. } =
-        track_video(&args.video, &args.camera, args.frames.clone(), 1100, out)?;
+    let Tracked { tracks, seconds: track_s, .. } = track_video(&args.input, 1100, out)?;
     tracks.save(&args.out.join("tracks.bin"))?;
 
     let start = Instant::now();
     let (scene, map) =
         map_tracks(&tracks, &camera, &MapperOptions { seed: args.seed, ..MapperOptions::default() })
-            .with_context(|| format!("{}: reconstruction failed", args.video.display()))?;
+            .with_context(|| format!("{}: reconstruction failed", args.input.video.display()))?;
     let sparse = args.out.join("sparse");
     std::fs::create_dir_all(&sparse).with_context(|| format!("creating {}", sparse.display()))?;
     scene.save(&sparse.join("scene.bin"))?;
@@ -148,13 +141,13 @@ pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
         );
     }
     let start = Instant::now();
-    let views = model_views(&args.video, args.frames.clone(), &scene)?;
-    let ruler = args.ruler_length.map(|length| measure_ruler(&camera, &views, length, &args.video));
+    let views = model_views(&args.input.video, args.input.frames.clone(), &scene)?;
+    let ruler = args.ruler_length.map(|length| measure_ruler(&camera, &views, length, &args.input.video));
     let (sim, scale, imu_time_offset_s, ruler, plots) = match &args.imu {
         Some(imu) => {
             let log = ImuLog::read(imu)?;
             let poses = timed_poses(&scene, &tracks.timestamps)?;
-            let m = estimate_scale(&poses, &log, &args.imu_args.options(args.frames.is_some()))
+            let m = estimate_scale(&poses, &log, &args.imu_args.options(args.input.frames.is_some()))
                 .with_context(|| format!("metric scale from {}", imu.display()))?;
             let ruler = ruler.map(|r| match r {
                 Ok(r) => RulerReport::measured(&r, Some(m.metres_per_unit)),
