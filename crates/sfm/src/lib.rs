@@ -15,6 +15,8 @@ pub mod scene;
 pub mod summary;
 
 pub use io::ModelFileError;
-pub use mapper::{map_tracks, MapError, MapReport, MapperOptions, RegistrationFailure};
+pub use mapper::{
+    map_tracks, LoopOptions, LoopPair, LoopReport, MapError, MapReport, MapperOptions, RegistrationFailure,
+};
 pub use scene::{Frame, Keypoint, Point3D, ReprojectionStats, Scene, SceneError, TrackElement};
 pub use summary::SceneSummary;

@@ -23,7 +23,7 @@ fn rendered_walk_is_reconstructed_within_tolerance() {
         truth.push(Se3::new(iso.rotation, iso.translation.vector));
     }
     let tracks = tracker.into_tracks();
-    let (scene, report) = map_tracks(&tracks, sim.camera(), &MapperOptions::default()).unwrap();
+    let (scene, report) = map_tracks(&tracks, sim.camera(), None, &MapperOptions::default()).unwrap();
     let (centre, rotation) = common::pose_errors(&scene, &truth);
     let relative = common::relative_rotation_error(&scene, &truth);
     eprintln!("{report:?}\ncentre error {centre:.5} of trajectory length, rotation error {rotation:.4}° (relative {relative:.4}°)");

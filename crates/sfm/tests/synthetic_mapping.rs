@@ -8,7 +8,7 @@ use markerless_sfm::{map_tracks, MapError, MapperOptions};
 #[test]
 fn walk_around_a_pile_is_recovered() {
     let syn = make(&Setup::default());
-    let (scene, report) = map_tracks(&syn.tracks, &syn.camera, &MapperOptions::default()).unwrap();
+    let (scene, report) = map_tracks(&syn.tracks, &syn.camera, None, &MapperOptions::default()).unwrap();
     let (centre, rotation) = pose_errors(&scene, &syn.poses);
     eprintln!("{report:?}\ncentre error {:.5} of trajectory, rotation error {rotation:.4}°", centre);
     assert_eq!(report.registered, syn.tracks.keyframes.len(), "failures: {:?}", report.failures);
@@ -21,7 +21,7 @@ fn walk_around_a_pile_is_recovered() {
 #[test]
 fn tripod_rotation_is_refused_with_the_reason() {
     let syn = make(&Setup { radius: 0.0, frames: 20, ..Setup::default() });
-    match map_tracks(&syn.tracks, &syn.camera, &MapperOptions::default()) {
+    match map_tracks(&syn.tracks, &syn.camera, None, &MapperOptions::default()) {
         Err(MapError::NoInitialPair(reasons)) => {
             assert!(
                 reasons.iter().any(|r| r.contains("too little camera motion") || r.contains("homography")),
@@ -37,7 +37,7 @@ fn too_few_keyframes_is_an_error() {
     let mut syn = make(&Setup { frames: 10, ..Setup::default() });
     syn.tracks.keyframes.truncate(1);
     assert!(matches!(
-        map_tracks(&syn.tracks, &syn.camera, &MapperOptions::default()),
+        map_tracks(&syn.tracks, &syn.camera, None, &MapperOptions::default()),
         Err(MapError::TooFewKeyframes(1))
     ));
 }
@@ -64,7 +64,7 @@ fn a_cut_to_another_scene_is_reported_by_frame() {
         }
         syn.tracks.tracks.push(markerless_track::Track { id: n + i as u64, observations: obs });
     }
-    let (scene, report) = map_tracks(&syn.tracks, &syn.camera, &MapperOptions::default()).unwrap();
+    let (scene, report) = map_tracks(&syn.tracks, &syn.camera, None, &MapperOptions::default()).unwrap();
     let failed: Vec<u32> = report.failures.iter().map(|f| f.frame).collect();
     assert!(!failed.is_empty() && failed.iter().all(|&f| f >= cut), "{failed:?}");
     assert!(report.failures[0].reason.contains("3D points"), "{:?}", report.failures[0]);

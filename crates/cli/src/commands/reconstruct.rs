@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use markerless_geom::Camera;
-use markerless_sfm::{colmap, map_tracks, MapperOptions, RegistrationFailure, SceneSummary};
+use markerless_sfm::{colmap, map_tracks, LoopReport, MapperOptions, RegistrationFailure, SceneSummary};
 use serde::Serialize;
 
 use super::track::{track_video, Tracked, VideoArgs};
@@ -44,6 +44,7 @@ struct Summary {
     mean_track_length: f64,
     reprojection_rmse_px: f64,
     failures: Vec<RegistrationFailure>,
+    loop_closure: LoopReport,
     timings_s: Timings,
     sparse: PathBuf,
 }
@@ -51,14 +52,15 @@ struct Summary {
 /// Tracks the video, maps the keyframes and writes the workspace.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let camera = Camera::from_json_file(&args.input.camera)?;
-    let Tracked { tracks, seconds: track_seconds, .. } = track_video(&args.input, args.max_corners, out)?;
+    let Tracked { tracks, keyframe_images, seconds: track_seconds, .. } =
+        track_video(&args.input, args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     tracks.save(&args.out.join("tracks.bin"))?;
 
     let bar = out.progress(0, "mapping keyframes");
     let start = Instant::now();
     let options = MapperOptions { seed: args.seed, ..MapperOptions::default() };
-    let mapped = map_tracks(&tracks, &camera, &options);
+    let mapped = map_tracks(&tracks, &camera, Some(&keyframe_images), &options);
     bar.finish_and_clear();
     let (scene, report) =
         mapped.with_context(|| format!("{}: mapping failed", args.input.video.display()))?;
@@ -79,17 +81,21 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         mean_track_length: report.mean_track_length,
         reprojection_rmse_px: report.reprojection_rmse_px,
         failures: report.failures,
+        loop_closure: report.loop_closure,
         timings_s: Timings { track: track_seconds, sfm: sfm_seconds },
         sparse,
     };
     let mut human = format!(
-        "{}/{} keyframes registered, {} points (mean track length {:.1}), reprojection RMSE {:.3} px; \
-         tracking {:.1} s, mapping {:.1} s -> {}",
+        "{}/{} keyframes registered, {} points (mean track length {:.1}), reprojection RMSE {:.3} px, \
+         {} loop pairs ({} observations linked, {} points merged); tracking {:.1} s, mapping {:.1} s -> {}",
         summary.registered_frames,
         summary.keyframes,
         summary.points,
         summary.mean_track_length,
         summary.reprojection_rmse_px,
+        summary.loop_closure.pairs.len(),
+        summary.loop_closure.linked,
+        summary.loop_closure.merged,
         track_seconds,
         sfm_seconds,
         summary.sparse.display()

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use markerless_geom::Camera;
+use markerless_image::GrayImage;
 use markerless_track::{Tracker, TrackerConfig, Tracks};
 use markerless_video::OpenOptions;
 use serde::Serialize;
@@ -54,9 +55,11 @@ struct Summary {
     tracks_file: PathBuf,
 }
 
-/// Tracks of a whole video, with the number alive at the end and the tracking time (s).
+/// Tracks of a whole video, with the grey image of each keyframe, the number alive at the end
+/// and the tracking time (s).
 pub(crate) struct Tracked {
     pub(crate) tracks: Tracks,
+    pub(crate) keyframe_images: Vec<GrayImage>,
     pub(crate) alive: usize,
     pub(crate) seconds: f64,
 }
@@ -85,10 +88,15 @@ pub(crate) fn track_video(input: &VideoArgs, max_corners: usize, out: &Output) -
     let mut tracker = Tracker::new(config)?;
     let bar = out.progress(info.frame_count.unwrap_or(0) as u64, "tracking");
     let start = Instant::now();
+    let mut keyframe_images = Vec::new();
     while let Some(frame) = source.next_frame()? {
+        let gray = frame.image.to_gray();
         let stats = tracker
-            .push(&frame.image.to_gray_f32(), frame.t)
+            .push(&gray.to_f32(), frame.t)
             .with_context(|| format!("{}: frame {}", video.display(), frame.index))?;
+        if stats.keyframe {
+            keyframe_images.push(gray);
+        }
         bar.inc(1);
         bar.set_message(format!("{} tracks", stats.tracked + stats.started));
     }
@@ -99,12 +107,12 @@ pub(crate) fn track_video(input: &VideoArgs, max_corners: usize, out: &Output) -
     if tracks.timestamps.is_empty() {
         bail!("{}: the video has no frames", video.display());
     }
-    Ok(Tracked { tracks, alive, seconds })
+    Ok(Tracked { tracks, keyframe_images, alive, seconds })
 }
 
 /// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let Tracked { tracks, alive, seconds } = track_video(&args.input, args.max_corners, out)?;
+    let Tracked { tracks, alive, seconds, .. } = track_video(&args.input, args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let tracks_file = args.out.join("tracks.bin");
     tracks.save(&tracks_file)?;

@@ -120,13 +120,17 @@ fn metric_view(sim: &Sim3, v: View) -> View {
 pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
     let camera = Camera::from_json_file(&args.input.camera)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let Tracked { tracks, seconds: track_s, .. } = track_video(&args.input, 1100, out)?;
+    let Tracked { tracks, keyframe_images, seconds: track_s, .. } = track_video(&args.input, 1100, out)?;
     tracks.save(&args.out.join("tracks.bin"))?;
 
     let start = Instant::now();
-    let (scene, map) =
-        map_tracks(&tracks, &camera, &MapperOptions { seed: args.seed, ..MapperOptions::default() })
-            .with_context(|| format!("{}: reconstruction failed", args.input.video.display()))?;
+    let (scene, map) = map_tracks(
+        &tracks,
+        &camera,
+        Some(&keyframe_images),
+        &MapperOptions { seed: args.seed, ..MapperOptions::default() },
+    )
+    .with_context(|| format!("{}: reconstruction failed", args.input.video.display()))?;
     let sparse = args.out.join("sparse");
     std::fs::create_dir_all(&sparse).with_context(|| format!("creating {}", sparse.display()))?;
     scene.save(&sparse.join("scene.bin"))?;

@@ -1,21 +1,25 @@
 //! Incremental mapper for video tracks: initial pair, sequential registration of keyframes by
 //! P3P + RANSAC with refinement, triangulation of new tracks with angle/reprojection/depth
 //! checks, local bundle adjustment around each new keyframe, periodic and final global
-//! adjustment, outlier filtering and re-triangulation, then sanity checks of the result.
+//! adjustment, loop closure when keyframe images are given ([`loops`]), outlier filtering and
+//! re-triangulation, then sanity checks of the result.
 
 mod bundle;
 mod init;
+mod loops;
 mod state;
 
 use std::time::Instant;
 
 use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
 use markerless_geom::Camera;
+use markerless_image::GrayImage;
 use markerless_track::Tracks;
 use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::scene::Scene;
+pub use loops::{LoopOptions, LoopPair, LoopReport};
 use state::Map;
 
 /// Mapper settings (pixels, degrees).
@@ -49,6 +53,8 @@ pub struct MapperOptions {
     pub threads: usize,
     /// Largest final reprojection RMSE accepted as a sane model, pixels.
     pub max_rmse_px: f64,
+    /// Loop closure (used when keyframe images are given).
+    pub loops: LoopOptions,
 }
 
 impl Default for MapperOptions {
@@ -68,6 +74,7 @@ impl Default for MapperOptions {
             ba_max_iterations: 20,
             threads: 0,
             max_rmse_px: 1.5,
+            loops: LoopOptions::default(),
         }
     }
 }
@@ -102,6 +109,8 @@ pub struct MapReport {
     pub reprojection_rmse_px: f64,
     /// Bundle adjustments run (local and global).
     pub bundle_adjustments: usize,
+    /// Loops closed.
+    pub loop_closure: LoopReport,
     /// Wall time, seconds.
     pub seconds: f64,
 }
@@ -123,6 +132,9 @@ pub enum MapError {
     /// The bundle adjuster failed.
     #[error("bundle adjustment: {0}")]
     Bundle(#[from] markerless_optim::OptimError),
+    /// The keyframe images cannot serve loop closure.
+    #[error("loop closure: {0}")]
+    LoopImages(String),
     /// The final model failed a sanity check.
     #[error("the reconstruction failed its sanity check: {0}")]
     Insane(String),
@@ -184,10 +196,12 @@ fn triangulate_view(map: &mut Map, v: usize, opts: &MapperOptions) -> usize {
     tracks.into_iter().filter(|&t| map.triangulate_track(t, opts)).count()
 }
 
-/// Builds a model from the keyframes of `tracks` seen by `camera`.
+/// Builds a model from the keyframes of `tracks` seen by `camera`; with `keyframe_images` (the
+/// grey image of each of `tracks.keyframes`, in order) it also closes loops.
 pub fn map_tracks(
     tracks: &Tracks,
     camera: &Camera,
+    keyframe_images: Option<&[GrayImage]>,
     opts: &MapperOptions,
 ) -> Result<(Scene, MapReport), MapError> {
     let start = Instant::now();
@@ -236,6 +250,19 @@ pub fn map_tracks(
             map.filter_outliers(opts.max_error_px, min_angle);
         }
     }
+    let mut loop_closure = LoopReport::default();
+    if let Some(images) = keyframe_images {
+        loop_closure = loops::close_loops(&mut map, images, &opts.loops, opts.max_error_px, opts.seed)
+            .map_err(MapError::LoopImages)?;
+        if !loop_closure.pairs.is_empty() {
+            // The loop observations disagree with the drifted model by pixels: let the
+            // adjustment converge before any filtering.
+            let all: Vec<usize> = map.registered().collect();
+            let long = MapperOptions { ba_max_iterations: 3 * opts.ba_max_iterations, ..opts.clone() };
+            bundle::adjust(&mut map, &all, gauge, &long)?;
+            bundles += 1;
+        }
+    }
     // Final polish: global adjustment, re-triangulation of tracks broken by filtering, again.
     for _ in 0..2 {
         let all: Vec<usize> = map.registered().collect();
@@ -265,6 +292,7 @@ pub fn map_tracks(
         mean_track_length: scene.mean_track_length(),
         reprojection_rmse_px: stats.rmse_px,
         bundle_adjustments: bundles,
+        loop_closure,
         seconds: start.elapsed().as_secs_f64(),
     };
     sanity_check(&scene, &report, opts)?;

@@ -160,7 +160,11 @@ impl Map {
             let track = self.views[v as usize].obs[o as usize].track;
             let Some(l) = self.track_landmark[track as usize] else { continue };
             let lm = &self.landmarks[l as usize];
-            if !lm.alive || self.views[v as usize].obs[o as usize].landmark.is_some() {
+            // A merged landmark spans several tracks: one observation per view at most.
+            if !lm.alive
+                || self.views[v as usize].obs[o as usize].landmark.is_some()
+                || lm.obs.iter().any(|&(view, _)| view == v)
+            {
                 continue;
             }
             if self.error_px(v, o, &lm.xyz).is_some_and(|e| e <= max_error_px) {
@@ -170,6 +174,45 @@ impl Map {
             }
         }
         linked
+    }
+
+    /// Links observation `o` of view `v` (which has no landmark) to `landmark`, and its track too.
+    pub fn link_observation(&mut self, landmark: u32, v: u32, o: u32) {
+        let ob = &mut self.views[v as usize].obs[o as usize];
+        ob.landmark = Some(landmark);
+        self.track_landmark[ob.track as usize] = Some(landmark);
+        self.landmarks[landmark as usize].obs.push((v, o));
+    }
+
+    /// Adds an observation of `landmark` at `px` (unit `bearing`) to view `v`, on the track of
+    /// the landmark's first observation (which must not be seen in `v`).
+    pub fn add_observation(&mut self, landmark: u32, v: u32, px: Vector2<f64>, bearing: Vector3<f64>) {
+        let (v0, o0) = self.landmarks[landmark as usize].obs[0];
+        let track = self.views[v0 as usize].obs[o0 as usize].track;
+        let o = self.views[v as usize].obs.len() as u32;
+        self.views[v as usize].obs.push(Obs { track, px, bearing, landmark: Some(landmark) });
+        let list = &mut self.track_obs[track as usize];
+        let at = list.partition_point(|&(view, _)| view < v);
+        list.insert(at, (v, o));
+        self.landmarks[landmark as usize].obs.push((v, o));
+    }
+
+    /// Moves every observation of landmark `other` to `keep` (they are the same point), unless
+    /// both are seen in one view; returns whether they were merged.
+    pub fn merge_landmarks(&mut self, keep: u32, other: u32) -> bool {
+        let views_of = |l: u32| self.landmarks[l as usize].obs.iter().map(|&(v, _)| v);
+        if keep == other || views_of(other).any(|v| views_of(keep).any(|w| w == v)) {
+            return false;
+        }
+        let moved = std::mem::take(&mut self.landmarks[other as usize].obs);
+        self.landmarks[other as usize].alive = false;
+        for &(v, o) in &moved {
+            let ob = &mut self.views[v as usize].obs[o as usize];
+            ob.landmark = Some(keep);
+            self.track_landmark[ob.track as usize] = Some(keep);
+        }
+        self.landmarks[keep as usize].obs.extend(moved);
+        true
     }
 
     /// Unlinks observations reprojecting worse than `max_error_px` (or not at all) and kills
