@@ -71,3 +71,19 @@ fn a_cut_to_another_scene_is_reported_by_frame() {
     let (centre, rotation) = pose_errors(&scene, &syn.poses);
     assert!(centre < 0.01 && rotation < 0.5, "{centre} {rotation}");
 }
+
+#[test]
+fn non_keyframes_are_registered_against_the_model_when_asked() {
+    let syn = make(&Setup { keyframe_every: 3, ..Setup::default() });
+    let opts = MapperOptions { register_non_keyframes: true, ..MapperOptions::default() };
+    let (scene, report) = map_tracks(&syn.tracks, &syn.camera, None, &opts).unwrap();
+    let others = syn.tracks.timestamps.len() - syn.tracks.keyframes.len();
+    assert_eq!(report.registered, syn.tracks.keyframes.len(), "failures: {:?}", report.failures);
+    assert_eq!(report.non_keyframes_registered, others);
+    assert_eq!(scene.num_registered(), syn.tracks.timestamps.len());
+    // Frames come out in video order, and the non-keyframes are as accurate as the keyframes.
+    assert!(scene.frames.windows(2).all(|w| w[0].index < w[1].index));
+    let (centre, rotation) = pose_errors(&scene, &syn.poses);
+    assert!(centre <= 0.002 && rotation <= 0.1, "centre error {centre}, rotation error {rotation}°");
+    scene.validate().unwrap();
+}

@@ -26,6 +26,9 @@ pub struct Args {
     /// Seed of the robust estimators.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also register every frame that is not a keyframe (P3P against the finished model).
+    #[arg(long)]
+    all_frames: bool,
 }
 
 /// Wall time per stage, seconds.
@@ -40,6 +43,7 @@ struct Timings {
 struct Summary {
     keyframes: usize,
     registered_frames: usize,
+    non_keyframes_registered: usize,
     points: usize,
     mean_track_length: f64,
     reprojection_rmse_px: f64,
@@ -59,7 +63,11 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
 
     let bar = out.progress(0, "mapping keyframes");
     let start = Instant::now();
-    let options = MapperOptions { seed: args.seed, ..MapperOptions::default() };
+    let options = MapperOptions {
+        seed: args.seed,
+        register_non_keyframes: args.all_frames,
+        ..MapperOptions::default()
+    };
     let mapped = map_tracks(&tracks, &camera, Some(&keyframe_images), &options);
     bar.finish_and_clear();
     let (scene, report) =
@@ -77,6 +85,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let summary = Summary {
         keyframes: report.keyframes,
         registered_frames: report.registered,
+        non_keyframes_registered: report.non_keyframes_registered,
         points: report.points,
         mean_track_length: report.mean_track_length,
         reprojection_rmse_px: report.reprojection_rmse_px,
@@ -100,6 +109,9 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         sfm_seconds,
         summary.sparse.display()
     );
+    if args.all_frames {
+        human.push_str(&format!("; {} other frames registered", summary.non_keyframes_registered));
+    }
     for f in &summary.failures {
         human.push_str(&format!("\n  frame {} not registered: {}", f.frame, f.reason));
     }

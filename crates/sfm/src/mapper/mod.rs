@@ -55,6 +55,9 @@ pub struct MapperOptions {
     pub max_rmse_px: f64,
     /// Loop closure (used when keyframe images are given).
     pub loops: LoopOptions,
+    /// After mapping, also register every other frame by P3P against the model (its poses are
+    /// not adjusted and do not move the keyframes).
+    pub register_non_keyframes: bool,
 }
 
 impl Default for MapperOptions {
@@ -75,6 +78,7 @@ impl Default for MapperOptions {
             threads: 0,
             max_rmse_px: 1.5,
             loops: LoopOptions::default(),
+            register_non_keyframes: false,
         }
     }
 }
@@ -95,6 +99,8 @@ pub struct MapReport {
     pub keyframes: usize,
     /// Keyframes registered.
     pub registered: usize,
+    /// Other frames registered (with [`MapperOptions::register_non_keyframes`]).
+    pub non_keyframes_registered: usize,
     /// Frame indices of the initial pair.
     pub initial_pair: [u32; 2],
     /// Median triangulation angle of the initial pair, degrees.
@@ -279,12 +285,18 @@ pub fn map_tracks(
     bundles += 1;
     map.filter_outliers(opts.max_error_px, min_angle);
 
+    let keyframes = map.views.len();
+    let registered = map.registered().count();
+    let non_keyframes_registered =
+        if opts.register_non_keyframes { register_non_keyframes(&mut map, tracks, opts, units) } else { 0 };
+
     let scene = map.to_scene();
     scene.validate().map_err(|e| MapError::Insane(e.0))?;
     let stats = scene.reprojection_stats();
     let report = MapReport {
-        keyframes: map.views.len(),
-        registered: scene.num_registered(),
+        keyframes,
+        registered,
+        non_keyframes_registered,
         initial_pair: [map.views[first].frame, map.views[second].frame],
         initial_angle_deg: pair.median_angle.to_degrees(),
         failures,
@@ -297,6 +309,21 @@ pub fn map_tracks(
     };
     sanity_check(&scene, &report, opts)?;
     Ok((scene, report))
+}
+
+/// Registers every frame of `tracks` that is not a keyframe by P3P + RANSAC against the
+/// landmarks and links its inlier observations; returns how many were registered.
+fn register_non_keyframes(map: &mut Map, tracks: &Tracks, opts: &MapperOptions, units: ImageUnits) -> usize {
+    let keyframe: std::collections::HashSet<u32> = map.views.iter().map(|v| v.frame).collect();
+    let mut registered = 0;
+    for frame in (0..tracks.timestamps.len() as u32).filter(|f| !keyframe.contains(f)) {
+        let v = map.add_frame_view(tracks, frame);
+        if register(map, v, opts, units).is_ok() {
+            map.extend_landmarks(v as u32, opts.max_error_px);
+            registered += 1;
+        }
+    }
+    registered
 }
 
 /// Refuses a model whose errors or tracks are not plausible.

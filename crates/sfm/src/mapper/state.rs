@@ -94,6 +94,24 @@ impl Map {
         Ok(Map { camera: camera.clone(), views, landmarks: Vec::new(), track_obs, track_landmark })
     }
 
+    /// Adds frame `frame` of `tracks` (not a keyframe) as an unregistered view with its
+    /// observations; returns the view index. Views added this way come after every keyframe
+    /// view, so each track's `(view, observation)` list stays in view order.
+    pub fn add_frame_view(&mut self, tracks: &Tracks, frame: u32) -> usize {
+        let v = self.views.len();
+        let mut obs = Vec::new();
+        for (t, track) in tracks.tracks.iter().enumerate() {
+            let Ok(i) = track.observations.binary_search_by_key(&frame, |o| o.frame) else { continue };
+            let o = &track.observations[i];
+            let px = Vector2::new(o.x as f64, o.y as f64);
+            let Some(bearing) = self.camera.unproject(&px) else { continue };
+            self.track_obs[t].push((v as u32, obs.len() as u32));
+            obs.push(Obs { track: t as u32, px, bearing, landmark: None });
+        }
+        self.views.push(View { frame, obs, pose: None });
+        v
+    }
+
     /// Observation index of `track` in view `v`, if seen there.
     pub fn obs_in(&self, track: u32, v: u32) -> Option<u32> {
         let list = &self.track_obs[track as usize];
@@ -248,9 +266,15 @@ impl Map {
         removed
     }
 
-    /// The scene: every keyframe as a frame named `NNNNNN.png` by its frame index, live
-    /// landmarks as points (grey), keypoints from the observations.
+    /// The scene: every view as a frame named `NNNNNN.png` by its frame index, in frame order,
+    /// live landmarks as points (grey), keypoints from the observations.
     pub fn to_scene(&self) -> Scene {
+        let mut order: Vec<usize> = (0..self.views.len()).collect();
+        order.sort_by_key(|&v| self.views[v].frame);
+        let mut position = vec![0u32; self.views.len()];
+        for (i, &v) in order.iter().enumerate() {
+            position[v] = i as u32;
+        }
         let mut new_id = vec![None; self.landmarks.len()];
         let mut points = Vec::new();
         for (l, lm) in self.landmarks.iter().enumerate().filter(|(_, l)| l.alive && l.obs.len() >= 2) {
@@ -258,12 +282,16 @@ impl Map {
             points.push(Point3D {
                 xyz: lm.xyz,
                 colour: [128, 128, 128],
-                track: lm.obs.iter().map(|&(v, o)| TrackElement { frame: v, keypoint: o }).collect(),
+                track: lm
+                    .obs
+                    .iter()
+                    .map(|&(v, o)| TrackElement { frame: position[v as usize], keypoint: o })
+                    .collect(),
             });
         }
-        let frames = self
-            .views
+        let frames = order
             .iter()
+            .map(|&v| &self.views[v])
             .map(|view| Frame {
                 name: format!("{:06}.png", view.frame),
                 index: view.frame,
