@@ -3,8 +3,8 @@
 //! outside the footprint). Rendered frames are cached as PNG under `--cache`.
 //!
 //! `cargo run --release -p markerless-volume --example sim_pile -- [seed] [keyframes_per_s]
-//! [refs=N] [planes=N] [angle=DEG] [width=PX] [dome=M] [floor=M]` (settings default to
-//! `VolumeParams::default()`).
+//! [refs=N] [planes=N] [angle=DEG] [width=PX] [dome=M] [floor=M] [hull=VIEWS] [votes=K]`
+//! (settings default to `VolumeParams::default()`; `hull=0` disables the visual hull).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -73,6 +73,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "width" => params.stereo.max_width = v.parse()?,
             "dome" => params.dome_band_m = v.parse()?,
             "floor" => params.toe.floor_m = v.parse()?,
+            "hull" => params.hull.views = v.parse()?,
+            "votes" => params.hull.votes = v.parse()?,
             other => return Err(format!("unknown setting {other}").into()),
         }
     }
@@ -98,8 +100,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s / (n * n) as f64
     };
     let (mut seen_err, mut unseen_err, mut outside) = (0.0, 0.0, 0.0);
+    // Hull columns below the true surface by more than a voxel, and the worst shortfall (m).
+    let (mut bounded, mut below, mut worst) = (0, 0, 0.0f64);
     for k in 0..f.height.len() {
         let t = truth_cell(k) * area;
+        if est.hull_top[k].is_finite() {
+            let short = truth_cell(k) - est.hull_top[k];
+            bounded += 1;
+            below += usize::from(short > params.hull.voxel_m);
+            worst = worst.max(short);
+        }
         if est.region.mask[k] {
             let e = (est.surface[k] - est.base_height[k]) * area - t;
             if f.height[k].is_finite() {
@@ -129,6 +139,37 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "error split (m³): seen cells {seen_err:+.3}, unseen cells {unseen_err:+.3}, pile outside footprint {:+.3}; by base {:?}; plane {:?}",
         -outside, est.volume_by_base_m3, est.plane.coeffs
     );
+    // The unseen cells under each rule (harmonic fill L, dome fill D, hull top U).
+    let lower = f.filled(&est.region.mask);
+    let dome = f.dome_filled(&est.region.mask, params.dome_band_m, 0.5);
+    let rules: [(&str, fn(f64, f64, f64) -> f64); 6] = [
+        ("harmonic", |l, _, _| l),
+        ("dome", |_, d, _| d),
+        ("min(dome,hull)", |_, d, u| if u.is_finite() { d.min(u) } else { d }),
+        ("hull", |l, d, u| if u.is_finite() { u.max(l) } else { d }),
+        ("mid(harmonic,hull)", |l, d, u| if u.is_finite() { 0.5 * (l + u.max(l)) } else { d }),
+        // The dome fill's full quadratic (2D − L where it raised the cell), capped by the hull.
+        (
+            "min(quadratic,hull)",
+            |l, d, u| if u.is_finite() && d > l { (2.0 * d - l).min(u).max(l) } else { d },
+        ),
+    ];
+    let mut line = String::from("unseen-cell rules:");
+    for (name, rule) in rules {
+        let (mut v, mut unseen) = (0.0, 0.0);
+        for k in (0..f.height.len()).filter(|&k| est.region.mask[k]) {
+            if f.height[k].is_finite() {
+                v += (f.height[k] - est.base_height[k]) * area;
+            } else {
+                let d = (rule(lower[k], dome[k], est.hull_top[k]) - est.base_height[k]) * area;
+                v += d;
+                unseen += d - truth_cell(k) * area;
+            }
+        }
+        line += &format!(" {name} {v:.3} ({:+.2}%, unseen {unseen:+.3})", (v / gt.volume_m3 - 1.0) * 100.0);
+    }
+    println!("{line}");
+    println!("hull: {bounded} columns bounded, {below} below the true surface by more than a voxel (worst {worst:.3} m)");
     println!(
         "time: frames {t_render:.1} s, volume stage {t_volume:.1} s ({:?}); warnings {:?}",
         est.timings_s, est.warnings

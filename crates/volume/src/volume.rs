@@ -12,6 +12,7 @@ use crate::carve::{carve_threshold_volume, CarveParams};
 use crate::error::VolumeError;
 use crate::frame::GravityFrame;
 use crate::heightfield::HeightField;
+use crate::hull::{hull_tops, silhouettes, HullParams, PileGeometry};
 use crate::input::Views;
 use crate::stereo::{dense_points, DensePoint, StereoParams};
 use crate::toe::{select_pile, PileRegion, ToeParams};
@@ -61,6 +62,8 @@ pub struct VolumeParams {
     /// Fill enclosed unseen patches with the quadratic through the seen cells within this
     /// distance (m) where it is higher than the harmonic fill; 0 keeps the harmonic fill only.
     pub dome_band_m: f64,
+    /// Voting visual hull bounding the unseen cells (`views` 0 disables it).
+    pub hull: HullParams,
 }
 
 impl Default for VolumeParams {
@@ -74,6 +77,7 @@ impl Default for VolumeParams {
             toe: ToeParams { threshold_m: 0.1, floor_m: 0.03, search_m: 1.0, min_area_m2: 0.5, at: None },
             min_points_per_cell: 3,
             dome_band_m: 0.6,
+            hull: HullParams::default(),
         }
     }
 }
@@ -170,6 +174,9 @@ pub struct VolumeEstimate {
     pub surface: Vec<f64>,
     /// Base height per footprint cell (m; NaN outside).
     pub base_height: Vec<f64>,
+    /// Top of the voting visual hull per cell of the footprint's bounding box (m; NaN outside
+    /// it, where the silhouettes do not bound the column, or with the hull disabled).
+    pub hull_top: Vec<f64>,
     /// The pile's footprint and toe.
     pub region: PileRegion,
     /// Fused dense points.
@@ -191,8 +198,11 @@ pub struct PhaseTimes {
     pub base: f64,
     /// Dense stereo (depth maps, consistency, points).
     pub stereo: f64,
-    /// Height field, toe, fill, integration and checks.
+    /// Height field, toe, fill, integration and checks (the hull excluded).
     pub surface: f64,
+    /// Silhouettes and the voting visual hull.
+    #[serde(default)]
+    pub hull: f64,
 }
 
 fn percentile_bounds(v: &mut [f64]) -> (f64, f64) {
@@ -311,6 +321,55 @@ fn border_views(
     views.views.iter().map(|v| outside(&views.camera, &v.cam_from_world)).collect()
 }
 
+/// The voting visual hull's top per cell of the footprint's bounding box (NaN elsewhere): the
+/// silhouettes are projected from the seen cells over the ground plane, voxels stack from the
+/// plane up to twice the highest seen point plus 0.5 m.
+fn visual_hull(
+    views: &Views,
+    frame: &GravityFrame,
+    plane: &GroundPlane,
+    field: &HeightField,
+    mask: &[bool],
+    params: &HullParams,
+) -> Vec<f64> {
+    let ground: Vec<f64> = (0..field.height.len())
+        .map(|k| {
+            let [a, b] = field.centre(k);
+            plane.height(a, b)
+        })
+        .collect();
+    let seen_top = (0..mask.len())
+        .filter(|&k| mask[k] && field.height[k].is_finite())
+        .map(|k| field.height[k] - ground[k])
+        .fold(0.0, f64::max);
+    let pile = PileGeometry { frame, field, base: &ground, footprint: mask };
+    let sils = silhouettes(views, &pile, params);
+    let [a0, a1, b0, b1] = footprint_box(field, mask, 0.0);
+    let cells: Vec<usize> = (0..mask.len())
+        .filter(|&k| {
+            let [a, b] = field.centre(k);
+            (a0..=a1).contains(&a) && (b0..=b1).contains(&b)
+        })
+        .collect();
+    let ceiling: Vec<f64> = ground.iter().map(|g| g + 2.0 * seen_top + 0.5).collect();
+    let tops = hull_tops(
+        &views.camera,
+        &sils,
+        frame,
+        field,
+        &cells,
+        &ground,
+        &ceiling,
+        params.votes,
+        params.voxel_m,
+    );
+    let mut out = vec![f64::NAN; mask.len()];
+    for (&k, t) in cells.iter().zip(tops) {
+        out[k] = t;
+    }
+    out
+}
+
 /// Measures the pile the walk circles: fits the ground plane to the sparse points, builds the
 /// dense height field by multi-view stereo, selects the footprint, and integrates the surface
 /// against `params.base`, with a 95 % interval from the scale (V ∝ s³) and the surface.
@@ -350,11 +409,30 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         .collect();
     let walk: Vec<[f64; 2]> = path.iter().map(|p| [p[0], p[1]]).collect();
     let region = select_pile(&field, &above, &params.toe, &walk)?;
-    let surface = if params.dome_band_m > 0.0 {
+    let lower = field.filled(&region.mask);
+    let mut surface = if params.dome_band_m > 0.0 {
         field.dome_filled(&region.mask, params.dome_band_m, 0.5)
     } else {
-        field.filled(&region.mask)
+        lower.clone()
     };
+    let t3 = Instant::now();
+    let hull_top = if params.method == Method::HeightField && params.hull.views > 0 {
+        visual_hull(views, &frame, &plane, &field, &region.mask, &params.hull)
+    } else {
+        vec![f64::NAN; field.height.len()]
+    };
+    let t4 = Instant::now();
+    // Unseen footprint cells: the fill, capped by the hull's top (an upper bound; raising the
+    // fill towards it overshot on every measured pile but the broadest, bench/volume/README.md);
+    // the truth lies between the harmonic fill and the hull.
+    let mut unseen_span = vec![f64::NAN; field.height.len()];
+    for k in (0..field.height.len()).filter(|&k| region.mask[k] && field.height[k].is_nan()) {
+        let upper = hull_top[k];
+        if upper.is_finite() {
+            surface[k] = surface[k].min(upper);
+            unseen_span[k] = (upper - lower[k]).max(0.0);
+        }
+    }
     let area = cell * cell;
     let by_base = [BaseChoice::Plane, BaseChoice::Lowest, BaseChoice::Triangulated]
         .map(|c| integrate(&surface, &base_heights(c, &field, &plane, &region), &region.mask, area));
@@ -364,8 +442,19 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
     let inside: Vec<usize> = (0..region.mask.len()).filter(|&k| region.mask[k]).collect();
     let unseen: Vec<usize> = inside.iter().copied().filter(|&k| field.height[k].is_nan()).collect();
     let seen_fraction = 1.0 - unseen.len() as f64 / inside.len().max(1) as f64;
-    let unseen_volume: f64 =
-        unseen.iter().map(|&k| (surface[k] - base_height[k]).max(0.0)).sum::<f64>() * area;
+    // Half the span between the bounds where the hull bounds the cell, half its height above
+    // the base where nothing does.
+    let unseen_sigma: f64 = unseen
+        .iter()
+        .map(|&k| {
+            if unseen_span[k].is_finite() {
+                0.5 * unseen_span[k]
+            } else {
+                0.5 * (surface[k] - base_height[k]).max(0.0)
+            }
+        })
+        .sum::<f64>()
+        * area;
     let noise_var: f64 = inside
         .iter()
         .filter(|&&k| field.height[k].is_finite())
@@ -377,7 +466,7 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
     let sigma_base = plane.rms_m / (plane.inliers.max(1) as f64).sqrt() * footprint;
     let sigma_method = 0.5 * (by_base[0].0 - by_base[2].0).abs();
     let mut sigma_surface =
-        ((0.5 * unseen_volume).powi(2) + sigma_base.powi(2) + sigma_method.powi(2) + noise_var).sqrt();
+        (unseen_sigma.powi(2) + sigma_base.powi(2) + sigma_method.powi(2) + noise_var).sqrt();
     let max_height_m = inside.iter().map(|&k| surface[k] - base_height[k]).fold(0.0, f64::max);
     if params.method == Method::CarveThreshold {
         let box_bounds = footprint_box(&field, &region.mask, 0.5);
@@ -427,6 +516,7 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         field,
         surface,
         base_height,
+        hull_top,
         region,
         dense,
         path,
@@ -435,7 +525,8 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
         timings_s: PhaseTimes {
             base: (t1 - t0).as_secs_f64(),
             stereo: (t2 - t1).as_secs_f64(),
-            surface: t2.elapsed().as_secs_f64(),
+            surface: (t2.elapsed() - (t4 - t3)).as_secs_f64(),
+            hull: (t4 - t3).as_secs_f64(),
         },
     })
 }

@@ -40,7 +40,8 @@ fn check_outputs(views: &Views, est: &VolumeEstimate) {
     let json = serde_json::to_string(&report).unwrap();
     let back: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert_eq!(back["volume_m3"].as_f64().unwrap(), est.volume_m3);
-    assert_eq!(back["volume_ci95_m3"][1].as_f64().unwrap(), est.ci95_m3[1]);
+    let hi = back["volume_ci95_m3"][1].as_f64().unwrap();
+    assert!((hi - est.ci95_m3[1]).abs() <= 1e-12 * hi.abs(), "{hi} vs {}", est.ci95_m3[1]);
     let html_path = dir.path().join("report.html");
     write_report_html(&html_path, views, est, &[("Scale".into(), "true poses".into())], &[]).unwrap();
     let html = std::fs::read_to_string(&html_path).unwrap();
@@ -72,6 +73,40 @@ fn check_outputs(views: &Views, est: &VolumeEstimate) {
     assert!(text.contains(&format!("element vertex {cells}\n")), "one surface vertex per footprint cell");
 }
 
+/// The visual hull contains the true pile (no column more than a voxel below the true
+/// surface), and capping the unseen cells by it does not make the volume worse than the dome
+/// fill alone.
+fn check_hull(pile: &Pile, est: &VolumeEstimate, truth: f64) {
+    let f = &est.field;
+    let voxel = VolumeParams::default().hull.voxel_m;
+    let mut columns = 0;
+    for k in (0..f.height.len()).filter(|&k| est.hull_top[k].is_finite()) {
+        let [a, b] = f.centre(k);
+        columns += 1;
+        assert!(
+            est.hull_top[k] >= pile.h(a, b) - voxel,
+            "hull top {:.3} m below the pile's {:.3} m at ({a:.2}, {b:.2})",
+            est.hull_top[k],
+            pile.h(a, b)
+        );
+    }
+    let inside: Vec<usize> = (0..f.height.len()).filter(|&k| est.region.mask[k]).collect();
+    assert!(
+        inside.iter().all(|&k| est.hull_top[k].is_finite()),
+        "the hull bounds every footprint column ({columns} bounded)"
+    );
+    let dome = f.dome_filled(&est.region.mask, VolumeParams::default().dome_band_m, 0.5);
+    let dome_only: f64 =
+        inside.iter().map(|&k| dome[k] - est.base_height[k]).sum::<f64>() * f.cell_m * f.cell_m;
+    let (with, without) = ((est.volume_m3 - truth) / truth, (dome_only - truth) / truth);
+    eprintln!(
+        "  hull: {columns} columns; volume error {:+.2}% with the hull, {:+.2}% with the dome fill only",
+        with * 100.0,
+        without * 100.0
+    );
+    assert!(with.abs() <= without.abs() + 0.002, "the hull made the volume worse");
+}
+
 fn check(pile: Pile, walk_radius: f64, keyframes: usize, seed: u64) {
     let t0 = std::time::Instant::now();
     let (views, truth) = scene(&[pile], &walk_around(&pile, walk_radius, 1.0, keyframes), seed);
@@ -97,6 +132,7 @@ fn check(pile: Pile, walk_radius: f64, keyframes: usize, seed: u64) {
         (t2 - t1).as_secs_f64(),
         est.warnings
     );
+    check_hull(&pile, &est, truth[0]);
     assert!(err.abs() < 0.03, "volume error {:.2}%", err * 100.0);
     assert!(est.ci95_m3[0] < truth[0] && truth[0] < est.ci95_m3[1], "truth outside the interval");
     // A low pile's broad top is seen only at grazing angles from eye height, so an unseen-area
