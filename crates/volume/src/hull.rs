@@ -402,9 +402,9 @@ pub fn silhouettes(views: &Views, pile: &PileGeometry, params: &HullParams) -> V
 }
 
 /// The hull's top height (m, along up) over each of `cells` of `field`: voxels of `voxel_m`
-/// stacked from `base[k]` up to `ceiling[k]`, the first one that at least `votes` silhouettes
-/// place outside ends the column. NaN where the column reaches its ceiling uncarved (the
-/// silhouettes do not bound it).
+/// stacked from `base[k]` up to `ceiling[k]`, the first one whose centre at least `votes`
+/// silhouettes place outside ends the column at that centre. NaN where the column reaches its
+/// ceiling uncarved (the silhouettes do not bound it).
 #[allow(clippy::too_many_arguments)]
 pub fn hull_tops(
     camera: &Camera,
@@ -429,7 +429,7 @@ pub fn hull_tops(
                     if s.test(camera, &x) == Some(false) {
                         out += 1;
                         if out >= votes.max(1) {
-                            return z;
+                            return z + 0.5 * voxel_m;
                         }
                     }
                 }
@@ -539,7 +539,7 @@ mod tests {
         // Tight on average: within 15 cm of the surface.
         assert!(over / (cells.len() as f64) < 0.15, "mean overshoot {} m", over / cells.len() as f64);
         // Without voting a single bad view carves the pile away.
-        assert!(naive.iter().all(|&t| t == 0.0));
+        assert!(naive.iter().all(|&t| t == 0.025));
     }
 
     #[test]

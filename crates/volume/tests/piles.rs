@@ -39,9 +39,15 @@ fn check_outputs(views: &Views, est: &VolumeEstimate) {
     let report = VolumeReport::from(est);
     let json = serde_json::to_string(&report).unwrap();
     let back: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(back["volume_m3"].as_f64().unwrap(), est.volume_m3);
-    let hi = back["volume_ci95_m3"][1].as_f64().unwrap();
-    assert!((hi - est.ci95_m3[1]).abs() <= 1e-12 * hi.abs(), "{hi} vs {}", est.ci95_m3[1]);
+    // serde_json's default float parsing may differ from the written value in the last bit.
+    let same = |v: &serde_json::Value, x: f64| (v.as_f64().unwrap() - x).abs() <= 1e-12 * x.abs();
+    assert!(same(&back["volume_m3"], est.volume_m3), "{} vs {}", back["volume_m3"], est.volume_m3);
+    assert!(
+        same(&back["volume_ci95_m3"][1], est.ci95_m3[1]),
+        "{} vs {}",
+        back["volume_ci95_m3"][1],
+        est.ci95_m3[1]
+    );
     let html_path = dir.path().join("report.html");
     write_report_html(&html_path, views, est, &[("Scale".into(), "true poses".into())], &[]).unwrap();
     let html = std::fs::read_to_string(&html_path).unwrap();
