@@ -142,7 +142,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The unseen cells under each rule (harmonic fill L, dome fill D, hull top U).
     let lower = f.filled(&est.region.mask);
     let dome = f.dome_filled(&est.region.mask, params.dome_band_m, 0.5);
-    let rules: [(&str, fn(f64, f64, f64) -> f64); 6] = [
+    type Rule = fn(f64, f64, f64) -> f64;
+    let rules: [(&str, Rule); 6] = [
         ("harmonic", |l, _, _| l),
         ("dome", |_, d, _| d),
         ("min(dome,hull)", |_, d, u| if u.is_finite() { d.min(u) } else { d }),
