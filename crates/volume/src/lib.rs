@@ -1,6 +1,7 @@
 //! Stockpile volume from posed keyframes: the ground (base) surface, the pile's toe, a dense
-//! height field of the pile from multi-view stereo, the volume with a 95 % interval, and the
-//! report writers (`report.json` fields, a self-contained `report.html`, PLY files).
+//! height field of the pile from multi-view stereo (its unseen cells capped by a voting visual
+//! hull), the volume with a 95 % interval, and the report writers (`report.json` fields, a
+//! self-contained `report.html`, PLY files).
 //!
 //! Frames: the input world frame is metric with `gravity_up` pointing away from gravity; poses
 //! are `cam_from_world` (x_cam = R·X + t). Heights are measured along `gravity_up` in metres,
