@@ -401,39 +401,51 @@ pub fn silhouettes(views: &Views, pile: &PileGeometry, params: &HullParams) -> V
         .collect()
 }
 
-/// The hull's top height (m, along up) over each of `cells` of `field`: voxels of `voxel_m`
-/// stacked from `base[k]` up to `ceiling[k]`, the first one whose centre at least `votes`
-/// silhouettes place outside ends the column at that centre. NaN where the column reaches its
-/// ceiling uncarved (the silhouettes do not bound it).
-#[allow(clippy::too_many_arguments)]
+/// The columns [`hull_tops`] bounds: cells of a [`HeightField`] grid and where their voxels
+/// start and stop.
+#[derive(Debug, Clone, Copy)]
+pub struct HullColumns<'a> {
+    /// The gravity-aligned frame of the grid.
+    pub frame: &'a GravityFrame,
+    /// The grid.
+    pub field: &'a HeightField,
+    /// Cells to bound.
+    pub cells: &'a [usize],
+    /// Per grid cell: height (m) the lowest voxel starts at.
+    pub base: &'a [f64],
+    /// Per grid cell: height (m) above which the column counts as unbounded.
+    pub ceiling: &'a [f64],
+}
+
+/// The hull's top height (m, along up) over each of `columns.cells`: voxels of
+/// `params.voxel_m` stacked from the base up to the ceiling, the first one whose centre at
+/// least `params.votes` silhouettes place outside ends the column at that centre. NaN where the
+/// column reaches its ceiling uncarved (the silhouettes do not bound it).
 pub fn hull_tops(
     camera: &Camera,
     sils: &[Silhouette],
-    frame: &GravityFrame,
-    field: &HeightField,
-    cells: &[usize],
-    base: &[f64],
-    ceiling: &[f64],
-    votes: usize,
-    voxel_m: f64,
+    columns: &HullColumns,
+    params: &HullParams,
 ) -> Vec<f64> {
-    cells
+    let (voxel, votes) = (params.voxel_m, params.votes.max(1));
+    columns
+        .cells
         .par_iter()
         .map(|&k| {
-            let [a, b] = field.centre(k);
-            let mut z = base[k];
-            while z < ceiling[k] {
-                let x = frame.to_world(a, b, z + 0.5 * voxel_m);
+            let [a, b] = columns.field.centre(k);
+            let mut z = columns.base[k];
+            while z < columns.ceiling[k] {
+                let x = columns.frame.to_world(a, b, z + 0.5 * voxel);
                 let mut out = 0;
                 for s in sils {
                     if s.test(camera, &x) == Some(false) {
                         out += 1;
-                        if out >= votes.max(1) {
-                            return z + 0.5 * voxel_m;
+                        if out >= votes {
+                            return z + 0.5 * voxel;
                         }
                     }
                 }
-                z += voxel_m;
+                z += voxel;
             }
             f64::NAN
         })
@@ -523,7 +535,11 @@ mod tests {
         }
         let cells: Vec<usize> = (0..field.height.len()).filter(|&k| footprint[k]).collect();
         let ceiling = vec![5.0; field.height.len()];
-        let tops = |votes| hull_tops(&camera, &sils, &frame, &field, &cells, &base, &ceiling, votes, 0.05);
+        let columns =
+            HullColumns { frame: &frame, field: &field, cells: &cells, base: &base, ceiling: &ceiling };
+        let tops = |votes| {
+            hull_tops(&camera, &sils, &columns, &HullParams { votes, voxel_m: 0.05, ..HullParams::default() })
+        };
         let (robust, naive) = (tops(3), tops(1));
         let mut over = 0.0;
         for (i, &k) in cells.iter().enumerate() {

@@ -28,7 +28,7 @@ pub use carve::{carve_threshold_volume, threshold_mask, CarveParams};
 pub use error::VolumeError;
 pub use frame::GravityFrame;
 pub use heightfield::HeightField;
-pub use hull::{hull_tops, silhouettes, HullParams, PileGeometry, Silhouette};
+pub use hull::{hull_tops, silhouettes, HullColumns, HullParams, PileGeometry, Silhouette};
 pub use input::{View, Views};
 pub use level::ground_up;
 pub use ply::{write_points_ply, write_surface_ply};

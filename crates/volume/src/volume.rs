@@ -12,7 +12,7 @@ use crate::carve::{carve_threshold_volume, CarveParams};
 use crate::error::VolumeError;
 use crate::frame::GravityFrame;
 use crate::heightfield::HeightField;
-use crate::hull::{hull_tops, silhouettes, HullParams, PileGeometry};
+use crate::hull::{hull_tops, silhouettes, HullColumns, HullParams, PileGeometry};
 use crate::input::Views;
 use crate::stereo::{dense_points, DensePoint, StereoParams};
 use crate::toe::{select_pile, PileRegion, ToeParams};
@@ -352,17 +352,8 @@ fn visual_hull(
         })
         .collect();
     let ceiling: Vec<f64> = ground.iter().map(|g| g + 2.0 * seen_top + 0.5).collect();
-    let tops = hull_tops(
-        &views.camera,
-        &sils,
-        frame,
-        field,
-        &cells,
-        &ground,
-        &ceiling,
-        params.votes,
-        params.voxel_m,
-    );
+    let columns = HullColumns { frame, field, cells: &cells, base: &ground, ceiling: &ceiling };
+    let tops = hull_tops(&views.camera, &sils, &columns, params);
     let mut out = vec![f64::NAN; mask.len()];
     for (&k, t) in cells.iter().zip(tops) {
         out[k] = t;
