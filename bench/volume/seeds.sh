@@ -48,6 +48,6 @@ lo, hi = r["volume_ci95_m3"]; ts = r["timings_s"]; ph = r.get("volume_phases_s",
 print(f'{seed:<4} {t:8.3f} {v:8.3f} {100*(v/t-1):+7.2f} {lo:6.2f}–{hi:<8.2f} {r["footprint_area_m2"]:7.2f} '
       f'{r["seen_fraction"]:5.2f} {100*(1/ratio-1):+7.2f} {100*(v*ratio**3/t-1):+8.2f} '
       f'track {ts["track"]:.1f} sfm {ts["sfm"]:.1f} scale {ts["scale"]:.1f} '
-      f'volume {ts["volume"]:.1f} (stereo {ph.get("stereo", 0):.1f})')
+      f'volume {ts["volume"]:.1f} (stereo {ph.get("stereo", 0):.1f}, hull {ph.get("hull", 0):.1f})')
 EOF
 done
