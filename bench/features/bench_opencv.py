@@ -1,10 +1,11 @@
 """OpenCV side of the features benchmark (run by bench/features/run.sh); prints JSON lines.
 
-speed THREADS REPS IMAGE...: best-of-REPS ms per image of cv2.SIFT_create() and
-cv2.ORB_create() (defaults, as our defaults), and of BFMatcher L2 knnMatch(k=2) + ratio 0.8 +
-mutual check on the first two images' SIFT descriptors (the same filtering as ours).
-accuracy MANIFEST: SIFT / ORB matches and precision (within 3 px of the known warp) and SIFT
-repeatability on the warps written by `bench_features warps`.
+speed THREADS REPS MANIFEST: best-of-REPS ms per image of cv2.SIFT_create() and
+cv2.ORB_create() (defaults, as our defaults) on each pair's source image, and of BFMatcher
+knnMatch(k=2) + ratio 0.8 + mutual check (the same filtering as ours) of the source against the
+warped image: L2 on SIFT, Hamming on ORB descriptors.
+accuracy MANIFEST: SIFT / ORB matches and precision (within 3 px of the known homography) and
+SIFT repeatability on the warps written by `bench_features warps` / `bench_features sizes`.
 ring PAR: SIFT matches of ring neighbours (< 30 deg apart) against the true cameras, verified by
 cv2.findEssentialMat (RANSAC, 0.999, 1 px) + recoverPose.
 search CHECKS QUERY IMAGE...: one image's SIFT descriptors against all the others' pooled:
@@ -49,30 +50,39 @@ def mutual_ratio(d1, d2, norm):
     return out
 
 
-def speed(threads, reps, images):
+def manifest_lines(path):
+    return [json.loads(l) for l in open(path) if l.strip()]
+
+
+def speed(threads, reps, manifest):
     cv2.setNumThreads(threads)
     sift, orb = cv2.SIFT_create(), cv2.ORB_create()
-    descs = []
-    for path in images:
-        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-        ms, (kp, d) = best_ms(reps, lambda: sift.detectAndCompute(img, None))
-        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "sift", "image": path, "threads": threads,
-                          "ms": round(ms, 2), "keypoints": len(kp)}))
-        ms, (ko, _) = best_ms(reps, lambda: orb.detectAndCompute(img, None))
-        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "orb", "image": path, "threads": threads,
-                          "ms": round(ms, 2), "keypoints": len(ko)}))
-        if len(descs) < 2:
-            descs.append(d)
-    if len(descs) == 2:
-        ms, m = best_ms(reps, lambda: mutual_ratio(descs[0], descs[1], cv2.NORM_L2))
-        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "match_sift", "threads": threads,
-                          "ms": round(ms, 2), "query": len(descs[0]), "train": len(descs[1]), "matches": len(m)}))
+    impl = f"opencv-{cv2.__version__}"
+    for w_ in manifest_lines(manifest):
+        i1 = cv2.imread(w_["src"], cv2.IMREAD_GRAYSCALE)
+        i2 = cv2.imread(w_["warped"], cv2.IMREAD_GRAYSCALE)
+        size = f"{i1.shape[1]}x{i1.shape[0]}"
+        base = {"impl": impl, "image": w_["src"], "size": size, "threads": threads}
+        ms, (k1, d1) = best_ms(reps, lambda: sift.detectAndCompute(i1, None))
+        print(json.dumps({**base, "algo": "sift", "ms": round(ms, 2), "keypoints": len(k1)}))
+        ms, (o1, e1) = best_ms(reps, lambda: orb.detectAndCompute(i1, None))
+        print(json.dumps({**base, "algo": "orb", "ms": round(ms, 2), "keypoints": len(o1)}))
+        (k2, d2), (o2, e2) = sift.detectAndCompute(i2, None), orb.detectAndCompute(i2, None)
+        for algo, a, b, norm in (("match_sift", d1, d2, cv2.NORM_L2), ("match_orb", e1, e2, cv2.NORM_HAMMING)):
+            ms, m = best_ms(reps, lambda: mutual_ratio(a, b, norm))
+            print(json.dumps({**base, "algo": algo, "ms": round(ms, 2), "query": len(a), "train": len(b),
+                              "matches": len(m)}))
 
 
-def repeatability(k1, k2, a, t, scale, w, h):
+def project(h, pts):
+    q = np.c_[pts, np.ones(len(pts))] @ h.T
+    return q[:, :2] / q[:, 2:3]
+
+
+def repeatability(k1, k2, hom, scale, w, h):
     if not k1 or not k2:
         return 0.0
-    p = np.array([k.pt for k in k1]) @ a.T + t
+    p = project(hom, np.array([k.pt for k in k1]))
     s1 = np.array([k.size for k in k1]) * scale
     q = np.array([k.pt for k in k2])
     s2 = np.array([k.size for k in k2])
@@ -89,12 +99,8 @@ def repeatability(k1, k2, a, t, scale, w, h):
 
 def accuracy(manifest):
     sift, orb = cv2.SIFT_create(), cv2.ORB_create()
-    for line in open(manifest):
-        if not line.strip():
-            continue
-        w_ = json.loads(line)
-        a = np.array(w_["a"], dtype=np.float64).reshape(2, 2)
-        t = np.array(w_["t"], dtype=np.float64)
+    for w_ in manifest_lines(manifest):
+        hom = np.array(w_["h"], dtype=np.float64).reshape(3, 3)
         i1 = cv2.imread(w_["src"], cv2.IMREAD_GRAYSCALE)
         i2 = cv2.imread(w_["warped"], cv2.IMREAD_GRAYSCALE)
         h, w = i2.shape
@@ -104,13 +110,13 @@ def accuracy(manifest):
             m = mutual_ratio(d1, d2, norm) if d1 is not None and d2 is not None else []
             ok = 0
             for mm in m:
-                p = a @ np.array(k1[mm.queryIdx].pt) + t
+                p = project(hom, np.array([k1[mm.queryIdx].pt]))[0]
                 q = np.array(k2[mm.trainIdx].pt)
                 ok += int(np.hypot(*(p - q)) < 3.0)
             rec = {"impl": f"opencv-{cv2.__version__}", "algo": name, "src": w_["src"], "warp": w_["warp"],
                    "keypoints": len(k1), "matches": len(m), "correct": ok}
             if name == "sift":
-                rec["repeatability"] = round(repeatability(k1, k2, a, t, w_["scale"], w, h), 4)
+                rec["repeatability"] = round(repeatability(k1, k2, hom, w_["scale"], w, h), 4)
             print(json.dumps(rec))
 
 
@@ -201,20 +207,31 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
            "features, 8 levels ×1.2, FAST 20, Harris ranking). Matching on both sides: mutual nearest",
            "neighbour + Lowe ratio 0.8. Times are best of the repetitions, wall clock.", "",
            "## Speed (ms per image; ratio = ours / OpenCV, < 1 is faster)", "",
-           "| algo | image | threads | keypoints ours / cv | ms ours | ms OpenCV | ratio |",
-           "|---|---|---|---|---|---|---|"]
-    key = lambda r: (r["algo"], r.get("image", ""), r["threads"])
+           "Each photo's centred 16:9 crop resampled to 1920×1080 and 960×540 (`bench_features sizes`,",
+           "8-bit PNG shared by both tools). sift / orb: detection + description of that image;",
+           "match_*: brute-force matching of its descriptors against those of its homography warp",
+           "(10°, ×0.9, perspective tilt): SIFT by L2, ORB by Hamming, kept = matches kept.", "",
+           "| algo | image | size | threads | keypoints (kept) ours / cv | ms ours | ms OpenCV | ratio |",
+           "|---|---|---|---|---|---|---|---|"]
+    key = lambda r: (r["algo"], r["image"], r["threads"])
     cv = {key(r): r for r in sp if not ours(r)}
+    worst = defaultdict(list)
     for r in sp:
         if ours(r) and key(r) in cv:
             c = cv[key(r)]
-            img = r.get("image", "").split("/")[-1] or f'{r["query"]}×{r["train"]} descriptors'
-            kps = f'{r.get("keypoints", r.get("matches"))} / {c.get("keypoints", c.get("matches"))}'
-            out.append(f'| {r["algo"]} | {img} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {r["ms"] / c["ms"]:.2f} |')
-    out += ["", "(`match_sift` row: matches kept instead of keypoints.)", "",
-            "## Matching correctness on exactly known warps", "",
-            "Each image is rotated/scaled about its centre (bilinear, pre-blurred when shrinking, 8-bit PNG",
-            "shared by both tools). precision = matches within 3 px of the true position / matches;",
+            img = r["image"].split("/")[-1].rsplit("_", 1)[0]
+            n = lambda x: x.get("keypoints", x.get("matches"))
+            kps = f'{n(r)} / {n(c)}' if "keypoints" in r else f'{r["query"]}×{r["train"]} ({r["matches"]}) / {c["query"]}×{c["train"]} ({c["matches"]})'
+            ratio = r["ms"] / c["ms"]
+            worst[(r["algo"], r["size"], r["threads"])].append(ratio)
+            out.append(f'| {r["algo"]} | {img} | {r["size"]} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {ratio:.2f} |')
+    out += ["", "| algo | size | threads | ratio range (ours / OpenCV) |", "|---|---|---|---|"]
+    for (a, sz, th), rs in sorted(worst.items()):
+        out.append(f"| {a} | {sz} | {th} | {min(rs):.2f}–{max(rs):.2f} |")
+    out += ["", "## Matching correctness on exactly known warps", "",
+            "Similarity rows: the native image rotated/scaled about its centre; homography rows: the",
+            "1920×1080 / 960×540 images of the speed table against their warps (bilinear, pre-blurred",
+            "when shrinking, 8-bit PNG shared by both tools). precision = matches within 3 px of the true position / matches;",
             "repeatability = keypoints found again within 1.5 px (× scale) with size within 1.5×.", "",
             "| algo | image | warp | correct / matches ours | precision ours | correct / matches cv | precision cv | repeatability ours / cv |",
             "|---|---|---|---|---|---|---|---|"]
@@ -274,7 +291,7 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
 if __name__ == "__main__":
     cmd = sys.argv[1]
     if cmd == "speed":
-        speed(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:])
+        speed(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4])
     elif cmd == "accuracy":
         accuracy(sys.argv[2])
     elif cmd == "ring":

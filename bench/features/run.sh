@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Features benchmark: markerless (crates/features) against OpenCV's SIFT_create / ORB_create /
-# BFMatcher on the same images with the same (default) parameters: time per image on one thread
-# and on all cores, matching correctness on exactly known warps of real images, and verified
-# matches of Middlebury temple-ring neighbours against the true cameras.
+# BFMatcher on the same images with the same (default) parameters: time per image at 1920×1080 and
+# 960×540 (real photos resampled) on one thread and on all cores, matching time and correctness on
+# exactly known warps of real images, and verified matches of Middlebury temple-ring neighbours
+# against the true cameras.
 # Writes bench/features/RESULTS.md. Usage: bench/features/run.sh
 # (env: REPS=3 repetitions, BENCH_TARGET_DIR=target/bench-native for the native build)
 set -euo pipefail
@@ -29,18 +30,20 @@ RUSTFLAGS="-C target-cpu=native" cargo build --release -q -p markerless-features
 BIN="$CARGO_TARGET_DIR/release/examples/bench_features"
 CORES=$(nproc)
 
-IMAGES=("$DATA/opencv_samples/graf_homography/graf1.png" "$DATA/opencv_samples/graf_homography/graf3.png"
-  "$DATA/opencv_samples/leuven_essential/leuvenA.jpg" "$DATA/middlebury_mview/templeSparseRing/templeSR0001.png"
-  "$DATA/opencv_samples/basketball_flow/basketball1.png")
+# The largest photos of the shared data, resampled to the benchmark sizes, each with a known
+# homography warp.
+"$BIN" sizes "$OUT/sizes" "$DATA/opencv_samples/aloe_stereo/aloeL.jpg" "$DATA/opencv_samples/graf_homography/graf1.png" \
+  "$DATA/opencv_samples/leuven_essential/leuvenA.jpg" > "$OUT/sizes.jsonl"
 
 : > "$OUT/speed.jsonl"
 for threads in 1 "$CORES"; do
-  "$BIN" speed "$threads" "$REPS" "${IMAGES[@]}" >> "$OUT/speed.jsonl"
-  "$PY" bench/features/bench_opencv.py speed "$threads" "$REPS" "${IMAGES[@]}" >> "$OUT/speed.jsonl"
+  "$BIN" speed "$threads" "$REPS" "$OUT/sizes.jsonl" >> "$OUT/speed.jsonl"
+  "$PY" bench/features/bench_opencv.py speed "$threads" "$REPS" "$OUT/sizes.jsonl" >> "$OUT/speed.jsonl"
 done
 
 "$BIN" warps "$OUT/warps" "$DATA/opencv_samples/graf_homography/graf1.png" "$DATA/opencv_samples/leuven_essential/leuvenA.jpg" \
   "$DATA/opencv_samples/rubberwhale_flow/rubberwhale1.png" > "$OUT/manifest.jsonl"
+cat "$OUT/sizes.jsonl" >> "$OUT/manifest.jsonl"
 "$BIN" accuracy "$OUT/manifest.jsonl" > "$OUT/accuracy.jsonl"
 "$PY" bench/features/bench_opencv.py accuracy "$OUT/manifest.jsonl" >> "$OUT/accuracy.jsonl"
 

@@ -1,9 +1,11 @@
 //! Benchmark harness for `bench/features/run.sh` (prints JSON lines):
 //!
-//! - `speed THREADS REPS IMAGE...`: ms per image of SIFT and ORB, and of brute-force matching
-//!   of the first two images' SIFT descriptors.
+//! - `speed THREADS REPS MANIFEST`: ms per image of SIFT and ORB on each pair's source image,
+//!   and of brute-force matching (SIFT L2, ORB Hamming) of the source against the warped image.
 //! - `warps OUT IMAGE...`: writes exactly known similarity warps of each image (8-bit PNG) and
 //!   prints one manifest line per warp.
+//! - `sizes OUT IMAGE...`: resamples each image (centre crop to 16:9) to 1920×1080 and 960×540
+//!   and writes a known homography warp of each; one manifest line per size.
 //! - `accuracy MANIFEST`: SIFT and ORB repeatability and match precision on every warp.
 //! - `ring PAR`: verified SIFT matches of ring neighbours (< 30° apart) against the true cameras.
 //! - `search CHECKS QUERY IMAGE...`: one image's SIFT descriptors against all the others' pooled:
@@ -22,12 +24,13 @@ type Res<T> = Result<T, Box<dyn std::error::Error + Send + Sync>>;
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
-        Some("speed") => speed(args[1].parse()?, args[2].parse()?, &args[3..]),
+        Some("speed") => speed(args[1].parse()?, args[2].parse()?, Path::new(&args[3])),
         Some("warps") => warps(Path::new(&args[1]), &args[2..]),
+        Some("sizes") => sizes(Path::new(&args[1]), &args[2..]),
         Some("accuracy") => accuracy(Path::new(&args[1])),
         Some("ring") => ring(Path::new(&args[1])),
         Some("search") => search(args[1].parse()?, Path::new(&args[2]), &args[3..]),
-        _ => Err("usage: bench_features speed THREADS REPS IMAGE... | warps OUT IMAGE... | accuracy MANIFEST | ring PAR | search CHECKS QUERY IMAGE...".into()),
+        _ => Err("usage: bench_features speed THREADS REPS MANIFEST | warps OUT IMAGE... | sizes OUT IMAGE... | accuracy MANIFEST | ring PAR | search CHECKS QUERY IMAGE...".into()),
     }
 }
 
@@ -48,28 +51,31 @@ fn best_ms<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, out.expect("at least one repetition"))
 }
 
-fn speed(threads: usize, reps: usize, images: &[String]) -> Res<()> {
+fn speed(threads: usize, reps: usize, manifest: &Path) -> Res<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     pool.install(|| -> Res<()> {
-        let mut first_two = Vec::new();
-        for path in images {
-            let img = gray(Path::new(path))?;
-            let (ms, f) = best_ms(reps, || sift(&img, &SiftParams::default()).unwrap());
-            println!(r#"{{"impl":"markerless","algo":"sift","image":"{path}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, f.keypoints.len());
-            let (ms, o) = best_ms(reps, || orb(&img, &OrbParams::default()).unwrap());
-            println!(r#"{{"impl":"markerless","algo":"orb","image":"{path}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, o.keypoints.len());
-            if first_two.len() < 2 {
-                first_two.push(f);
-            }
-        }
-        if let [a, b] = &first_two[..] {
-            let (ms, m) = best_ms(reps, || {
-                match_float(&a.descriptors, &b.descriptors, SIFT_DIM, &MatchParams::default()).unwrap()
-            });
+        for line in std::fs::read_to_string(manifest)?.lines().filter(|l| !l.trim().is_empty()) {
+            let (src, dst) = (field(line, "src")?, field(line, "warped")?);
+            let (i1, i2) = (gray(Path::new(src))?, gray(Path::new(dst))?);
+            let size = format!("{}x{}", i1.width(), i1.height());
+            let (ms, f1) = best_ms(reps, || sift(&i1, &SiftParams::default()).unwrap());
+            println!(r#"{{"impl":"markerless","algo":"sift","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, f1.keypoints.len());
+            let (ms, o1) = best_ms(reps, || orb(&i1, &OrbParams::default()).unwrap());
+            println!(r#"{{"impl":"markerless","algo":"orb","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, o1.keypoints.len());
+            let (f2, o2) = (sift(&i2, &SiftParams::default())?, orb(&i2, &OrbParams::default())?);
+            let p = MatchParams::default();
+            let (ms, m) = best_ms(reps, || match_float(&f1.descriptors, &f2.descriptors, SIFT_DIM, &p).unwrap());
             println!(
-                r#"{{"impl":"markerless","algo":"match_sift","threads":{threads},"ms":{ms:.2},"query":{},"train":{},"matches":{}}}"#,
-                a.keypoints.len(),
-                b.keypoints.len(),
+                r#"{{"impl":"markerless","algo":"match_sift","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"query":{},"train":{},"matches":{}}}"#,
+                f1.keypoints.len(),
+                f2.keypoints.len(),
+                m.len()
+            );
+            let (ms, m) = best_ms(reps, || match_binary(&o1.descriptors, &o2.descriptors, &p).unwrap());
+            println!(
+                r#"{{"impl":"markerless","algo":"match_orb","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"query":{},"train":{},"matches":{}}}"#,
+                o1.keypoints.len(),
+                o2.keypoints.len(),
                 m.len()
             );
         }
@@ -85,45 +91,106 @@ const WARPS: [(&str, f32, f32); 4] = [
     ("scale1.4_rot60", 60.0, 1.4),
 ];
 
+/// A 3×3 homography, row-major, mapping source pixels to warped-image pixels.
+type Homography = [f32; 9];
+
+fn apply(h: &Homography, x: f32, y: f32) -> [f32; 2] {
+    let w = h[6] * x + h[7] * y + h[8];
+    [(h[0] * x + h[1] * y + h[2]) / w, (h[3] * x + h[4] * y + h[5]) / w]
+}
+
+fn invert(h: &Homography) -> Res<Homography> {
+    let m = Matrix3::from_row_slice(h).cast::<f64>().try_inverse().ok_or("singular homography")?;
+    Ok(std::array::from_fn(|k| m[(k / 3, k % 3)] as f32))
+}
+
+/// `img` warped by `h` onto a `w × h` canvas (bilinear, 0 outside), pre-blurred by
+/// `0.5·√(1/s² − 1)` when `h` shrinks by `s` < 1 so that it does not alias.
+fn warp(img: &GrayF32Image, hom: &Homography, scale: f32, (w, h): (usize, usize)) -> Res<GrayF32Image> {
+    let source = if scale < 0.95 {
+        markerless_image::gaussian_blur(img, 0.5 * (1.0 / (scale * scale) - 1.0).sqrt())?
+    } else {
+        img.clone()
+    };
+    let inv = invert(hom)?;
+    Ok(Image::from_fn(w, h, |x, y| {
+        let [px, py] = apply(&inv, x as f32, y as f32);
+        sample_bilinear(&source, px, py).unwrap_or(0.0)
+    }))
+}
+
+/// Writes `warped` next to `src` and prints its manifest line.
+fn emit(src: &Path, dst: &Path, warped: &GrayF32Image, name: &str, hom: &Homography, scale: f32) -> Res<()> {
+    save_gray(&warped.to_u8(), dst)?;
+    let hs: Vec<String> = hom.iter().map(|v| v.to_string()).collect();
+    println!(
+        r#"{{"src":"{}","warped":"{}","warp":"{name}","h":[{}],"scale":{scale}}}"#,
+        src.display(),
+        dst.display(),
+        hs.join(",")
+    );
+    Ok(())
+}
+
+/// Rotation by `deg` and scaling by `scale` about the centre of a `w × h` image, plus the
+/// projective terms `(px, py)` (1/pixels), as a homography.
+fn about_centre(deg: f32, scale: f32, (px, py): (f32, f32), (w, h): (usize, usize)) -> Homography {
+    let (c, s) = (scale * deg.to_radians().cos(), scale * deg.to_radians().sin());
+    let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
+    let to = Matrix3::new(1.0, 0.0, cx, 0.0, 1.0, cy, 0.0, 0.0, 1.0);
+    let from = Matrix3::new(1.0, 0.0, -cx, 0.0, 1.0, -cy, 0.0, 0.0, 1.0);
+    let m = to * Matrix3::new(c, -s, 0.0, s, c, 0.0, px, py, 1.0) * from;
+    std::array::from_fn(|k| m[(k / 3, k % 3)] / m[(2, 2)])
+}
+
+fn stem(path: &str) -> String {
+    Path::new(path).file_stem().and_then(|s| s.to_str()).unwrap_or("image").to_owned()
+}
+
 fn warps(out: &Path, images: &[String]) -> Res<()> {
     std::fs::create_dir_all(out)?;
     for path in images {
         let img = gray(Path::new(path))?;
-        let stem = Path::new(path).file_stem().and_then(|s| s.to_str()).unwrap_or("image").to_owned();
+        let stem = stem(path);
         let src = out.join(format!("{stem}.png"));
         save_gray(&img.to_u8(), &src)?;
-        let (w, h) = img.size();
         for (name, deg, scale) in WARPS {
-            let (c, s) = (scale * deg.to_radians().cos(), scale * deg.to_radians().sin());
-            let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
-            let a = [[c, -s], [s, c]];
-            let t = [cx - c * cx + s * cy, cy - s * cx - c * cy];
-            // Pre-blur when shrinking so the warp does not alias.
-            let source = if scale < 1.0 {
-                markerless_image::gaussian_blur(&img, 0.5 * (1.0 / (scale * scale) - 1.0).sqrt())?
-            } else {
-                img.clone()
-            };
-            let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-            let warped = Image::from_fn(w, h, |x, y| {
-                let (qx, qy) = (x as f32 - t[0], y as f32 - t[1]);
-                let px = (a[1][1] * qx - a[0][1] * qy) / det;
-                let py = (-a[1][0] * qx + a[0][0] * qy) / det;
-                sample_bilinear(&source, px, py).unwrap_or(0.0)
-            });
-            let dst = out.join(format!("{stem}_{name}.png"));
-            save_gray(&warped.to_u8(), &dst)?;
-            println!(
-                r#"{{"src":"{}","warped":"{}","warp":"{name}","a":[{},{},{},{}],"t":[{},{}],"scale":{scale}}}"#,
-                src.display(),
-                dst.display(),
-                a[0][0],
-                a[0][1],
-                a[1][0],
-                a[1][1],
-                t[0],
-                t[1]
-            );
+            let hom = about_centre(deg, scale, (0.0, 0.0), img.size());
+            let warped = warp(&img, &hom, scale, img.size())?;
+            emit(&src, &out.join(format!("{stem}_{name}.png")), &warped, name, &hom, scale)?;
+        }
+    }
+    Ok(())
+}
+
+/// Benchmark image sizes (16:9).
+const SIZES: [(usize, usize); 2] = [(1920, 1080), (960, 540)];
+
+/// `img`'s centred 16:9 crop resampled to `size` (bilinear, pre-blurred when shrinking).
+fn resample(img: &GrayF32Image, (w, h): (usize, usize)) -> Res<GrayF32Image> {
+    let (iw, ih) = (img.width() as f32, img.height() as f32);
+    let (cw, ch) = if iw * 9.0 > ih * 16.0 { (ih * 16.0 / 9.0, ih) } else { (iw, iw * 9.0 / 16.0) };
+    let s = w as f32 / cw;
+    let (x0, y0) = ((iw - cw) / 2.0, (ih - ch) / 2.0);
+    // Output pixel centres map to crop coordinates (x + ½)/s − ½.
+    let t = [x0 + 0.5 / s - 0.5, y0 + 0.5 / s - 0.5];
+    let hom = [s, 0.0, -s * t[0], 0.0, s, -s * t[1], 0.0, 0.0, 1.0];
+    warp(img, &hom, s, (w, h))
+}
+
+fn sizes(out: &Path, images: &[String]) -> Res<()> {
+    std::fs::create_dir_all(out)?;
+    for path in images {
+        let img = gray(Path::new(path))?;
+        for size in SIZES {
+            let base = resample(&img, size)?;
+            let stem = format!("{}_{}x{}", stem(path), size.0, size.1);
+            let src = out.join(format!("{stem}.png"));
+            save_gray(&base.to_u8(), &src)?;
+            // A mild viewpoint change: 10° rotation, 0.9 scale and a perspective tilt.
+            let hom = about_centre(10.0, 0.9, (0.15 / size.0 as f32, -0.1 / size.1 as f32), size);
+            let warped = warp(&base, &hom, 0.9, size)?;
+            emit(&src, &out.join(format!("{stem}_homography.png")), &warped, "homography", &hom, 0.9)?;
         }
     }
     Ok(())
@@ -177,9 +244,9 @@ fn repeatability(
 fn accuracy(manifest: &Path) -> Res<()> {
     for line in std::fs::read_to_string(manifest)?.lines().filter(|l| !l.trim().is_empty()) {
         let (src, dst, warp) = (field(line, "src")?, field(line, "warped")?, field(line, "warp")?);
-        let (a, t, scale) =
-            (numbers(field(line, "a")?)?, numbers(field(line, "t")?)?, field(line, "scale")?.parse::<f32>()?);
-        let map = |x: f32, y: f32| [a[0] * x + a[1] * y + t[0], a[2] * x + a[3] * y + t[1]];
+        let (hv, scale) = (numbers(field(line, "h")?)?, field(line, "scale")?.parse::<f32>()?);
+        let hom: Homography = hv.try_into().map_err(|_| format!("h needs 9 values in {line}"))?;
+        let map = |x: f32, y: f32| apply(&hom, x, y);
         let (i1, i2) = (gray(Path::new(src))?, gray(Path::new(dst))?);
         let (w, h) = i2.size();
         let correct = |p: &Keypoint, q: &Keypoint| {
