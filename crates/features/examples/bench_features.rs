@@ -6,6 +6,8 @@
 //!   prints one manifest line per warp.
 //! - `sizes OUT IMAGE...`: resamples each image (centre crop to 16:9) to 1920×1080 and 960×540
 //!   and writes a known homography warp of each; one manifest line per size.
+//! - `profile ALGO REPS IMAGE`: runs only `sift` or `orb` REPS times on one image on the current
+//!   thread (for `perf stat` / `perf record`), printing the keypoint count.
 //! - `accuracy MANIFEST`: SIFT and ORB repeatability and match precision on every warp.
 //! - `ring PAR`: verified SIFT matches of ring neighbours (< 30° apart) against the true cameras.
 //! - `search CHECKS QUERY IMAGE...`: one image's SIFT descriptors against all the others' pooled:
@@ -26,11 +28,12 @@ fn main() -> Res<()> {
     match args.first().map(String::as_str) {
         Some("speed") => speed(args[1].parse()?, args[2].parse()?, Path::new(&args[3])),
         Some("warps") => warps(Path::new(&args[1]), &args[2..]),
+        Some("profile") => profile(&args[1], args[2].parse()?, Path::new(&args[3])),
         Some("sizes") => sizes(Path::new(&args[1]), &args[2..]),
         Some("accuracy") => accuracy(Path::new(&args[1])),
         Some("ring") => ring(Path::new(&args[1])),
         Some("search") => search(args[1].parse()?, Path::new(&args[2]), &args[3..]),
-        _ => Err("usage: bench_features speed THREADS REPS MANIFEST | warps OUT IMAGE... | sizes OUT IMAGE... | accuracy MANIFEST | ring PAR | search CHECKS QUERY IMAGE...".into()),
+        _ => Err("usage: bench_features speed THREADS REPS MANIFEST | warps OUT IMAGE... | sizes OUT IMAGE... | profile ALGO REPS IMAGE | accuracy MANIFEST | ring PAR | search CHECKS QUERY IMAGE...".into()),
     }
 }
 
@@ -81,6 +84,24 @@ fn speed(threads: usize, reps: usize, manifest: &Path) -> Res<()> {
         }
         Ok(())
     })
+}
+
+fn profile(algo: &str, reps: usize, image: &Path) -> Res<()> {
+    let img = gray(image)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let n = pool.install(|| -> Res<usize> {
+        let mut n = 0;
+        for _ in 0..reps {
+            n = match algo {
+                "sift" => sift(&img, &SiftParams::default())?.keypoints.len(),
+                "orb" => orb(&img, &OrbParams::default())?.keypoints.len(),
+                _ => return Err(format!("profile: unknown algorithm {algo} (sift or orb)").into()),
+            };
+        }
+        Ok(n)
+    })?;
+    println!("{algo}: {n} keypoints");
+    Ok(())
 }
 
 /// The similarity warps measured: (name, rotation °, scale).

@@ -8,6 +8,7 @@
 //! Coordinates are input-image pixels with `(0, 0)` at the centre of the top-left pixel, x right,
 //! y down. Angles are radians measured from +x towards +y (clockwise on screen).
 
+mod blur;
 mod error;
 mod fast_math;
 mod kdtree;

@@ -1,7 +1,8 @@
 //! Gaussian and difference-of-Gaussian scale space (Lowe 2004): octaves of `layers + 3` blurred
 //! images with σ growing by `2^(1/layers)` per image, and their `layers + 2` differences.
 
-use markerless_image::{gaussian_blur, GrayF32Image, Image};
+use crate::blur::{blur_symmetric, half_kernel};
+use markerless_image::{GrayF32Image, Image};
 use rayon::prelude::*;
 
 /// Blur the camera is assumed to have applied already, pixels.
@@ -49,7 +50,7 @@ fn blur(img: &GrayF32Image, sigma: f32) -> GrayF32Image {
     if sigma < 0.05 {
         img.clone()
     } else {
-        gaussian_blur(img, sigma).expect("sigma is positive and finite")
+        blur_symmetric(img, &half_kernel(sigma))
     }
 }
 

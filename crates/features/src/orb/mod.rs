@@ -7,9 +7,10 @@
 
 mod fast;
 
+use crate::blur::blur_symmetric;
 use crate::error::{check_finite, check_param};
 use crate::{FeatureError, Keypoint};
-use markerless_image::{convolve_separable, sample_bilinear_clamped, GrayF32Image, Image};
+use markerless_image::{GrayF32Image, GrayImage, Image};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -27,12 +28,12 @@ const DESCRIPTOR_BLUR: f32 = 2.0;
 /// Radius of that smoothing kernel (7 taps, as OpenCV's 7×7 `GaussianBlur`).
 const DESCRIPTOR_BLUR_RADIUS: i32 = 3;
 
-/// The normalised 7-tap Gaussian of σ = [`DESCRIPTOR_BLUR`].
+/// The right half `[k0 … k3]` of the normalised 7-tap Gaussian of σ = [`DESCRIPTOR_BLUR`].
 fn blur_kernel() -> Vec<f32> {
-    let k: Vec<f32> = (-DESCRIPTOR_BLUR_RADIUS..=DESCRIPTOR_BLUR_RADIUS)
+    let k: Vec<f32> = (0..=DESCRIPTOR_BLUR_RADIUS)
         .map(|i| (-(i * i) as f32 / (2.0 * DESCRIPTOR_BLUR * DESCRIPTOR_BLUR)).exp())
         .collect();
-    let sum: f32 = k.iter().sum();
+    let sum = k[0] + 2.0 * k[1..].iter().sum::<f32>();
     k.into_iter().map(|v| v / sum).collect()
 }
 /// Seed of the fixed test pattern.
@@ -115,6 +116,37 @@ fn pattern(patch_size: usize) -> Vec<[f32; 4]> {
     out
 }
 
+/// Taps of a bilinear resampling at `i · step` for `i < n` on an axis of `len` samples, clamped
+/// to the last sample: `(first index, second index, weight of the second)`.
+fn axis_taps(n: usize, step: f32, len: usize) -> Vec<(usize, usize, f32)> {
+    (0..n)
+        .map(|i| {
+            let c = (i as f32 * step).clamp(0.0, len as f32 - 1.0);
+            let i0 = c.floor() as usize;
+            (i0, (i0 + 1).min(len - 1), c - i0 as f32)
+        })
+        .collect()
+}
+
+/// `src` resampled bilinearly to `w × h`: output pixel `(x, y)` reads `(x · step, y · step)`.
+fn downscale(src: &GrayF32Image, step: f32, w: usize, h: usize) -> GrayF32Image {
+    let (xs, ys) = (axis_taps(w, step, src.width()), axis_taps(h, step, src.height()));
+    let mut out = Image::filled(w, h, 0.0f32);
+    let mut top = vec![0.0f32; w];
+    let mut bottom = vec![0.0f32; w];
+    for (dst, &(y0, y1, ay)) in out.rows_mut().zip(&ys) {
+        let (r0, r1) = (src.row(y0), src.row(y1));
+        for ((t, b), &(x0, x1, ax)) in top.iter_mut().zip(bottom.iter_mut()).zip(&xs) {
+            *t = r0[x0] + ax * (r0[x1] - r0[x0]);
+            *b = r1[x0] + ax * (r1[x1] - r1[x0]);
+        }
+        for ((o, t), b) in dst.iter_mut().zip(&top).zip(&bottom) {
+            *o = t + ay * (b - t);
+        }
+    }
+    out
+}
+
 /// Scale-pyramid level `l`: the input resampled by `1 / scale_factor^l` (bilinear from the
 /// previous level; level pixel `x` sits at input coordinate `x · scale_factor^l`).
 fn pyramid(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayF32Image> {
@@ -127,12 +159,16 @@ fn pyramid(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayF32Image> {
         if w <= 2 * p.edge_threshold || h <= 2 * p.edge_threshold {
             break;
         }
-        let next = Image::from_fn(w, h, |x, y| {
-            sample_bilinear_clamped(prev, x as f32 * p.scale_factor, y as f32 * p.scale_factor)
-        });
+        let next = downscale(prev, p.scale_factor, w, h);
         levels.push(next);
     }
     levels
+}
+
+/// `img` rounded to 8 bits (saturating), in a loop that vectorises.
+fn to_u8(img: &GrayF32Image) -> GrayImage {
+    let data = img.as_slice().iter().map(|&v| (v.clamp(0.0, 255.0) + 0.5) as u8).collect();
+    Image::from_vec(img.width(), img.height(), data).expect("same size")
 }
 
 /// Harris measure `det − k·tr²` of the structure tensor of 3×3 Sobel gradients summed over a
@@ -196,7 +232,7 @@ fn level_features(
     tests: &[[f32; 4]],
     blur_kernel: &[f32],
 ) -> Vec<(Keypoint, BinaryDescriptor)> {
-    let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
+    let mut corners = fast::detect(&to_u8(level), p.fast_threshold, p.edge_threshold);
     if corners.is_empty() || budget == 0 {
         return Vec::new();
     }
@@ -207,7 +243,7 @@ fn level_features(
         corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
     ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
     ranked.truncate(budget);
-    let blurred = convolve_separable(level, blur_kernel, blur_kernel).expect("odd kernel");
+    let blurred = blur_symmetric(level, blur_kernel);
     let scale = p.scale_factor.powi(index as i32);
     ranked
         .into_iter()
@@ -290,6 +326,18 @@ mod tests {
         let img = Image::from_fn(50, 50, |x, y| 100.0 + a.cos() * x as f32 + a.sin() * y as f32);
         let got = centroid_angle(&img, 25, 25, 15);
         assert!((got - a).abs() < 1e-3, "{got}");
+    }
+
+    #[test]
+    fn downscale_matches_clamped_bilinear_sampling() {
+        let img = Image::from_fn(23, 17, |x, y| ((x * 7 + y * 13) % 31) as f32 + 0.25 * x as f32);
+        let out = downscale(&img, 1.2, 19, 14);
+        for y in 0..14 {
+            for x in 0..19 {
+                let want = markerless_image::sample_bilinear_clamped(&img, x as f32 * 1.2, y as f32 * 1.2);
+                assert!((out.get(x, y) - want).abs() < 1e-4, "({x}, {y})");
+            }
+        }
     }
 
     #[test]

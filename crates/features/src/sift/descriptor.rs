@@ -49,12 +49,35 @@ pub(crate) fn describe(
     // per-column and per-row terms in image offsets.
     let gauss = |d: f32| (d * d * weight_scale / (cell * cell)).exp();
     let col_weight: Vec<f32> = (x_lo..=x_hi).map(|px| gauss(px as f32 - x)).collect();
+    let n = (x_hi - x_lo + 1) as usize;
+    let (mut gx, mut gy, mut ori, mut mag) =
+        (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    // Samples land in the histogram while |u|, |v| < CELLS/2 + 1/2 cell widths.
+    let reach = CELLS as f32 / 2.0 + 0.5;
     for py in y_lo..=y_hi {
-        let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
         let dy = py as f32 - y;
+        let Some((a, b)) = row_span(cos_t, sin_t, dy, reach, x, (x_lo, x_hi)) else { continue };
+        let (i0, i1) = ((a - x_lo) as usize, (b - x_lo) as usize + 1);
+        let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
+        let (px0, px1) = (a as usize, b as usize + 1);
+        // Gradients, orientations and weighted magnitudes of the row's span, vectorised.
+        let (gx, gy, ori, mag) = (&mut gx[i0..i1], &mut gy[i0..i1], &mut ori[i0..i1], &mut mag[i0..i1]);
+        for (((g, &r), &l), (h, (&d, &u))) in gx
+            .iter_mut()
+            .zip(&row[px0 + 1..px1 + 1])
+            .zip(&row[px0 - 1..px1 - 1])
+            .zip(gy.iter_mut().zip(down[px0..px1].iter().zip(&up[px0..px1])))
+        {
+            *g = r - l;
+            *h = d - u;
+        }
+        fast_math::atan2_slice(gy, gx, ori);
         let row_weight = gauss(dy);
-        for (px, &cw) in (x_lo..=x_hi).zip(&col_weight) {
-            let dx = px as f32 - x;
+        for (((m, &p), &q), &cw) in mag.iter_mut().zip(gx.iter()).zip(gy.iter()).zip(&col_weight[i0..i1]) {
+            *m = (p * p + q * q).sqrt() * row_weight * cw;
+        }
+        for (k, (&o, &m)) in ori.iter().zip(mag.iter()).enumerate() {
+            let dx = (px0 + k) as f32 - x;
             // Offsets in the keypoint frame, in cell widths.
             let u = dx * cos_t + dy * sin_t;
             let v = -dx * sin_t + dy * cos_t;
@@ -62,12 +85,8 @@ pub(crate) fn describe(
             if !(rbin > -1.0 && rbin < CELLS as f32 && cbin > -1.0 && cbin < CELLS as f32) {
                 continue;
             }
-            let px_u = px as usize;
-            let gx = row[px_u + 1] - row[px_u - 1];
-            let gy = down[px_u] - up[px_u];
-            let mag = (gx * gx + gy * gy).sqrt() * row_weight * cw;
             // Orientation relative to the keypoint, wrapped into [0, 2π) without a division.
-            let mut rel = fast_math::atan2(gy, gx) - angle;
+            let mut rel = o - angle;
             if rel < 0.0 {
                 rel += TAU;
             }
@@ -83,7 +102,7 @@ pub(crate) fn describe(
             for (dr, wr) in [(0, 1.0 - fr), (1, fr)] {
                 for (dc, wc) in [(0, 1.0 - fc), (1, fc)] {
                     let base = ((r0 + dr) * HIST_SIDE + c0 + dc) * HIST_ORI + o0;
-                    let m = mag * wr * wc;
+                    let m = m * wr * wc;
                     hist[base] += m * (1.0 - fo);
                     hist[base + 1] += m * fo;
                 }
@@ -101,6 +120,29 @@ pub(crate) fn describe(
         }
     }
     normalise(out, root);
+}
+
+/// Columns `[a, b]` (within `cols`) of the row at offset `dy` from the keypoint `x` whose
+/// keypoint-frame offsets `u = dx·cos + dy·sin`, `v = −dx·sin + dy·cos` (`cos`, `sin` already
+/// divided by the cell width) may satisfy `|u|, |v| < reach`, widened by a pixel against
+/// rounding; `None` when no column can. The exact test is still applied per sample.
+fn row_span(cos: f32, sin: f32, dy: f32, reach: f32, x: f32, cols: (isize, isize)) -> Option<(isize, isize)> {
+    let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+    // u = cos·dx + sin·dy and v = −sin·dx + cos·dy, each inside (−reach, reach).
+    for (slope, offset) in [(cos, sin * dy), (-sin, cos * dy)] {
+        if slope.abs() < 1e-9 {
+            if offset.abs() >= reach {
+                return None;
+            }
+            continue;
+        }
+        let (p, q) = ((-reach - offset) / slope, (reach - offset) / slope);
+        lo = lo.max(p.min(q));
+        hi = hi.min(p.max(q));
+    }
+    let a = ((x + lo).floor() as isize - 1).max(cols.0);
+    let b = ((x + hi).ceil() as isize + 1).min(cols.1);
+    (a <= b).then_some((a, b))
 }
 
 /// L2-normalises, clamps at [`CLAMP`], renormalises; RootSIFT then takes square roots of the

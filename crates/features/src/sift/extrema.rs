@@ -2,6 +2,7 @@
 //! 3-D Taylor expansion), low-contrast and edge (principal-curvature ratio) rejection.
 
 use crate::scale_space::Octave;
+use markerless_image::GrayF32Image;
 use nalgebra::{Matrix3, Vector3};
 
 /// Pixels next to an octave border that are never searched.
@@ -135,9 +136,42 @@ pub(crate) fn extrema_in_row(octave: &Octave, th: &ExtremaThresholds, l: usize, 
     let w = dog[l].width();
     // Pre-threshold on the raw sample (half the refined contrast), as Lowe and OpenCV do.
     let pre = 0.5 * th.contrast / th.layers as f32;
-    let row = dog[l].row(y);
-    (BORDER..w - BORDER)
-        .filter(|&x| row[x].abs() > pre && is_extremum(dog, l, x, y, row[x]))
-        .filter_map(|x| refine(octave, th, x, y, l))
-        .collect()
+    let mut out = Vec::new();
+    let mut flags = [false; CHUNK];
+    let mut x0 = BORDER;
+    while x0 < w - BORDER {
+        let n = CHUNK.min(w - BORDER - x0);
+        in_layer_candidates(&dog[l], x0, y, pre, &mut flags[..n]);
+        for (i, _) in flags[..n].iter().enumerate().filter(|(_, &f)| f) {
+            let x = x0 + i;
+            if is_extremum(dog, l, x, y, dog[l].get(x, y)) {
+                out.extend(refine(octave, th, x, y, l));
+            }
+        }
+        x0 += n;
+    }
+    out
+}
+
+/// Pixels scanned per pass of [`in_layer_candidates`].
+const CHUNK: usize = 64;
+
+/// Marks the pixels `x0 + i` of row `y` of `img` beyond `±pre` that are no smaller (positive)
+/// or no larger (negative) than their 8 neighbours in the same layer: a necessary condition
+/// for a scale-space extremum, tested in a loop over shifted rows that vectorises.
+fn in_layer_candidates(img: &GrayF32Image, x0: usize, y: usize, pre: f32, flags: &mut [bool]) {
+    let n = flags.len();
+    let (up, row, down) = (img.row(y - 1), img.row(y), img.row(y + 1));
+    fn s(r: &[f32], start: usize, n: usize) -> &[f32] {
+        &r[start..start + n]
+    }
+    let s = |r, d: usize| s(r, x0 + d - 1, n);
+    let (ul, uc, ur, l, c, r, dl, dc, dr) =
+        (s(up, 0), s(up, 1), s(up, 2), s(row, 0), s(row, 1), s(row, 2), s(down, 0), s(down, 1), s(down, 2));
+    for i in 0..n {
+        let v = c[i];
+        let hi = ul[i].max(uc[i]).max(ur[i]).max(l[i]).max(r[i]).max(dl[i]).max(dc[i]).max(dr[i]);
+        let lo = ul[i].min(uc[i]).min(ur[i]).min(l[i]).min(r[i]).min(dl[i]).min(dc[i]).min(dr[i]);
+        flags[i] = (v > pre && v >= hi) | (v < -pre && v <= lo);
+    }
 }
