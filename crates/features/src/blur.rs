@@ -2,7 +2,7 @@
 //! pass and the horizontal pass fused row by row (no intermediate image), reflect-101 borders
 //! (index −1 reads 1), rows in parallel with rayon.
 
-use markerless_image::{GrayF32Image, Image};
+use markerless_image::{GrayF32Image, GrayImage, Image};
 use rayon::prelude::*;
 
 /// The right half `[k0, k1, …, kr]` of a normalised Gaussian of `sigma` pixels and radius ⌈3σ⌉.
@@ -21,6 +21,83 @@ fn reflect(i: isize, n: usize) -> usize {
     (if i >= n { 2 * (n - 1) - i } else { i }) as usize
 }
 
+/// The half kernel cut to a radius the image can reflect (`side − 1`) and renormalised.
+fn fitted(img: &GrayF32Image, half: &[f32]) -> Vec<f32> {
+    let r = (half.len() - 1).min(img.width() - 1).min(img.height() - 1);
+    let sum = half[0] + 2.0 * half[1..=r].iter().sum::<f32>();
+    half[..=r].iter().map(|k| k / sum).collect()
+}
+
+/// `img` (8-bit) convolved with the symmetric kernel whose right half is `half` along both axes
+/// and rounded, in fixed point as OpenCV's 8-bit Gaussian blur: taps scaled to sum to 256, the
+/// vertical pass in `u16`, the horizontal one in `u32`. The radius must be below both sides.
+pub(crate) fn blur_u8(img: &GrayImage, half: &[f32]) -> GrayImage {
+    let (w, h) = img.size();
+    let r = half.len() - 1;
+    if w <= r || h <= r {
+        return img.clone();
+    }
+    // Integer taps summing to exactly 256 (the rounding remainder goes to the centre).
+    let mut k: Vec<u16> = half.iter().map(|&v| (v * 256.0).round() as u16).collect();
+    let total = k[0] + 2 * k[1..].iter().sum::<u16>();
+    k[0] = (k[0] + 256).saturating_sub(total);
+    let mut out = Image::filled(w, h, 0u8);
+    out.as_mut_slice().par_chunks_mut(w).enumerate().for_each_init(
+        || (vec![0u16; w + 2 * r], vec![0u32; w]),
+        |(col, acc), (y, dst)| {
+            let mid = &mut col[r..r + w];
+            mid.iter_mut().zip(img.row(y)).for_each(|(m, &c)| *m = k[0] * u16::from(c));
+            for (i, &ki) in k.iter().enumerate().skip(1) {
+                let up = img.row(reflect(y as isize - i as isize, h));
+                let down = img.row(reflect((y + i) as isize, h));
+                for ((m, &p), &q) in mid.iter_mut().zip(up).zip(down) {
+                    *m += ki * (u16::from(p) + u16::from(q));
+                }
+            }
+            for i in 1..=r {
+                col[r - i] = col[r + reflect(-(i as isize), w)];
+                col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
+            }
+            acc.iter_mut().zip(&col[r..r + w]).for_each(|(a, &c)| *a = u32::from(k[0]) * u32::from(c));
+            for (i, &ki) in k.iter().enumerate().skip(1) {
+                let (p, q) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);
+                for ((a, &p), &q) in acc.iter_mut().zip(p).zip(q) {
+                    *a += u32::from(ki) * (u32::from(p) + u32::from(q));
+                }
+            }
+            dst.iter_mut().zip(acc.iter()).for_each(|(d, &a)| *d = ((a + (1 << 15)) >> 16) as u8);
+        },
+    );
+    out
+}
+
+/// Blurred row `y` into `dst`: the vertical pass (pairs of rows symmetric about `y`) into the
+/// middle of `col` (scratch of `width + 2r` values), its ends reflected, then the horizontal pass.
+fn blur_row(img: &GrayF32Image, half: &[f32], y: usize, col: &mut [f32], dst: &mut [f32]) {
+    let (w, h) = img.size();
+    let r = half.len() - 1;
+    let mid = &mut col[r..r + w];
+    mid.iter_mut().zip(img.row(y)).for_each(|(m, &c)| *m = half[0] * c);
+    for (i, &k) in half.iter().enumerate().skip(1) {
+        let up = img.row(reflect(y as isize - i as isize, h));
+        let down = img.row(reflect((y + i) as isize, h));
+        for ((m, &p), &q) in mid.iter_mut().zip(up).zip(down) {
+            *m += k * (p + q);
+        }
+    }
+    for i in 1..=r {
+        col[r - i] = col[r + reflect(-(i as isize), w)];
+        col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
+    }
+    dst.iter_mut().zip(&col[r..r + w]).for_each(|(d, &c)| *d = half[0] * c);
+    for (i, &k) in half.iter().enumerate().skip(1) {
+        let (p, q) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);
+        for ((d, &p), &q) in dst.iter_mut().zip(p).zip(q) {
+            *d += k * (p + q);
+        }
+    }
+}
+
 /// `img` convolved with the symmetric kernel whose right half is `half` along both axes.
 /// Kernels wider than the image are cut to a radius of `side − 1` and renormalised.
 pub(crate) fn blur_symmetric(img: &GrayF32Image, half: &[f32]) -> GrayF32Image {
@@ -28,38 +105,13 @@ pub(crate) fn blur_symmetric(img: &GrayF32Image, half: &[f32]) -> GrayF32Image {
     if w < 2 || h < 2 {
         return img.clone();
     }
-    let r = (half.len() - 1).min(w - 1).min(h - 1);
-    let sum = half[0] + 2.0 * half[1..=r].iter().sum::<f32>();
-    let half: Vec<f32> = half[..=r].iter().map(|k| k / sum).collect();
+    let half = fitted(img, half);
+    let r = half.len() - 1;
     let mut out = Image::filled(w, h, 0.0f32);
-    out.as_mut_slice().par_chunks_mut(w).enumerate().for_each_init(
-        || vec![0.0f32; w + 2 * r],
-        |col, (y, dst)| {
-            // Vertical pass into the middle of `col`, pairs of rows symmetric about y.
-            let mid = &mut col[r..r + w];
-            let centre = img.row(y);
-            mid.iter_mut().zip(centre).for_each(|(m, &c)| *m = half[0] * c);
-            for (i, &k) in half.iter().enumerate().skip(1) {
-                let a = img.row(reflect(y as isize - i as isize, h));
-                let b = img.row(reflect((y + i) as isize, h));
-                for ((m, &p), &q) in mid.iter_mut().zip(a).zip(b) {
-                    *m += k * (p + q);
-                }
-            }
-            for i in 1..=r {
-                col[r - i] = col[r + reflect(-(i as isize), w)];
-                col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
-            }
-            // Horizontal pass.
-            dst.iter_mut().zip(&col[r..r + w]).for_each(|(d, &c)| *d = half[0] * c);
-            for (i, &k) in half.iter().enumerate().skip(1) {
-                let (a, b) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);
-                for ((d, &p), &q) in dst.iter_mut().zip(a).zip(b) {
-                    *d += k * (p + q);
-                }
-            }
-        },
-    );
+    out.as_mut_slice()
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each_init(|| vec![0.0f32; w + 2 * r], |col, (y, dst)| blur_row(img, &half, y, col, dst));
     out
 }
 
@@ -76,6 +128,20 @@ mod tests {
             for (a, b) in ours.as_slice().iter().zip(reference.as_slice()) {
                 assert!((a - b).abs() < 1e-3, "σ {sigma}: {a} vs {b}");
             }
+        }
+    }
+
+    #[test]
+    fn fixed_point_blur_is_within_one_and_a_half_levels_of_the_float_blur() {
+        let img = Image::from_fn(41, 29, |x, y| ((x * 37 + y * 91) % 256) as u8);
+        // ORB's 7-tap σ = 2 kernel, normalised over its 7 taps.
+        let raw = &half_kernel(2.0)[..4];
+        let sum = raw[0] + 2.0 * raw[1..].iter().sum::<f32>();
+        let half: Vec<f32> = raw.iter().map(|k| k / sum).collect();
+        let float = blur_symmetric(&img.to_f32(), &half);
+        let fixed = blur_u8(&img, &half);
+        for (a, b) in fixed.as_slice().iter().zip(float.as_slice()) {
+            assert!((f32::from(*a) - b).abs() <= 1.5, "{a} vs {b}");
         }
     }
 

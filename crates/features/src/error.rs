@@ -105,6 +105,10 @@ pub enum FeatureError {
 /// Checks that every intensity of `img` is finite.
 pub(crate) fn check_finite(img: &markerless_image::GrayF32Image) -> Result<(), FeatureError> {
     let w = img.width().max(1);
+    // Branch-free scan of blocks first (it vectorises); the position only on failure.
+    if img.as_slice().chunks(256).all(|c| c.iter().fold(true, |ok, v| ok & v.is_finite())) {
+        return Ok(());
+    }
     match img.as_slice().iter().position(|v| !v.is_finite()) {
         None => Ok(()),
         Some(i) => Err(FeatureError::NonFinitePixel { x: i % w, y: i / w, value: img.as_slice()[i] }),

@@ -99,16 +99,12 @@ fn pretest_row(img: &GrayImage, y: usize, x0: usize, t: u8, flags: &mut [u8]) {
         let p = centre[i];
         // `p + t` saturating at 255 (or `p − t` at 0) can pass no strict test: no false marks.
         let (hi, lo) = (p.saturating_add(t), p.saturating_sub(t));
-        let (mut b, mut d) = (0u16, 0u16);
-        for (k, r) in ring.iter().enumerate() {
-            b |= u16::from(r[i] > hi) << k;
-            d |= u16::from(r[i] < lo) << k;
-        }
-        // Four cyclically contiguous set bits of the 8.
-        let run4 = |m: u16| {
-            let m = m | (m << 8);
-            let m = m & (m >> 1);
-            (m & (m >> 2)) & 0xff != 0
+        let b: [bool; 8] = std::array::from_fn(|k| ring[k][i] > hi);
+        let d: [bool; 8] = std::array::from_fn(|k| ring[k][i] < lo);
+        // Four cyclically contiguous true values of the 8: pairs, then pairs of pairs.
+        let run4 = |m: [bool; 8]| {
+            let pair: [bool; 8] = std::array::from_fn(|k| m[k] & m[(k + 1) % 8]);
+            (0..8).fold(false, |any, k| any | (pair[k] & pair[(k + 2) % 8]))
         };
         flags[i] = u8::from(run4(b) | run4(d));
     }
@@ -134,7 +130,8 @@ pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usiz
         pretest_row(img, y0 + j, x0, t8, &mut flags);
         // Whole zero words of flags are skipped at once.
         for (c, chunk) in flags.chunks(8).enumerate() {
-            if chunk.iter().all(|&f| f == 0) {
+            let word = chunk.iter().rev().fold(0u64, |acc, &f| (acc << 8) | u64::from(f));
+            if word == 0 {
                 continue;
             }
             for (k, &f) in chunk.iter().enumerate() {

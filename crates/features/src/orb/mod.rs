@@ -1,13 +1,16 @@
 //! ORB (Rublee et al. 2011): FAST-9 corners on a scale pyramid, ranked by the Harris measure,
 //! oriented by the intensity centroid, described by 256 steered binary intensity tests.
 //!
+//! The pyramid is 8-bit, as OpenCV's: levels are rounded after each bilinear resampling and
+//! the descriptor's smoothing is a fixed-point 7-tap Gaussian.
+//!
 //! The test pattern is drawn once from an isotropic Gaussian (BRIEF's "G II" sampling,
 //! σ = patch/5) with a fixed seed, not OpenCV's learned table, so bit strings are comparable
 //! between runs of this crate but not with OpenCV's.
 
 mod fast;
 
-use crate::blur::blur_symmetric;
+use crate::blur::blur_u8;
 use crate::error::{check_finite, check_param};
 use crate::{FeatureError, Keypoint};
 use markerless_image::{GrayF32Image, GrayImage, Image};
@@ -128,31 +131,32 @@ fn axis_taps(n: usize, step: f32, len: usize) -> Vec<(usize, usize, f32)> {
         .collect()
 }
 
-/// `src` resampled bilinearly to `w × h`: output pixel `(x, y)` reads `(x · step, y · step)`.
-fn downscale(src: &GrayF32Image, step: f32, w: usize, h: usize) -> GrayF32Image {
+/// `src` resampled bilinearly to `w × h` and rounded: output pixel `(x, y)` reads
+/// `(x · step, y · step)`.
+fn downscale(src: &GrayImage, step: f32, w: usize, h: usize) -> GrayImage {
     let (xs, ys) = (axis_taps(w, step, src.width()), axis_taps(h, step, src.height()));
-    let mut out = Image::filled(w, h, 0.0f32);
-    let mut top = vec![0.0f32; w];
-    let mut bottom = vec![0.0f32; w];
+    let mut out = Image::filled(w, h, 0u8);
+    let mut column = vec![0.0f32; src.width()];
     for (dst, &(y0, y1, ay)) in out.rows_mut().zip(&ys) {
-        let (r0, r1) = (src.row(y0), src.row(y1));
-        for ((t, b), &(x0, x1, ax)) in top.iter_mut().zip(bottom.iter_mut()).zip(&xs) {
-            *t = r0[x0] + ax * (r0[x1] - r0[x0]);
-            *b = r1[x0] + ax * (r1[x1] - r1[x0]);
+        // Vertical interpolation over whole rows (vectorised), then horizontal taps.
+        for ((c, &p), &q) in column.iter_mut().zip(src.row(y0)).zip(src.row(y1)) {
+            let (p, q) = (f32::from(p), f32::from(q));
+            *c = p + ay * (q - p);
         }
-        for ((o, t), b) in dst.iter_mut().zip(&top).zip(&bottom) {
-            *o = t + ay * (b - t);
+        for (o, &(x0, x1, ax)) in dst.iter_mut().zip(&xs) {
+            *o = (column[x0] + ax * (column[x1] - column[x0]) + 0.5) as u8;
         }
     }
     out
 }
 
-/// Scale-pyramid level `l`: the input resampled by `1 / scale_factor^l` (bilinear from the
-/// previous level; level pixel `x` sits at input coordinate `x · scale_factor^l`).
-fn pyramid(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayF32Image> {
-    let mut levels = vec![img.clone()];
+/// Scale-pyramid levels `l` ≥ 1 of the 8-bit level 0: the input resampled by
+/// `1 / scale_factor^l` (bilinear from the previous level, rounded to 8 bits as OpenCV's ORB
+/// does; level pixel `x` sits at input coordinate `x · scale_factor^l`).
+fn pyramid(img: &GrayImage, p: &OrbParams) -> Vec<GrayImage> {
+    let mut levels: Vec<GrayImage> = Vec::with_capacity(p.levels);
     for l in 1..p.levels {
-        let prev = &levels[l - 1];
+        let prev = if l == 1 { img } else { &levels[l - 2] };
         let scale = p.scale_factor.powi(l as i32);
         let (w, h) =
             ((img.width() as f32 / scale).round() as usize, (img.height() as f32 / scale).round() as usize);
@@ -173,15 +177,17 @@ fn to_u8(img: &GrayF32Image) -> GrayImage {
 
 /// Harris measure `det − k·tr²` of the structure tensor of 3×3 Sobel gradients summed over a
 /// 7×7 window around `(x, y)` (which must be 4 pixels inside the image).
-fn harris(img: &GrayF32Image, x: usize, y: usize) -> f32 {
+fn harris(img: &GrayImage, x: usize, y: usize) -> f32 {
     let r = HARRIS_BLOCK / 2;
     let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+    let f =
+        |row: &[u8]| -> [f32; HARRIS_BLOCK + 2] { std::array::from_fn(|i| f32::from(row[x - r - 1 + i])) };
     for yy in y - r..=y + r {
-        let (up, row, down) = (img.row(yy - 1), img.row(yy), img.row(yy + 1));
-        for xx in x - r..=x + r {
-            let gx =
-                (up[xx + 1] - up[xx - 1]) + 2.0 * (row[xx + 1] - row[xx - 1]) + (down[xx + 1] - down[xx - 1]);
-            let gy = (down[xx - 1] - up[xx - 1]) + 2.0 * (down[xx] - up[xx]) + (down[xx + 1] - up[xx + 1]);
+        let (up, row, down) = (f(img.row(yy - 1)), f(img.row(yy)), f(img.row(yy + 1)));
+        // Local column i is image column x − r − 1 + i.
+        for i in 1..=2 * r + 1 {
+            let gx = (up[i + 1] - up[i - 1]) + 2.0 * (row[i + 1] - row[i - 1]) + (down[i + 1] - down[i - 1]);
+            let gy = (down[i - 1] - up[i - 1]) + 2.0 * (down[i] - up[i]) + (down[i + 1] - up[i + 1]);
             a += gx * gx;
             b += gy * gy;
             c += gx * gy;
@@ -191,14 +197,14 @@ fn harris(img: &GrayF32Image, x: usize, y: usize) -> f32 {
 }
 
 /// Intensity-centroid orientation over the disc of radius `r` around `(x, y)`, radians.
-fn centroid_angle(img: &GrayF32Image, x: usize, y: usize, r: usize) -> f32 {
+fn centroid_angle(img: &GrayImage, x: usize, y: usize, r: usize) -> f32 {
     let (mut m10, mut m01) = (0.0f32, 0.0f32);
     let ri = r as isize;
     for dy in -ri..=ri {
         let row = img.row((y as isize + dy) as usize);
         let span = ((r * r) as f32 - (dy * dy) as f32).sqrt() as isize;
         for dx in -span..=span {
-            let v = row[(x as isize + dx) as usize];
+            let v = f32::from(row[(x as isize + dx) as usize]);
             m10 += dx as f32 * v;
             m01 += dy as f32 * v;
         }
@@ -207,7 +213,7 @@ fn centroid_angle(img: &GrayF32Image, x: usize, y: usize, r: usize) -> f32 {
 }
 
 /// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
-fn describe(blurred: &GrayF32Image, tests: &[[f32; 4]], x: usize, y: usize, angle: f32) -> BinaryDescriptor {
+fn describe(blurred: &GrayImage, tests: &[[f32; 4]], x: usize, y: usize, angle: f32) -> BinaryDescriptor {
     let (c, s) = (angle.cos(), angle.sin());
     let at = |px: f32, py: f32| {
         let u = (x as f32 + c * px - s * py).round() as usize;
@@ -225,14 +231,14 @@ fn describe(blurred: &GrayF32Image, tests: &[[f32; 4]], x: usize, y: usize, angl
 
 /// Features of one pyramid level, the best `budget` by Harris measure.
 fn level_features(
-    level: &GrayF32Image,
+    level: &GrayImage,
     index: usize,
     budget: usize,
     p: &OrbParams,
     tests: &[[f32; 4]],
     blur_kernel: &[f32],
 ) -> Vec<(Keypoint, BinaryDescriptor)> {
-    let mut corners = fast::detect(&to_u8(level), p.fast_threshold, p.edge_threshold);
+    let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
     if corners.is_empty() || budget == 0 {
         return Vec::new();
     }
@@ -243,7 +249,7 @@ fn level_features(
         corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
     ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
     ranked.truncate(budget);
-    let blurred = blur_symmetric(level, blur_kernel);
+    let blurred = blur_u8(level, blur_kernel);
     let scale = p.scale_factor.powi(index as i32);
     ranked
         .into_iter()
@@ -289,13 +295,15 @@ pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, Featur
     if img.width() <= 2 * params.edge_threshold || img.height() <= 2 * params.edge_threshold {
         return Ok(OrbFeatures::default());
     }
-    let levels = pyramid(img, params);
+    let finest = to_u8(img);
+    let coarser = pyramid(&finest, params);
+    let levels: Vec<&GrayImage> = std::iter::once(&finest).chain(&coarser).collect();
     let budget = budgets(params, levels.len());
     let kernel = blur_kernel();
     let found: Vec<Vec<_>> = levels
         .par_iter()
         .enumerate()
-        .map(|(l, level)| level_features(level, l, budget[l], params, tests, &kernel))
+        .map(|(l, &level)| level_features(level, l, budget[l], params, tests, &kernel))
         .collect();
     let mut out = OrbFeatures::default();
     for (kp, d) in found.into_iter().flatten() {
@@ -323,19 +331,24 @@ mod tests {
     fn centroid_points_to_the_bright_side() {
         // Brightness grows along direction a: the centroid lies in direction a.
         let a = 2.2f32;
-        let img = Image::from_fn(50, 50, |x, y| 100.0 + a.cos() * x as f32 + a.sin() * y as f32);
-        let got = centroid_angle(&img, 25, 25, 15);
-        assert!((got - a).abs() < 1e-3, "{got}");
+        // A steep ramp, so that rounding to 8 bits moves the centroid little.
+        let img = Image::from_fn(50, 50, |x, y| 120.0 + 2.5 * (a.cos() * x as f32 + a.sin() * y as f32));
+        let got = centroid_angle(&img.to_u8(), 25, 25, 15);
+        assert!((got - a).abs() < 3e-3, "{got}");
     }
 
     #[test]
     fn downscale_matches_clamped_bilinear_sampling() {
         let img = Image::from_fn(23, 17, |x, y| ((x * 7 + y * 13) % 31) as f32 + 0.25 * x as f32);
-        let out = downscale(&img, 1.2, 19, 14);
+        let out = downscale(&img.to_u8(), 1.2, 19, 14);
         for y in 0..14 {
             for x in 0..19 {
-                let want = markerless_image::sample_bilinear_clamped(&img, x as f32 * 1.2, y as f32 * 1.2);
-                assert!((out.get(x, y) - want).abs() < 1e-4, "({x}, {y})");
+                let want = markerless_image::sample_bilinear_clamped(
+                    &img.to_u8().to_f32(),
+                    x as f32 * 1.2,
+                    y as f32 * 1.2,
+                );
+                assert!((f32::from(out.get(x, y)) - want).abs() <= 0.5 + 1e-4, "({x}, {y})");
             }
         }
     }
