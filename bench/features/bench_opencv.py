@@ -50,6 +50,23 @@ def mutual_ratio(d1, d2, norm):
     return out
 
 
+def best_wall_cpu(reps, f):
+    """Best-of-reps wall ms and mean calling-thread CPU ms (with one OpenCV thread the work runs
+    here), as the Rust side measures."""
+    wall, out = float("inf"), None
+    c0 = time.thread_time()
+    for _ in range(max(reps, 1)):
+        t0 = time.perf_counter()
+        out = f()
+        wall = min(wall, (time.perf_counter() - t0) * 1e3)
+    return wall, (time.thread_time() - c0) * 1e3 / max(reps, 1), out
+
+
+def match_reps(reps, n, m):
+    """One repetition for brute-force matches that take seconds (as the Rust side)."""
+    return 1 if n * m > 50_000_000 else reps
+
+
 def manifest_lines(path):
     return [json.loads(l) for l in open(path) if l.strip()]
 
@@ -63,15 +80,16 @@ def speed(threads, reps, manifest):
         i2 = cv2.imread(w_["warped"], cv2.IMREAD_GRAYSCALE)
         size = f"{i1.shape[1]}x{i1.shape[0]}"
         base = {"impl": impl, "image": w_["src"], "size": size, "threads": threads}
-        ms, (k1, d1) = best_ms(reps, lambda: sift.detectAndCompute(i1, None))
-        print(json.dumps({**base, "algo": "sift", "ms": round(ms, 2), "keypoints": len(k1)}))
-        ms, (o1, e1) = best_ms(reps, lambda: orb.detectAndCompute(i1, None))
-        print(json.dumps({**base, "algo": "orb", "ms": round(ms, 2), "keypoints": len(o1)}))
+        ms, cpu, (k1, d1) = best_wall_cpu(reps, lambda: sift.detectAndCompute(i1, None))
+        print(json.dumps({**base, "algo": "sift", "ms": round(ms, 2), "cpu_ms": round(cpu, 2), "keypoints": len(k1)}))
+        ms, cpu, (o1, e1) = best_wall_cpu(max(reps, 10), lambda: orb.detectAndCompute(i1, None))
+        print(json.dumps({**base, "algo": "orb", "ms": round(ms, 2), "cpu_ms": round(cpu, 2), "keypoints": len(o1)}))
         (k2, d2), (o2, e2) = sift.detectAndCompute(i2, None), orb.detectAndCompute(i2, None)
         for algo, a, b, norm in (("match_sift", d1, d2, cv2.NORM_L2), ("match_orb", e1, e2, cv2.NORM_HAMMING)):
-            ms, m = best_ms(reps, lambda: mutual_ratio(a, b, norm))
-            print(json.dumps({**base, "algo": algo, "ms": round(ms, 2), "query": len(a), "train": len(b),
-                              "matches": len(m)}))
+            r = match_reps(reps, len(a), len(b)) if algo == "match_sift" else max(reps, 10)
+            ms, cpu, m = best_wall_cpu(r, lambda: mutual_ratio(a, b, norm))
+            print(json.dumps({**base, "algo": algo, "ms": round(ms, 2), "cpu_ms": round(cpu, 2), "query": len(a),
+                              "train": len(b), "matches": len(m)}))
 
 
 def project(h, pts):
@@ -211,8 +229,10 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
            "8-bit PNG shared by both tools). sift / orb: detection + description of that image;",
            "match_*: brute-force matching of its descriptors against those of its homography warp",
            "(10°, ×0.9, perspective tilt): SIFT by L2, ORB by Hamming, kept = matches kept.", "",
-           "| algo | image | size | threads | keypoints (kept) ours / cv | ms ours | ms OpenCV | ratio |",
-           "|---|---|---|---|---|---|---|---|"]
+           "cpu = CPU time of the working thread (1-thread rows only; unaffected by other processes",
+           "competing for the cores, so the steadier ratio under load).", "",
+           "| algo | image | size | threads | keypoints (kept) ours / cv | ms ours | ms OpenCV | ratio | cpu ms ours / cv | cpu ratio |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     key = lambda r: (r["algo"], r["image"], r["threads"])
     cv = {key(r): r for r in sp if not ours(r)}
     worst = defaultdict(list)
@@ -223,11 +243,17 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
             n = lambda x: x.get("keypoints", x.get("matches"))
             kps = f'{n(r)} / {n(c)}' if "keypoints" in r else f'{r["query"]}×{r["train"]} ({r["matches"]}) / {c["query"]}×{c["train"]} ({c["matches"]})'
             ratio = r["ms"] / c["ms"]
-            worst[(r["algo"], r["size"], r["threads"])].append(ratio)
-            out.append(f'| {r["algo"]} | {img} | {r["size"]} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {ratio:.2f} |')
-    out += ["", "| algo | size | threads | ratio range (ours / OpenCV) |", "|---|---|---|---|"]
+            one = r["threads"] == 1
+            cpu_ratio = r["cpu_ms"] / c["cpu_ms"] if one else None
+            worst[(r["algo"], r["size"], r["threads"])].append((ratio, cpu_ratio))
+            cpu = f'{r["cpu_ms"]:.1f} / {c["cpu_ms"]:.1f} | {cpu_ratio:.2f}' if one else " | "
+            out.append(f'| {r["algo"]} | {img} | {r["size"]} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {ratio:.2f} | {cpu} |')
+    out += ["", "| algo | size | threads | wall ratio range (ours / OpenCV) | cpu ratio range |", "|---|---|---|---|---|"]
     for (a, sz, th), rs in sorted(worst.items()):
-        out.append(f"| {a} | {sz} | {th} | {min(rs):.2f}–{max(rs):.2f} |")
+        w_ = [x for x, _ in rs]
+        c_ = [y for _, y in rs if y is not None]
+        cr = f"{min(c_):.2f}–{max(c_):.2f}" if c_ else ""
+        out.append(f"| {a} | {sz} | {th} | {min(w_):.2f}–{max(w_):.2f} | {cr} |")
     out += ["", "## Matching correctness on exactly known warps", "",
             "Similarity rows: the native image rotated/scaled about its centre; homography rows: the",
             "1920×1080 / 960×540 images of the speed table against their warps (bilinear, pre-blurred",

@@ -54,6 +54,44 @@ fn best_ms<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, out.expect("at least one repetition"))
 }
 
+/// CPU time of the calling thread, ms (`/proc/thread-self/schedstat`; NaN where unavailable).
+fn thread_cpu_ms() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .map_or(f64::NAN, |ns| ns * 1e-6)
+}
+
+/// Best-of-`reps` wall time and mean calling-thread CPU time of `f`, ms. The CPU time is what
+/// a one-thread run costs regardless of the machine's load; the kernel updates it at scheduler
+/// ticks (a few ms), so it is averaged over the repetitions.
+fn best_wall_cpu<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
+    let mut wall = f64::INFINITY;
+    let mut out = None;
+    let c = thread_cpu_ms();
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let r = f();
+        wall = wall.min(t.elapsed().as_secs_f64() * 1e3);
+        out = Some(r);
+    }
+    (wall, (thread_cpu_ms() - c) / reps.max(1) as f64, out.expect("at least one repetition"))
+}
+
+/// Repetitions of ORB, cheap enough for ten (steadier CPU means).
+fn orb_reps(reps: usize) -> usize {
+    reps.max(10)
+}
+
+/// Repetitions of a brute-force match of `n × m` descriptors: one when it takes seconds.
+fn match_reps(reps: usize, n: usize, m: usize) -> usize {
+    if n * m > 50_000_000 {
+        1
+    } else {
+        reps
+    }
+}
+
 fn speed(threads: usize, reps: usize, manifest: &Path) -> Res<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     pool.install(|| -> Res<()> {
@@ -61,22 +99,24 @@ fn speed(threads: usize, reps: usize, manifest: &Path) -> Res<()> {
             let (src, dst) = (field(line, "src")?, field(line, "warped")?);
             let (i1, i2) = (gray(Path::new(src))?, gray(Path::new(dst))?);
             let size = format!("{}x{}", i1.width(), i1.height());
-            let (ms, f1) = best_ms(reps, || sift(&i1, &SiftParams::default()).unwrap());
-            println!(r#"{{"impl":"markerless","algo":"sift","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, f1.keypoints.len());
-            let (ms, o1) = best_ms(reps, || orb(&i1, &OrbParams::default()).unwrap());
-            println!(r#"{{"impl":"markerless","algo":"orb","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"keypoints":{}}}"#, o1.keypoints.len());
+            let (ms, cpu, f1) = best_wall_cpu(reps, || sift(&i1, &SiftParams::default()).unwrap());
+            println!(r#"{{"impl":"markerless","algo":"sift","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"cpu_ms":{cpu:.2},"keypoints":{}}}"#, f1.keypoints.len());
+            let (ms, cpu, o1) = best_wall_cpu(orb_reps(reps), || orb(&i1, &OrbParams::default()).unwrap());
+            println!(r#"{{"impl":"markerless","algo":"orb","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"cpu_ms":{cpu:.2},"keypoints":{}}}"#, o1.keypoints.len());
             let (f2, o2) = (sift(&i2, &SiftParams::default())?, orb(&i2, &OrbParams::default())?);
             let p = MatchParams::default();
-            let (ms, m) = best_ms(reps, || match_float(&f1.descriptors, &f2.descriptors, SIFT_DIM, &p).unwrap());
+            let r = match_reps(reps, f1.keypoints.len(), f2.keypoints.len());
+            let (ms, cpu, m) =
+                best_wall_cpu(r, || match_float(&f1.descriptors, &f2.descriptors, SIFT_DIM, &p).unwrap());
             println!(
-                r#"{{"impl":"markerless","algo":"match_sift","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"query":{},"train":{},"matches":{}}}"#,
+                r#"{{"impl":"markerless","algo":"match_sift","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"cpu_ms":{cpu:.2},"query":{},"train":{},"matches":{}}}"#,
                 f1.keypoints.len(),
                 f2.keypoints.len(),
                 m.len()
             );
-            let (ms, m) = best_ms(reps, || match_binary(&o1.descriptors, &o2.descriptors, &p).unwrap());
+            let (ms, cpu, m) = best_wall_cpu(orb_reps(reps), || match_binary(&o1.descriptors, &o2.descriptors, &p).unwrap());
             println!(
-                r#"{{"impl":"markerless","algo":"match_orb","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"query":{},"train":{},"matches":{}}}"#,
+                r#"{{"impl":"markerless","algo":"match_orb","image":"{src}","size":"{size}","threads":{threads},"ms":{ms:.2},"cpu_ms":{cpu:.2},"query":{},"train":{},"matches":{}}}"#,
                 o1.keypoints.len(),
                 o2.keypoints.len(),
                 m.len()

@@ -27,16 +27,30 @@ fn histogram(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> [f32; BINS] {
     let (x_lo, x_hi) = ((cx - radius).max(1), (cx + radius).min(w as isize - 2));
     // exp(−(dx² + dy²)/2σ²) factors into per-column and per-row weights.
     let col_weight: Vec<f32> = (x_lo..=x_hi).map(|px| ((px as f32 - x).powi(2) * inv).exp()).collect();
+    let n = col_weight.len();
+    if n == 0 {
+        return raw;
+    }
+    let (mut gx, mut gy, mut ori) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (a, b) = (x_lo as usize, x_hi as usize + 1);
     for py in (cy - radius).max(1)..=(cy + radius).min(h as isize - 2) {
         let (up, row, down) = (img.row(py as usize - 1), img.row(py as usize), img.row(py as usize + 1));
         let row_weight = ((py as f32 - y).powi(2) * inv).exp();
-        for (px, &cw) in (x_lo..=x_hi).zip(&col_weight) {
-            let px_u = px as usize;
-            let gx = row[px_u + 1] - row[px_u - 1];
-            let gy = down[px_u] - up[px_u];
-            let angle = fast_math::atan2(gy, gx).rem_euclid(TAU);
+        // Gradients and their directions over the row, vectorised; then the votes.
+        for (((g, &r), &l), (v, (&d, &u))) in gx
+            .iter_mut()
+            .zip(&row[a + 1..b + 1])
+            .zip(&row[a - 1..b - 1])
+            .zip(gy.iter_mut().zip(down[a..b].iter().zip(&up[a..b])))
+        {
+            *g = r - l;
+            *v = d - u;
+        }
+        fast_math::atan2_slice(&gy, &gx, &mut ori);
+        for (((&o, &p), &q), &cw) in ori.iter().zip(&gx).zip(&gy).zip(&col_weight) {
+            let angle = if o < 0.0 { o + TAU } else { o };
             let bin = ((angle * BINS as f32 / TAU).round() as usize) % BINS;
-            raw[bin] += row_weight * cw * (gx * gx + gy * gy).sqrt();
+            raw[bin] += row_weight * cw * (p * p + q * q).sqrt();
         }
     }
     let at = |i: isize| raw[i.rem_euclid(BINS as isize) as usize];
