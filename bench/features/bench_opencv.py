@@ -302,8 +302,15 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
         out.append(f'| {r["impl"]} | {r["checks"]} | {r["queries"]} × {r["database"]} | {r["brute_ms"]:.1f} | '
                    f'{r["build_ms"]:.1f} | {r["query_ms"]:.1f} | {r["same_nn"]:.3f} |')
     out += ["", "## Notes", "",
-            "- Timings are wall clock on a shared machine (see the load average above); the ratios, taken",
-            "  seconds apart in one script, are the meaningful part, and they move by ±30 % between runs.",
+            "- Wall times are best of the repetitions on a shared machine (see the load average above); the",
+            "  ratios, taken seconds apart in one script, move by ±30 % between runs. The 1-thread CPU times",
+            "  (ours: `/proc/thread-self/schedstat`, scheduler-tick resolution, averaged over the",
+            "  repetitions; OpenCV: `time.thread_time()`) do not count time spent waiting for a core and",
+            "  are the steadier comparison; sub-millisecond CPU times (ORB matching) are at the noise floor.",
+            "- SIFT and ORB are run at their defaults on both sides: SIFT keeps every keypoint",
+            "  (`nfeatures = 0`, ours `max_features: None`), ORB 500 (`nfeatures = 500`, ours",
+            "  `max_features: 500`). The 1920×1080 images are upsampled photos (the largest in the shared",
+            "  data are 1282×1110, 800×640 and 751×563), so they hold less detail per pixel than a camera's.",
             "- Our ORB uses a fixed Gaussian (BRIEF G II) test pattern, not OpenCV's learned rBRIEF table,",
             "  so its bit strings are not interchangeable with OpenCV's and it keeps fewer correct matches.",
             "- Ring rows compare whole pipelines: the putative columns isolate the features (same ratio and",

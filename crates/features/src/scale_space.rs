@@ -10,7 +10,8 @@ const ASSUMED_BLUR: f32 = 0.5;
 
 /// One octave: all images share one size.
 pub(crate) struct Octave {
-    /// Gaussian images, σ = `sigma · 2^(i/layers)` in octave pixels.
+    /// The Gaussian images the descriptors sample, i = 1..=layers: `gauss[i − 1]` has
+    /// σ = `sigma · 2^(i/layers)` in octave pixels (the others only feed the DoG).
     pub gauss: Vec<GrayF32Image>,
     /// `gauss[i + 1] − gauss[i]`.
     pub dog: Vec<GrayF32Image>,
@@ -91,7 +92,7 @@ impl ScaleSpace {
         let base = blur(&base, (self.sigma * self.sigma - prior * prior).max(0.0).sqrt());
         let first = self.fits(&base).then(|| self.octave(base, index));
         std::iter::successors(first, move |prev: &Octave| {
-            let base = half_sample(&prev.gauss[self.layers]);
+            let base = half_sample(&prev.gauss[self.layers - 1]);
             self.fits(&base).then(|| self.octave(base, prev.index + 1))
         })
     }
@@ -101,21 +102,42 @@ impl ScaleSpace {
     }
 
     fn octave(&self, base: GrayF32Image, index: i32) -> Octave {
-        let mut gauss = Vec::with_capacity(self.layers + 3);
+        let n = self.layers + 3;
+        let mut gauss = Vec::with_capacity(n);
         gauss.push(base);
         for &s in &self.steps {
             let next = blur(gauss.last().expect("non-empty"), s);
             gauss.push(next);
         }
-        let dog = gauss
-            .windows(2)
-            .map(|p| {
-                let data = p[1].as_slice().iter().zip(p[0].as_slice()).map(|(b, a)| b - a).collect();
-                Image::from_vec(p[0].width(), p[0].height(), data).expect("same size")
-            })
-            .collect();
+        // DoG i = gauss[i + 1] − gauss[i]. Images 0, n − 2 and n − 1 are needed by no
+        // descriptor, so their differences overwrite them (fewer fresh octave-sized buffers).
+        let top = gauss.pop().expect("layers + 3 images");
+        let below = gauss.pop().expect("layers + 3 images");
+        let last = difference_into(top, &below);
+        let second_last = difference_into(below, &gauss[n - 3]);
+        let zeroth = gauss.remove(0);
+        let first = reverse_difference_into(&gauss[0], zeroth);
+        let mut dog = Vec::with_capacity(n - 1);
+        dog.push(first);
+        for i in 0..n - 4 {
+            dog.push(difference_into(gauss[i + 1].clone(), &gauss[i]));
+        }
+        dog.push(second_last);
+        dog.push(last);
         Octave { gauss, dog, index, to_input: 2f32.powi(index) }
     }
+}
+
+/// `hi − lo`, written over `hi`.
+fn difference_into(mut hi: GrayF32Image, lo: &GrayF32Image) -> GrayF32Image {
+    hi.as_mut_slice().iter_mut().zip(lo.as_slice()).for_each(|(h, &l)| *h -= l);
+    hi
+}
+
+/// `hi − lo`, written over `lo`.
+fn reverse_difference_into(hi: &GrayF32Image, mut lo: GrayF32Image) -> GrayF32Image {
+    lo.as_mut_slice().iter_mut().zip(hi.as_slice()).for_each(|(l, &h)| *l = h - *l);
+    lo
 }
 
 #[cfg(test)]
@@ -141,6 +163,14 @@ mod tests {
             (-r2 / (2.0 * sb * sb)).exp()
         });
         let space = ScaleSpace::new(3, 1.6, 16);
+        // The DoG layers are the differences of the blurs that built them.
+        let o = space.octaves(&img, false).next().unwrap();
+        assert_eq!((o.gauss.len(), o.dog.len()), (3, 5));
+        let direct = blur(&o.gauss[1], space.steps[2]);
+        for (d, (a, b)) in o.dog[2].as_slice().iter().zip(direct.as_slice().iter().zip(o.gauss[1].as_slice()))
+        {
+            assert_eq!(*d, a - b);
+        }
         let mut best = (0.0f32, 0.0f32);
         for o in space.octaves(&img, false) {
             for (i, d) in o.dog.iter().enumerate() {

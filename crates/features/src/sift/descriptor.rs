@@ -201,6 +201,29 @@ mod tests {
     }
 
     #[test]
+    fn row_spans_hold_every_sample_of_the_window() {
+        // Brute force over a window: each column whose offsets fall inside the cells lies in
+        // the row's span.
+        let (x, cell) = (40.3f32, 4.2f32);
+        for angle in [0.0f32, 0.4, std::f32::consts::FRAC_PI_2, 2.5, 4.0, 5.9] {
+            let (c, s) = (angle.cos() / cell, angle.sin() / cell);
+            for dy in -20..=20 {
+                let dy = dy as f32 + 0.3;
+                let inside: Vec<isize> = (0..=80)
+                    .filter(|&px| {
+                        let dx = px as f32 - x;
+                        (dx * c + dy * s).abs() < 2.5 && (-dx * s + dy * c).abs() < 2.5
+                    })
+                    .collect();
+                match row_span(c, s, dy, 2.5, x, (0, 80)) {
+                    Some((a, b)) => assert!(inside.iter().all(|&px| px >= a && px <= b), "{angle} {dy}"),
+                    None => assert!(inside.is_empty(), "{angle} {dy}"),
+                }
+            }
+        }
+    }
+
+    #[test]
     fn descriptor_is_rotation_invariant() {
         // Rotating the image by 90° about the keypoint and adding 90° to the angle gives the
         // same descriptor (exactly, up to the pixel-grid symmetry of a quarter turn).

@@ -88,7 +88,7 @@ fn octave_features(octave: &Octave, params: &SiftParams) -> Vec<(Keypoint, [f32;
         .par_iter()
         .flat_map_iter(|e| {
             let sigma = params.sigma * 2f32.powf((e.layer as f32 + e.layer_offset) / params.layers as f32);
-            let img = &octave.gauss[e.layer];
+            let img = &octave.gauss[e.layer - 1];
             orientation::dominant_orientations(img, e.x, e.y, sigma).into_iter().map(move |angle| {
                 let mut d = [0.0f32; SIFT_DIM];
                 descriptor::describe(img, e.x, e.y, angle, sigma, params.root_sift, &mut d);
