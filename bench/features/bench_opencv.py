@@ -271,12 +271,14 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
             rep = f'{r["repeatability"]:.3f} / {c["repeatability"]:.3f}' if "repeatability" in r else ""
             out.append(f'| {r["algo"]} | {r["src"].split("/")[-1]} | {r["warp"]} | {r["correct"]} / {r["matches"]} | {p(r):.3f} | '
                        f'{c["correct"]} / {c["matches"]} | {p(c):.3f} | {rep} |')
-            t = tot[r["algo"]]
-            t[0] += r["correct"]; t[1] += r["matches"]; t[2] += c["correct"]; t[3] += c["matches"]
-    out += ["", "| algo | correct matches ours / OpenCV (all warps) | ratio | precision ours | precision OpenCV |",
-            "|---|---|---|---|---|"]
-    for a, t in tot.items():
-        out.append(f"| {a} | {t[0]} / {t[2]} | {t[0] / max(t[2], 1):.2f} | {t[0] / max(t[1], 1):.3f} | {t[2] / max(t[3], 1):.3f} |")
+            kind = "homography, 1920×1080 + 960×540" if r["warp"] == "homography" else "similarity, native size"
+            for k in ((r["algo"], kind), (r["algo"], "all")):
+                t = tot[k]
+                t[0] += r["correct"]; t[1] += r["matches"]; t[2] += c["correct"]; t[3] += c["matches"]
+    out += ["", "| algo | warps | correct matches ours / OpenCV | ratio | precision ours | precision OpenCV |",
+            "|---|---|---|---|---|---|"]
+    for (a, kind), t in sorted(tot.items()):
+        out.append(f"| {a} | {kind} | {t[0]} / {t[2]} | {t[0] / max(t[2], 1):.2f} | {t[0] / max(t[1], 1):.3f} | {t[2] / max(t[3], 1):.3f} |")
     out += ["", "## Middlebury templeSparseRing neighbours (true cameras)", "",
             "Consecutive views < 30° apart. good = Sampson distance to the true F < 2 px. Verification:",
             "ours `verify_calibrated` (5-point LO-RANSAC, 4 px, COLMAP thresholds; pose polished at 1 px); OpenCV",
