@@ -1,10 +1,11 @@
 """OpenCV side of the features benchmark (run by bench/features/run.sh); prints JSON lines.
 
-speed THREADS REPS IMAGE...: best-of-REPS ms per image of cv2.SIFT_create() and
-cv2.ORB_create() (defaults, as our defaults), and of BFMatcher L2 knnMatch(k=2) + ratio 0.8 +
-mutual check on the first two images' SIFT descriptors (the same filtering as ours).
-accuracy MANIFEST: SIFT / ORB matches and precision (within 3 px of the known warp) and SIFT
-repeatability on the warps written by `bench_features warps`.
+speed THREADS REPS MANIFEST: best-of-REPS ms per image of cv2.SIFT_create() and
+cv2.ORB_create() (defaults, as our defaults) on each pair's source image, and of BFMatcher
+knnMatch(k=2) + ratio 0.8 + mutual check (the same filtering as ours) of the source against the
+warped image: L2 on SIFT, Hamming on ORB descriptors.
+accuracy MANIFEST: SIFT / ORB matches and precision (within 3 px of the known homography) and
+SIFT repeatability on the warps written by `bench_features warps` / `bench_features sizes`.
 ring PAR: SIFT matches of ring neighbours (< 30 deg apart) against the true cameras, verified by
 cv2.findEssentialMat (RANSAC, 0.999, 1 px) + recoverPose.
 search CHECKS QUERY IMAGE...: one image's SIFT descriptors against all the others' pooled:
@@ -49,30 +50,57 @@ def mutual_ratio(d1, d2, norm):
     return out
 
 
-def speed(threads, reps, images):
+def best_wall_cpu(reps, f):
+    """Best-of-reps wall ms and mean calling-thread CPU ms (with one OpenCV thread the work runs
+    here), as the Rust side measures."""
+    wall, out = float("inf"), None
+    c0 = time.thread_time()
+    for _ in range(max(reps, 1)):
+        t0 = time.perf_counter()
+        out = f()
+        wall = min(wall, (time.perf_counter() - t0) * 1e3)
+    return wall, (time.thread_time() - c0) * 1e3 / max(reps, 1), out
+
+
+def match_reps(reps, n, m):
+    """One repetition for brute-force matches that take seconds (as the Rust side)."""
+    return 1 if n * m > 50_000_000 else reps
+
+
+def manifest_lines(path):
+    return [json.loads(l) for l in open(path) if l.strip()]
+
+
+def speed(threads, reps, manifest):
     cv2.setNumThreads(threads)
     sift, orb = cv2.SIFT_create(), cv2.ORB_create()
-    descs = []
-    for path in images:
-        img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-        ms, (kp, d) = best_ms(reps, lambda: sift.detectAndCompute(img, None))
-        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "sift", "image": path, "threads": threads,
-                          "ms": round(ms, 2), "keypoints": len(kp)}))
-        ms, (ko, _) = best_ms(reps, lambda: orb.detectAndCompute(img, None))
-        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "orb", "image": path, "threads": threads,
-                          "ms": round(ms, 2), "keypoints": len(ko)}))
-        if len(descs) < 2:
-            descs.append(d)
-    if len(descs) == 2:
-        ms, m = best_ms(reps, lambda: mutual_ratio(descs[0], descs[1], cv2.NORM_L2))
-        print(json.dumps({"impl": f"opencv-{cv2.__version__}", "algo": "match_sift", "threads": threads,
-                          "ms": round(ms, 2), "query": len(descs[0]), "train": len(descs[1]), "matches": len(m)}))
+    impl = f"opencv-{cv2.__version__}"
+    for w_ in manifest_lines(manifest):
+        i1 = cv2.imread(w_["src"], cv2.IMREAD_GRAYSCALE)
+        i2 = cv2.imread(w_["warped"], cv2.IMREAD_GRAYSCALE)
+        size = f"{i1.shape[1]}x{i1.shape[0]}"
+        base = {"impl": impl, "image": w_["src"], "size": size, "threads": threads}
+        ms, cpu, (k1, d1) = best_wall_cpu(reps, lambda: sift.detectAndCompute(i1, None))
+        print(json.dumps({**base, "algo": "sift", "ms": round(ms, 2), "cpu_ms": round(cpu, 2), "keypoints": len(k1)}))
+        ms, cpu, (o1, e1) = best_wall_cpu(max(reps, 10), lambda: orb.detectAndCompute(i1, None))
+        print(json.dumps({**base, "algo": "orb", "ms": round(ms, 2), "cpu_ms": round(cpu, 2), "keypoints": len(o1)}))
+        (k2, d2), (o2, e2) = sift.detectAndCompute(i2, None), orb.detectAndCompute(i2, None)
+        for algo, a, b, norm in (("match_sift", d1, d2, cv2.NORM_L2), ("match_orb", e1, e2, cv2.NORM_HAMMING)):
+            r = match_reps(reps, len(a), len(b)) if algo == "match_sift" else max(reps, 10)
+            ms, cpu, m = best_wall_cpu(r, lambda: mutual_ratio(a, b, norm))
+            print(json.dumps({**base, "algo": algo, "ms": round(ms, 2), "cpu_ms": round(cpu, 2), "query": len(a),
+                              "train": len(b), "matches": len(m)}))
 
 
-def repeatability(k1, k2, a, t, scale, w, h):
+def project(h, pts):
+    q = np.c_[pts, np.ones(len(pts))] @ h.T
+    return q[:, :2] / q[:, 2:3]
+
+
+def repeatability(k1, k2, hom, scale, w, h):
     if not k1 or not k2:
         return 0.0
-    p = np.array([k.pt for k in k1]) @ a.T + t
+    p = project(hom, np.array([k.pt for k in k1]))
     s1 = np.array([k.size for k in k1]) * scale
     q = np.array([k.pt for k in k2])
     s2 = np.array([k.size for k in k2])
@@ -89,12 +117,8 @@ def repeatability(k1, k2, a, t, scale, w, h):
 
 def accuracy(manifest):
     sift, orb = cv2.SIFT_create(), cv2.ORB_create()
-    for line in open(manifest):
-        if not line.strip():
-            continue
-        w_ = json.loads(line)
-        a = np.array(w_["a"], dtype=np.float64).reshape(2, 2)
-        t = np.array(w_["t"], dtype=np.float64)
+    for w_ in manifest_lines(manifest):
+        hom = np.array(w_["h"], dtype=np.float64).reshape(3, 3)
         i1 = cv2.imread(w_["src"], cv2.IMREAD_GRAYSCALE)
         i2 = cv2.imread(w_["warped"], cv2.IMREAD_GRAYSCALE)
         h, w = i2.shape
@@ -104,13 +128,13 @@ def accuracy(manifest):
             m = mutual_ratio(d1, d2, norm) if d1 is not None and d2 is not None else []
             ok = 0
             for mm in m:
-                p = a @ np.array(k1[mm.queryIdx].pt) + t
+                p = project(hom, np.array([k1[mm.queryIdx].pt]))[0]
                 q = np.array(k2[mm.trainIdx].pt)
                 ok += int(np.hypot(*(p - q)) < 3.0)
             rec = {"impl": f"opencv-{cv2.__version__}", "algo": name, "src": w_["src"], "warp": w_["warp"],
                    "keypoints": len(k1), "matches": len(m), "correct": ok}
             if name == "sift":
-                rec["repeatability"] = round(repeatability(k1, k2, a, t, w_["scale"], w, h), 4)
+                rec["repeatability"] = round(repeatability(k1, k2, hom, w_["scale"], w, h), 4)
             print(json.dumps(rec))
 
 
@@ -201,20 +225,39 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
            "features, 8 levels ×1.2, FAST 20, Harris ranking). Matching on both sides: mutual nearest",
            "neighbour + Lowe ratio 0.8. Times are best of the repetitions, wall clock.", "",
            "## Speed (ms per image; ratio = ours / OpenCV, < 1 is faster)", "",
-           "| algo | image | threads | keypoints ours / cv | ms ours | ms OpenCV | ratio |",
-           "|---|---|---|---|---|---|---|"]
-    key = lambda r: (r["algo"], r.get("image", ""), r["threads"])
+           "Each photo's centred 16:9 crop resampled to 1920×1080 and 960×540 (`bench_features sizes`,",
+           "8-bit PNG shared by both tools). sift / orb: detection + description of that image;",
+           "match_*: brute-force matching of its descriptors against those of its homography warp",
+           "(10°, ×0.9, perspective tilt): SIFT by L2, ORB by Hamming, kept = matches kept.", "",
+           "cpu = CPU time of the working thread (1-thread rows only; unaffected by other processes",
+           "competing for the cores, so the steadier ratio under load).", "",
+           "| algo | image | size | threads | keypoints (kept) ours / cv | ms ours | ms OpenCV | ratio | cpu ms ours / cv | cpu ratio |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    key = lambda r: (r["algo"], r["image"], r["threads"])
     cv = {key(r): r for r in sp if not ours(r)}
+    worst = defaultdict(list)
     for r in sp:
         if ours(r) and key(r) in cv:
             c = cv[key(r)]
-            img = r.get("image", "").split("/")[-1] or f'{r["query"]}×{r["train"]} descriptors'
-            kps = f'{r.get("keypoints", r.get("matches"))} / {c.get("keypoints", c.get("matches"))}'
-            out.append(f'| {r["algo"]} | {img} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {r["ms"] / c["ms"]:.2f} |')
-    out += ["", "(`match_sift` row: matches kept instead of keypoints.)", "",
-            "## Matching correctness on exactly known warps", "",
-            "Each image is rotated/scaled about its centre (bilinear, pre-blurred when shrinking, 8-bit PNG",
-            "shared by both tools). precision = matches within 3 px of the true position / matches;",
+            img = r["image"].split("/")[-1].rsplit("_", 1)[0]
+            n = lambda x: x.get("keypoints", x.get("matches"))
+            kps = f'{n(r)} / {n(c)}' if "keypoints" in r else f'{r["query"]}×{r["train"]} ({r["matches"]}) / {c["query"]}×{c["train"]} ({c["matches"]})'
+            ratio = r["ms"] / c["ms"]
+            one = r["threads"] == 1
+            cpu_ratio = r["cpu_ms"] / c["cpu_ms"] if one else None
+            worst[(r["algo"], r["size"], r["threads"])].append((ratio, cpu_ratio))
+            cpu = f'{r["cpu_ms"]:.1f} / {c["cpu_ms"]:.1f} | {cpu_ratio:.2f}' if one else " | "
+            out.append(f'| {r["algo"]} | {img} | {r["size"]} | {r["threads"]} | {kps} | {r["ms"]:.1f} | {c["ms"]:.1f} | {ratio:.2f} | {cpu} |')
+    out += ["", "| algo | size | threads | wall ratio range (ours / OpenCV) | cpu ratio range |", "|---|---|---|---|---|"]
+    for (a, sz, th), rs in sorted(worst.items()):
+        w_ = [x for x, _ in rs]
+        c_ = [y for _, y in rs if y is not None]
+        cr = f"{min(c_):.2f}–{max(c_):.2f}" if c_ else ""
+        out.append(f"| {a} | {sz} | {th} | {min(w_):.2f}–{max(w_):.2f} | {cr} |")
+    out += ["", "## Matching correctness on exactly known warps", "",
+            "Similarity rows: the native image rotated/scaled about its centre; homography rows: the",
+            "1920×1080 / 960×540 images of the speed table against their warps (bilinear, pre-blurred",
+            "when shrinking, 8-bit PNG shared by both tools). precision = matches within 3 px of the true position / matches;",
             "repeatability = keypoints found again within 1.5 px (× scale) with size within 1.5×.", "",
             "| algo | image | warp | correct / matches ours | precision ours | correct / matches cv | precision cv | repeatability ours / cv |",
             "|---|---|---|---|---|---|---|---|"]
@@ -228,12 +271,14 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
             rep = f'{r["repeatability"]:.3f} / {c["repeatability"]:.3f}' if "repeatability" in r else ""
             out.append(f'| {r["algo"]} | {r["src"].split("/")[-1]} | {r["warp"]} | {r["correct"]} / {r["matches"]} | {p(r):.3f} | '
                        f'{c["correct"]} / {c["matches"]} | {p(c):.3f} | {rep} |')
-            t = tot[r["algo"]]
-            t[0] += r["correct"]; t[1] += r["matches"]; t[2] += c["correct"]; t[3] += c["matches"]
-    out += ["", "| algo | correct matches ours / OpenCV (all warps) | ratio | precision ours | precision OpenCV |",
-            "|---|---|---|---|---|"]
-    for a, t in tot.items():
-        out.append(f"| {a} | {t[0]} / {t[2]} | {t[0] / max(t[2], 1):.2f} | {t[0] / max(t[1], 1):.3f} | {t[2] / max(t[3], 1):.3f} |")
+            kind = "homography, 1920×1080 + 960×540" if r["warp"] == "homography" else "similarity, native size"
+            for k in ((r["algo"], kind), (r["algo"], "all")):
+                t = tot[k]
+                t[0] += r["correct"]; t[1] += r["matches"]; t[2] += c["correct"]; t[3] += c["matches"]
+    out += ["", "| algo | warps | correct matches ours / OpenCV | ratio | precision ours | precision OpenCV |",
+            "|---|---|---|---|---|---|"]
+    for (a, kind), t in sorted(tot.items()):
+        out.append(f"| {a} | {kind} | {t[0]} / {t[2]} | {t[0] / max(t[2], 1):.2f} | {t[0] / max(t[1], 1):.3f} | {t[2] / max(t[3], 1):.3f} |")
     out += ["", "## Middlebury templeSparseRing neighbours (true cameras)", "",
             "Consecutive views < 30° apart. good = Sampson distance to the true F < 2 px. Verification:",
             "ours `verify_calibrated` (5-point LO-RANSAC, 4 px, COLMAP thresholds; pose polished at 1 px); OpenCV",
@@ -259,8 +304,15 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
         out.append(f'| {r["impl"]} | {r["checks"]} | {r["queries"]} × {r["database"]} | {r["brute_ms"]:.1f} | '
                    f'{r["build_ms"]:.1f} | {r["query_ms"]:.1f} | {r["same_nn"]:.3f} |')
     out += ["", "## Notes", "",
-            "- Timings are wall clock on a shared machine (see the load average above); the ratios, taken",
-            "  seconds apart in one script, are the meaningful part, and they move by ±30 % between runs.",
+            "- Wall times are best of the repetitions on a shared machine (see the load average above); the",
+            "  ratios, taken seconds apart in one script, move by ±30 % between runs. The 1-thread CPU times",
+            "  (ours: `/proc/thread-self/schedstat`, scheduler-tick resolution, averaged over the",
+            "  repetitions; OpenCV: `time.thread_time()`) do not count time spent waiting for a core and",
+            "  are the steadier comparison; sub-millisecond CPU times (ORB matching) are at the noise floor.",
+            "- SIFT and ORB are run at their defaults on both sides: SIFT keeps every keypoint",
+            "  (`nfeatures = 0`, ours `max_features: None`), ORB 500 (`nfeatures = 500`, ours",
+            "  `max_features: 500`). The 1920×1080 images are upsampled photos (the largest in the shared",
+            "  data are 1282×1110, 800×640 and 751×563), so they hold less detail per pixel than a camera's.",
             "- Our ORB uses a fixed Gaussian (BRIEF G II) test pattern, not OpenCV's learned rBRIEF table,",
             "  so its bit strings are not interchangeable with OpenCV's and it keeps fewer correct matches.",
             "- Ring rows compare whole pipelines: the putative columns isolate the features (same ratio and",
@@ -274,7 +326,7 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
 if __name__ == "__main__":
     cmd = sys.argv[1]
     if cmd == "speed":
-        speed(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:])
+        speed(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4])
     elif cmd == "accuracy":
         accuracy(sys.argv[2])
     elif cmd == "ring":
