@@ -111,9 +111,10 @@ pub fn solve(bal: &Bal, loss: Loss, iterations: usize, solver: LinearSolverType)
     for (i, keys) in cameras.iter().enumerate() {
         let pose = result.parameters[keys.pose].as_param_slice();
         let q = UnitQuaternion::from_quaternion(Quaternion::new(pose[3], pose[4], pose[5], pose[6]));
-        solved.set_pose(i, Vector3::new(pose[0], pose[1], pose[2]), q);
         let intr = result.parameters[keys.intrinsics].as_param_slice();
         let cam = &mut solved.cameras[i];
+        cam.angle_axis = q.scaled_axis();
+        cam.translation = Vector3::new(pose[0], pose[1], pose[2]);
         (cam.focal, cam.k1, cam.k2) = (intr[0], intr[1], intr[2]);
     }
     for (j, key) in points.iter().enumerate() {

@@ -1,8 +1,9 @@
-//! BAL ("Bundle Adjustment in the Large") reader and the reference cost ½Σρ(‖r‖²), evaluated
-//! the way Ceres's BAL example and `markerless ba` do (no cheirality test), so every solver's
-//! result is scored by the same function.
+//! BAL ("Bundle Adjustment in the Large") reader, the BAL reprojection residual shared by the
+//! autodiff peers, and the reference cost ½Σρ(‖r‖²), evaluated the way Ceres's BAL example and
+//! `markerless ba` do (no cheirality test), so every solver's result is scored by the same
+//! function.
 
-use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{RealField, Vector3};
 use std::io::Read;
 use std::path::Path;
 
@@ -20,6 +21,68 @@ pub struct Camera {
     pub k1: f64,
     /// Radial distortion k2.
     pub k2: f64,
+}
+
+impl Camera {
+    /// The Ceres BAL parameter block [ω (3, rad), t (3), f (px), k1, k2].
+    pub fn block(&self) -> [f64; 9] {
+        let (w, t) = (&self.angle_axis, &self.translation);
+        [w.x, w.y, w.z, t.x, t.y, t.z, self.focal, self.k1, self.k2]
+    }
+
+    /// Sets the camera from a BAL parameter block laid out as [`Camera::block`].
+    pub fn set_block(&mut self, b: &[f64]) {
+        self.angle_axis = Vector3::new(b[0], b[1], b[2]);
+        self.translation = Vector3::new(b[3], b[4], b[5]);
+        (self.focal, self.k1, self.k2) = (b[6], b[7], b[8]);
+    }
+}
+
+/// Reprojection residual (px) of world point `x` (3) seen at `pixel` by the camera block `c`
+/// ([`Camera::block`] layout): P = R(ω)X + t, p = −P/P.z, prediction f (1 + k1‖p‖² + k2‖p‖⁴) p,
+/// residual = prediction − pixel. Generic over the scalar so autodiff types can run it.
+/// R(ω) = I + (sin θ/θ)[ω]× + ((1 − cos θ)/θ²)[ω]×², with the coefficients' Taylor series below
+/// θ² = 1e-8 rad², in the same operation order as `markerless`, so f64 results agree bit for bit.
+pub fn reprojection<T: RealField>(c: &[T], x: &[T], pixel: [f64; 2]) -> [T; 2] {
+    let w = [c[0].clone(), c[1].clone(), c[2].clone()];
+    let theta2 = w[0].clone() * w[0].clone() + w[1].clone() * w[1].clone() + w[2].clone() * w[2].clone();
+    let (a, b) = if theta2 > T::from_subset(&1e-8) {
+        let theta = theta2.clone().sqrt();
+        let (s, co) = theta.clone().sin_cos();
+        (s / theta, (T::one() - co) / theta2)
+    } else {
+        let f = |v: f64| T::from_subset(&v);
+        (T::one() - theta2.clone() / f(6.0), f(0.5) - theta2 / f(24.0))
+    };
+    let z = T::zero();
+    let wx = [
+        [z.clone(), -w[2].clone(), w[1].clone()],
+        [w[2].clone(), z.clone(), -w[0].clone()],
+        [-w[1].clone(), w[0].clone(), z.clone()],
+    ];
+    let wx2: [[T; 3]; 3] = std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            wx[i][0].clone() * wx[0][j].clone()
+                + wx[i][1].clone() * wx[1][j].clone()
+                + wx[i][2].clone() * wx[2][j].clone()
+        })
+    });
+    let r: [[T; 3]; 3] = std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            let id = if i == j { T::one() } else { T::zero() };
+            id + a.clone() * wx[i][j].clone() + b.clone() * wx2[i][j].clone()
+        })
+    });
+    let rotated: [T; 3] = std::array::from_fn(|i| {
+        r[i][0].clone() * x[0].clone() + r[i][1].clone() * x[1].clone() + r[i][2].clone() * x[2].clone()
+    });
+    let pc: [T; 3] = std::array::from_fn(|i| rotated[i].clone() + c[3 + i].clone());
+    let iz = T::one() / pc[2].clone();
+    let (u, v) = (-pc[0].clone() * iz.clone(), -pc[1].clone() * iz);
+    let r2 = u.clone() * u.clone() + v.clone() * v.clone();
+    let d = T::one() + r2.clone() * (c[7].clone() + c[8].clone() * r2);
+    let fd = c[6].clone() * d;
+    [fd.clone() * u - T::from_subset(&pixel[0]), fd * v - T::from_subset(&pixel[1])]
 }
 
 /// One observation of point `point` in camera `camera` at pixel (x, y), centred coordinates.
@@ -126,28 +189,14 @@ impl Bal {
         Ok(Bal { cameras, points, observations })
     }
 
-    /// ½Σρ(‖r‖²) over all observations, r = projection − measurement (px), BAL model
-    /// p = −(R X + t)/z, pixel = f (1 + k1‖p‖² + k2‖p‖⁴) p.
+    /// ½Σρ(‖r‖²) over all observations, r = [`reprojection`] (px), summed in chunks of 512
+    /// observations as `markerless` sums its residuals.
     pub fn cost(&self, loss: Loss) -> f64 {
-        let rotations: Vec<Rotation3<f64>> =
-            self.cameras.iter().map(|c| Rotation3::new(c.angle_axis)).collect();
-        self.observations
-            .iter()
-            .map(|o| {
-                let c = &self.cameras[o.camera];
-                let pc = rotations[o.camera] * self.points[o.point] + c.translation;
-                let (u, v) = (-pc.x / pc.z, -pc.y / pc.z);
-                let r2 = u * u + v * v;
-                let scale = c.focal * (1.0 + c.k1 * r2 + c.k2 * r2 * r2);
-                let (dx, dy) = (scale * u - o.pixel[0], scale * v - o.pixel[1]);
-                0.5 * loss.rho(dx * dx + dy * dy)
-            })
-            .sum()
-    }
-
-    /// Sets camera `i`'s rotation from a unit quaternion (w, x, y, z) and translation.
-    pub fn set_pose(&mut self, i: usize, translation: Vector3<f64>, q: UnitQuaternion<f64>) {
-        self.cameras[i].angle_axis = q.scaled_axis();
-        self.cameras[i].translation = translation;
+        let blocks: Vec<[f64; 9]> = self.cameras.iter().map(Camera::block).collect();
+        let one = |o: &Observation| {
+            let [dx, dy] = reprojection(&blocks[o.camera], self.points[o.point].as_slice(), o.pixel);
+            0.5 * loss.rho(dx * dx + dy * dy)
+        };
+        self.observations.chunks(512).map(|chunk| chunk.iter().map(one).sum::<f64>()).sum()
     }
 }

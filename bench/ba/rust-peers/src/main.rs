@@ -55,8 +55,8 @@ fn solve(bal: &Bal, loss: Loss, iterations: usize, solver: &str) -> Result<Outco
         "tiny" => {
             let r = tiny::solve(bal, loss, iterations)?;
             Ok(Outcome {
-                initial_cost_own: None,
-                final_cost_own: None,
+                initial_cost_own: Some(r.initial_cost_own),
+                final_cost_own: Some(r.final_cost_own),
                 final_cost: r.final_cost_reference,
                 iterations: None,
                 status: "returned".to_string(),
@@ -70,7 +70,7 @@ fn solve(bal: &Bal, loss: Loss, iterations: usize, solver: &str) -> Result<Outco
                 initial_cost_own: Some(r.initial_cost_own),
                 final_cost_own: Some(r.final_cost_own),
                 final_cost: r.final_cost_reference,
-                iterations: None,
+                iterations: Some(r.iterations),
                 status: r.status,
                 wall_s: r.wall_s,
             })
