@@ -24,6 +24,17 @@ print("Costs are ½Σρ(‖r‖²) in px², all evaluated by the same BAL cost (
       " solver's start and end; a solver's own reported final cost is in brackets where it"
       " differs by more than 1e-6 relative (apex-solver's BAL camera zeroes the residuals of"
       " points behind the camera). Time = fastest wall time of building + solving (file reading excluded).\n")
+print("How each peer runs: apex_explicit / apex_implicit eliminate the points like ours (explicit"
+      " sparse Schur complement + Cholesky, or implicit Schur + PCG). tiny-solver and factrs have no"
+      " Schur complement and no way to mark points for elimination: both factor the full normal"
+      " equations JᵀJ (cameras and points together) with faer's sparse Cholesky, on autodiff"
+      " residuals (the harness's one BAL reprojection function, `bal::reprojection`). All four have"
+      " a Huber loss, so every configuration runs. tiny-solver's `optimize` returns only the"
+      " parameters, so its iteration count and stop reason are not known (\"-\", \"returned\")."
+      " factrs's `optimize` discards the values when a step fails (no decrease before its damping"
+      " limit 1e5); the harness calls its `step` in a loop instead, keeps the last accepted values"
+      " and reports FailedToStep. factrs's LM starts at damping 1e-10 (not settable) and"
+      " linearises its factors on one thread; the others start at Ceres's 1e-4.\n")
 print("| problem | loss | solver | initial cost | final cost | time s | cost ratio to ours | time ratio to ours | iterations | status |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for key in sorted(set(best) | set(errors)):
