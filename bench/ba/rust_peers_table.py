@@ -34,7 +34,10 @@ print("How each peer runs: apex_explicit / apex_implicit eliminate the points li
       " factrs's `optimize` discards the values when a step fails (no decrease before its damping"
       " limit 1e5); the harness calls its `step` in a loop instead, keeps the last accepted values"
       " and reports FailedToStep. factrs's LM starts at damping 1e-10 (not settable) and"
-      " linearises its factors on one thread; the others start at Ceres's 1e-4.\n")
+      " linearises its factors on one thread; the others start at Ceres's 1e-4. dubrovnik-3-7 has"
+      " 38 residuals for 48 parameters (41 beyond the 7-dof similarity gauge), so its minimum cost"
+      " is 0: an almost undamped LM can reach it within 50 steps, while Ceres's trust-region"
+      " schedule (Ceres, ours, tiny-solver) is still at 0.01 px² after 50 steps.\n")
 print("| problem | loss | solver | initial cost | final cost | time s | cost ratio to ours | time ratio to ours | iterations | status |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for key in sorted(set(best) | set(errors)):
@@ -48,7 +51,8 @@ for key in sorted(set(best) | set(errors)):
     final = f"{r['final_cost']:.8g}"
     if own is not None and abs(own - r["final_cost"]) > 1e-6 * abs(r["final_cost"]):
         final += f" [{own:.8g}]"
-    cost_ratio = f"{r['final_cost'] / ours['final_cost']:.5f}" if ours else "-"
+    ratio = r["final_cost"] / ours["final_cost"] if ours else None
+    cost_ratio = "-" if ratio is None else f"{ratio:.5f}" if ratio >= 1e-3 else f"{ratio:.1e}"
     time_ratio = f"{r['wall_s'] / ours['wall_s']:.2f}" if ours else "-"
     iters = "-" if r.get("iterations") is None else r["iterations"]
     print(f"| {f} | {loss} | {solver} | {r['initial_cost']:.8g} | {final} | {r['wall_s']:.4f} | {cost_ratio} | {time_ratio} | {iters} | {r['status']} |")

@@ -111,11 +111,9 @@ pub fn solve(bal: &Bal, loss: Loss, iterations: usize, solver: LinearSolverType)
     for (i, keys) in cameras.iter().enumerate() {
         let pose = result.parameters[keys.pose].as_param_slice();
         let q = UnitQuaternion::from_quaternion(Quaternion::new(pose[3], pose[4], pose[5], pose[6]));
+        let w = q.scaled_axis();
         let intr = result.parameters[keys.intrinsics].as_param_slice();
-        let cam = &mut solved.cameras[i];
-        cam.angle_axis = q.scaled_axis();
-        cam.translation = Vector3::new(pose[0], pose[1], pose[2]);
-        (cam.focal, cam.k1, cam.k2) = (intr[0], intr[1], intr[2]);
+        solved.cameras[i].set_block(&[w.x, w.y, w.z, pose[0], pose[1], pose[2], intr[0], intr[1], intr[2]]);
     }
     for (j, key) in points.iter().enumerate() {
         solved.points[j] = Vector3::from_column_slice(result.parameters[*key].as_param_slice());
