@@ -13,8 +13,31 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).parent))
-from table import centre, quat_to_matrix, umeyama  # noqa: E402
+
+def quat_to_matrix(w, x, y, z):
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def centre(q, t):
+    r = quat_to_matrix(*q)
+    return -r.T @ np.asarray(t)
+
+
+def umeyama(src, dst):
+    """Similarity (s, R, t) with dst ≈ s·R·src + t."""
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    u, d, vt = np.linalg.svd(b.T @ a / len(src))
+    e = np.eye(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        e[2, 2] = -1
+    r = u @ e @ vt
+    s = np.trace(np.diag(d) @ e) / (a * a).sum(1).mean()
+    return s, r, mu_d - s * r @ mu_s
 
 
 def poses(images_txt):
@@ -26,8 +49,8 @@ def poses(images_txt):
     return out
 
 
-def main():
-    model, gt = Path(sys.argv[1]), json.loads(Path(sys.argv[2]).read_text())
+def score_poses(model, gt):
+    """Pose errors of the model in folder `model` against the parsed gt.json `gt`."""
     est = poses(model / "images.txt")
     truth = {f["frame"]: (f["q_cam_from_world"], f["t_cam_from_world"]) for f in gt["frames"]}
     frames = sorted(set(est) & set(truth))
@@ -46,14 +69,18 @@ def main():
     third = max(3, len(frames) // 3)
     s_first = umeyama(ce[:third], ct[:third])[0]
     s_last = umeyama(ce[-third:], ct[-third:])[0]
-    print(json.dumps({
+    return {
         "keyframes": len(frames),
         "centre_err_pct_median": float(np.median(centre_err)),
         "centre_err_pct_max": float(centre_err.max()),
         "rotation_err_deg_median": float(np.median(rot_err)),
         "rotation_err_deg_max": float(np.max(rot_err)),
         "scale_drift_pct": float(100 * (s_last / s_first - 1)),
-    }))
+    }
+
+
+def main():
+    print(json.dumps(score_poses(Path(sys.argv[1]), json.loads(Path(sys.argv[2]).read_text()))))
 
 
 if __name__ == "__main__":

@@ -5,18 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def quat_to_matrix(w, x, y, z):
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def centre(q, t):
-    r = quat_to_matrix(*q)
-    return -r.T @ np.asarray(t)
+from poses import centre, quat_to_matrix, score_poses, umeyama
 
 
 def estimated_centres(images_txt):
@@ -27,19 +16,6 @@ def estimated_centres(images_txt):
         f = line.split()
         centres[int(f[9])] = centre([float(v) for v in f[1:5]], [float(v) for v in f[5:8]])
     return centres
-
-
-def umeyama(src, dst):
-    """Similarity (s, R, t) with dst ≈ s·R·src + t."""
-    mu_s, mu_d = src.mean(0), dst.mean(0)
-    a, b = src - mu_s, dst - mu_d
-    u, d, vt = np.linalg.svd(b.T @ a / len(src))
-    e = np.eye(3)
-    if np.linalg.det(u) * np.linalg.det(vt) < 0:
-        e[2, 2] = -1
-    r = u @ e @ vt
-    s = np.trace(np.diag(d) @ e) / (a * a).sum(1).mean()
-    return s, r, mu_d - s * r @ mu_s
 
 
 def track_residuals(ws, gt):
@@ -103,6 +79,7 @@ def score(ws, gt):
         "seconds": sum(report["timings_s"].values()),
         "timings": report["timings_s"],
         "track": track_residuals(ws, gt),
+        "poses": score_poses(ws / "metric", gt),
     }
 
 
@@ -176,6 +153,19 @@ def main():
         if "track" in m["visual-inertial"]:
             med, p95, length = m["visual-inertial"]["track"]
             print(f"| {seed} | {med:.3f} | {p95:.3f} | {length:.1f} |")
+    print()
+    print("Keyframe poses of the reconstruction against the true cameras after a similarity alignment")
+    print("(bench/pipeline/poses.py): camera-centre error as % of the trajectory length, rotation error,")
+    print("and the scale drift along the walk (first third against last third of the keyframes).\n")
+    print("| seed | keyframes | centre err median / max | rotation err median / max | scale drift |")
+    print("|---|---|---|---|---|")
+    for seed, (gt, m) in rows.items():
+        if "poses" in m["visual-inertial"]:
+            p = m["visual-inertial"]["poses"]
+            print(
+                f"| {seed} | {p['keyframes']} | {p['centre_err_pct_median']:.3f} / {p['centre_err_pct_max']:.3f} % "
+                f"| {p['rotation_err_deg_median']:.3f}° / {p['rotation_err_deg_max']:.3f}° | {p['scale_drift_pct']:+.2f} % |"
+            )
 
 
 if __name__ == "__main__":

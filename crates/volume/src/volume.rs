@@ -106,6 +106,14 @@ pub enum Warning {
         /// Unseen fraction of the footprint.
         fraction: f64,
     },
+    /// The colour-threshold carving baseline is far from the height field on the same data
+    /// (its masks missed the pile, or kept the background).
+    BaselineDisagrees {
+        /// Carved volume, m³.
+        carved_m3: f64,
+        /// Height-field volume, m³.
+        height_field_m3: f64,
+    },
 }
 
 impl std::fmt::Display for Warning {
@@ -131,6 +139,10 @@ impl std::fmt::Display for Warning {
                 f,
                 "{:.0}% of the pile's footprint was never seen and is interpolated",
                 fraction * 100.0
+            ),
+            Warning::BaselineDisagrees { carved_m3, height_field_m3 } => write!(
+                f,
+                "the colour-threshold carving gives {carved_m3:.2} m³ where the height field gives {height_field_m3:.2} m³: its RGB 30–120 masks do not match this pile's colours"
             ),
         }
     }
@@ -459,6 +471,7 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
     let mut sigma_surface =
         (unseen_sigma.powi(2) + sigma_base.powi(2) + sigma_method.powi(2) + noise_var).sqrt();
     let max_height_m = inside.iter().map(|&k| surface[k] - base_height[k]).fold(0.0, f64::max);
+    let mut warnings = Vec::new();
     if params.method == Method::CarveThreshold {
         let box_bounds = footprint_box(&field, &region.mask, 0.5);
         let carved = carve_threshold_volume(
@@ -469,13 +482,15 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
             1.5 * max_height_m.max(0.1),
             &CarveParams::default(),
         )?;
+        if (carved - volume).abs() > 0.25 * volume.abs() {
+            warnings.push(Warning::BaselineDisagrees { carved_m3: carved, height_field_m3: volume });
+        }
         (volume, fill, cut, sigma_surface) = (carved, carved, 0.0, 0.0);
     }
     let sigma_scale = 3.0 * views.scale_rel_sigma * volume.abs();
     let half = 1.96 * (sigma_surface.powi(2) + sigma_scale.powi(2)).sqrt();
 
     let pile_at_border = border_views(views, &frame, &field, &surface, &region.mask);
-    let mut warnings = Vec::new();
     if region.winding < 0.9 {
         warnings.push(Warning::PartialWalk { winding: region.winding });
     }

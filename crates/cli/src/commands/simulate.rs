@@ -52,7 +52,7 @@ pub struct Args {
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
     /// Radial lens distortion `k1,k2` (OpenCV model); ideal pinhole when omitted.
-    #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["K1", "K2"])]
+    #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["K1", "K2"], allow_hyphen_values = true)]
     distortion: Option<Vec<f64>>,
     /// Standard deviation of Gaussian image noise, 8-bit grey levels.
     #[arg(long, default_value_t = 1.0)]

@@ -47,7 +47,7 @@ pub struct Args {
     /// Which pile to measure when several are in view: `X,Y`, a point on it in the metric,
     /// gravity-aligned world frame (m, as in `metric/points3D.txt`); default: the pile the walk
     /// goes around.
-    #[arg(long, value_parser = parse_region)]
+    #[arg(long, value_parser = parse_region, allow_hyphen_values = true)]
     pub region: Option<[f64; 2]>,
     /// Workspace folder for all outputs.
     #[arg(long)]
