@@ -52,8 +52,10 @@ pub struct AlignmentConfig {
     pub gravity: f64,
     /// IMU noise model.
     pub noise: ImuNoise,
-    /// Shortest time between the keyframes that are paired, s (longer intervals carry more
-    /// acceleration signal relative to the visual noise).
+    /// Shortest time between the keyframes that are paired, s. Longer intervals carry more
+    /// acceleration signal relative to the noise of the reconstructed positions, which over short
+    /// intervals biases the scale low (errors in the regressor: −0.55 % mean over the five
+    /// simulated walks of bench/pipeline at 0.1 s, −0.18 % at 0.6 s).
     pub min_interval_s: f64,
     /// Standard deviation of a reconstructed camera centre, m.
     pub camera_position_sigma_m: f64,
@@ -72,7 +74,7 @@ impl Default for AlignmentConfig {
             time_offset_s: 0.0,
             gravity: 9.81,
             noise: ImuNoise::default(),
-            min_interval_s: 0.1,
+            min_interval_s: 0.6,
             camera_position_sigma_m: 0.005,
             camera_rotation_sigma_rad: 1e-2,
         }
