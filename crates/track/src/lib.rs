@@ -1,10 +1,12 @@
-//! KLT feature tracking front end: pyramidal Lucas–Kanade with forward–backward checking,
-//! Shi–Tomasi corners replenished per grid cell, keyframes whose matches are filtered by a
-//! fundamental matrix (RANSAC), and the `tracks.bin` format.
+//! KLT feature tracking front end: pyramidal Lucas–Kanade with forward–backward checking and
+//! affine refinement against each track's first window, Shi–Tomasi corners replenished per grid
+//! cell, keyframes whose matches are filtered by a fundamental matrix (RANSAC), and the
+//! `tracks.bin` format.
 //!
 //! Coordinates are pixels with pixel `(0, 0)`'s centre at `(0.0, 0.0)`; times are seconds.
 //! Parallel parts use rayon; run inside a one-thread `rayon::ThreadPool` to stay single-threaded.
 
+mod anchor;
 mod epipolar;
 mod keyframe;
 mod lk;

@@ -2,7 +2,9 @@
 //!
 //! Each pushed frame gets one image pyramid, reused as the target of the forward pass from the
 //! previous frame and as the template of the next pair. Live tracks are followed with
-//! forward–backward pyramidal Lucas–Kanade. A frame becomes a keyframe when the median
+//! forward–backward pyramidal Lucas–Kanade, then each is re-aligned to the new frame by an
+//! affine warp of the window it had when it started (see `anchor`), which keeps it on its first
+//! point instead of drifting where the image deforms. A frame becomes a keyframe when the median
 //! displacement of the tracks alive since the last keyframe reaches `keyframe_displacement`
 //! pixels, or when fewer than `keyframe_survival` of the last keyframe's tracks survive; at each
 //! keyframe new Shi–Tomasi corners are detected, limited per grid cell so that cells that lost
@@ -14,6 +16,9 @@ use markerless_image::{
     shi_tomasi_candidates, Corner, GoodFeaturesParams, GrayF32Image, Pyramid, SpacingGrid,
 };
 
+use rayon::prelude::*;
+
+use crate::anchor::{Anchor, RefineLimits};
 use crate::epipolar::epipolar_inliers;
 use crate::keyframe::KeyframePolicy;
 use crate::lk::{track_points_fb, LkParams, LkParamsError};
@@ -38,6 +43,11 @@ pub struct TrackerConfig {
     pub epipolar_threshold: Option<f32>,
     /// Seed of the fundamental-matrix RANSAC (combined with the frame index).
     pub seed: u64,
+    /// After each frame-to-frame step, re-align every track's first-frame window to the new
+    /// frame with an affine warp, gain and bias, and move the track to the aligned centre
+    /// (tracks whose alignment fails end). Without it tracks drift by up to pixels where the
+    /// image of the surface deforms. Default on.
+    pub anchor_refinement: bool,
 }
 
 impl Default for TrackerConfig {
@@ -50,6 +60,7 @@ impl Default for TrackerConfig {
             grid: (8, 6),
             epipolar_threshold: Some(1.0),
             seed: 0,
+            anchor_refinement: true,
         }
     }
 }
@@ -125,12 +136,13 @@ pub struct FrameStats {
     pub keyframe: bool,
 }
 
-/// A live track: where it is and where it was at the last keyframe.
-#[derive(Clone, Copy, Debug)]
+/// A live track: where it is, where it was at the last keyframe, and its first-frame window.
+#[derive(Clone, Debug)]
 struct Live {
     track: usize,
     pos: [f32; 2],
     at_keyframe: Option<[f32; 2]>,
+    anchor: Option<Anchor>,
 }
 
 /// Consumes frames one at a time and accumulates [`Tracks`].
@@ -268,17 +280,32 @@ impl Tracker {
     /// Tracks the live points into `next`; returns (followed, lost).
     fn follow(&mut self, prev: &Pyramid, next: &Pyramid, frame: usize) -> (usize, usize) {
         let points: Vec<[f32; 2]> = self.live.iter().map(|l| l.pos).collect();
-        let moved = track_points_fb(prev, next, &points, &self.config.lk, self.config.fb_threshold);
+        let mut moved = track_points_fb(prev, next, &points, &self.config.lk, self.config.fb_threshold);
+        if self.config.anchor_refinement {
+            // The refinement may move a point as far as the forward–backward check tolerates.
+            let limits = RefineLimits {
+                max_iterations: self.config.lk.max_iterations,
+                epsilon: self.config.lk.epsilon,
+                max_shift: self.config.fb_threshold,
+                max_residual: self.config.lk.max_residual,
+            };
+            let img = next.level(0);
+            self.live.par_iter_mut().zip(moved.par_iter_mut()).for_each_init(Vec::new, |cur, (l, q)| {
+                if let (Some(anchor), Some(p)) = (l.anchor.as_mut(), q.as_ref()) {
+                    *q = anchor.refine(img, *p, &limits, cur);
+                }
+            });
+        }
         let before = self.live.len();
         let mut kept = Vec::with_capacity(before);
-        for (l, q) in self.live.iter().zip(moved) {
+        for (l, q) in std::mem::take(&mut self.live).into_iter().zip(moved) {
             if let Some(q) = q {
                 self.out.tracks[l.track].observations.push(Observation {
                     frame: frame as u32,
                     x: q[0],
                     y: q[1],
                 });
-                kept.push(Live { pos: q, ..*l });
+                kept.push(Live { pos: q, ..l });
             }
         }
         self.live = kept;
@@ -353,12 +380,20 @@ impl Tracker {
                 if per_cell[cell] >= quota || !spacing.is_free(p) {
                     continue;
                 }
+                let anchor = if self.config.anchor_refinement {
+                    match Anchor::new(img, p, self.config.lk.window) {
+                        Some(a) => Some(a),
+                        None => continue,
+                    }
+                } else {
+                    None
+                };
                 per_cell[cell] += 1;
                 spacing.insert(p);
                 let id = self.out.tracks.len() as u64;
                 let first = Observation { frame: frame as u32, x: p[0], y: p[1] };
                 self.out.tracks.push(Track { id, observations: vec![first] });
-                self.live.push(Live { track: self.out.tracks.len() - 1, pos: p, at_keyframe: None });
+                self.live.push(Live { track: self.out.tracks.len() - 1, pos: p, at_keyframe: None, anchor });
             }
         }
         self.live.len() - before

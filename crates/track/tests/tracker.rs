@@ -60,6 +60,58 @@ fn pan_keeps_tracks_accurate_with_keyframes_every_five_pixels() {
     assert!(tracks.validate().is_ok());
 }
 
+/// Errors (px) of every later observation against the true motion of its first observation,
+/// for a sequence whose frame `i` shows the texture moved by `motion(i)`.
+fn errors_under(tracks: &Tracks, motion: &dyn Fn(usize) -> Affine) -> Vec<f32> {
+    let mut errors = Vec::new();
+    for t in &tracks.tracks {
+        let first = t.observations[0];
+        let origin = motion(first.frame as usize).inverse_apply([first.x, first.y]);
+        for o in &t.observations[1..] {
+            errors.push(dist([o.x, o.y], motion(o.frame as usize).apply(origin)));
+        }
+    }
+    errors.sort_by(f32::total_cmp);
+    errors
+}
+
+#[test]
+fn tracks_follow_their_first_point_while_the_image_zooms_and_turns() {
+    // A zoom of 1 % and a turn of 0.4° per frame about (150, 110), plus a drift: the image of the
+    // texture deforms steadily, as a surface does when the camera walks towards and around it.
+    let tex = Texture::new(9);
+    let motion = |i: usize| {
+        let k = i as f32;
+        Affine::similarity(0.007 * k, 1.01f32.powf(k), [150.0, 110.0], [0.6 * k, -0.3 * k])
+    };
+    let run = |anchor_refinement: bool| {
+        let mut tracker = Tracker::new(TrackerConfig { anchor_refinement, ..small_config() }).unwrap();
+        for i in 0..30 {
+            tracker.push(&render(&tex, W, H, &motion(i)), i as f64 / 30.0).unwrap();
+        }
+        let tracks = tracker.into_tracks();
+        assert!(tracks.validate().is_ok());
+        let long = tracks.tracks.iter().filter(|t| t.observations.len() >= 20).count();
+        (errors_under(&tracks, &motion), long)
+    };
+    let (anchored, long) = run(true);
+    let (chained, chained_long) = run(false);
+    let q = |e: &[f32], f: f32| e[((e.len() - 1) as f32 * f) as usize];
+    eprintln!(
+        "zoom and turn: anchored median {:.4} px, p95 {:.4} px, {long} tracks of 20+ frames; \
+         translation-only median {:.4} px, p95 {:.4} px, {chained_long} of 20+ frames",
+        q(&anchored, 0.5),
+        q(&anchored, 0.95),
+        q(&chained, 0.5),
+        q(&chained, 0.95)
+    );
+    assert!(q(&anchored, 0.5) < 0.02 && q(&anchored, 0.95) < 0.05, "anchored errors");
+    assert!(long * 10 >= chained_long * 8, "{long} long tracks against {chained_long}");
+    // Frame-to-frame translation drifts: the window's texture-weighted centre is followed,
+    // and the deformation moves it off the first point.
+    assert!(q(&chained, 0.95) > 3.0 * q(&anchored, 0.95), "translation-only chaining no longer drifts?");
+}
+
 #[test]
 fn losing_most_tracks_triggers_a_keyframe_and_replenishes_the_empty_cells() {
     let tex = Texture::new(8);
