@@ -342,6 +342,11 @@ impl PileSim {
         &self.site
     }
 
+    /// The render scene (meshes in world coordinates, materials, lighting).
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
     /// The walk (exact camera motion at any video time).
     pub fn walk(&self) -> &Walk {
         &self.walk
