@@ -44,6 +44,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Se3::new(iso.rotation, iso.translation.vector)
         })
         .collect();
+    if wanted.iter().any(|w| w == "convention") {
+        let (err, n) = convention_check(&sim)?;
+        println!("convention: dark square's coverage centroid minus its projected centre ({n} px covered): ({:+.4}, {:+.4}) px", err[0], err[1]);
+        wanted.retain(|w| w != "convention");
+    }
     let rendered = |s: &PileSim| -> Result<Vec<RgbImage>, markerless_sim::SimError> {
         (0..frames).map(|i| s.render_frame(i)).collect()
     };
@@ -82,6 +87,52 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// Renders a black, 1 mm thick square (0.6 m, turned 0.3 rad) on a white floor 3 m below a
+/// camera with the simulator's intrinsics looking straight down, and returns the centroid of
+/// its coverage (from linear intensities) minus the projection of its centre, px, and the
+/// covered area, px. A fronto-parallel square images affinely, so the two agree when the
+/// renderer and `markerless_geom::Camera` share one pixel convention.
+fn convention_check(sim: &PileSim) -> Result<([f64; 2], f64), Box<dyn std::error::Error>> {
+    use markerless_render::{Lighting, Material, Mesh, Object};
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    let cam = sim.camera();
+    let ((fx, fy), (cx, cy)) = (cam.focal(), cam.principal_point());
+    let (w, h) = (cam.width() as usize, cam.height() as usize);
+    let pinhole = Pinhole::new(w, h, fx, fy, cx, cy)?;
+    let centre = nalgebra::Point3::new(0.137f32, -0.071, 0.0);
+    let (white, black) = ([0.8f32; 3], [0.02f32; 3]);
+    let scene = Scene {
+        objects: vec![
+            Object { mesh: Mesh::ground_grid(0.0, 0.0, 10.0, 0.0, 4), material: Material::Solid(white) },
+            Object {
+                mesh: Mesh::cuboid(centre, Vector3::new(0.6, 0.6, 0.001), 0.3),
+                material: Material::Solid(black),
+            },
+        ],
+        lighting: Lighting { haze_distance: f32::INFINITY, ..Lighting::default() },
+    };
+    let r = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+    let pose = Isometry3::from_parts(Translation3::from(-(r * Vector3::new(0.0, 0.0, 3.0))), r);
+    let img = render(&scene, &pinhole, &pose);
+    // Linear intensities of the plain floor and of the square's inside.
+    let (lw, lb) = (
+        srgb_to_linear(img.get(5, 5)[1]),
+        srgb_to_linear(img.get((cx + 0.137 * fx / 3.0) as usize, (cy + 0.071 * fy / 3.0) as usize)[1]),
+    );
+    let (mut sum, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let d = ((lw - srgb_to_linear(img.get(x, y)[1])) / (lw - lb)).clamp(0.0, 1.0);
+            sum += d;
+            sx += d * x as f64;
+            sy += d * y as f64;
+        }
+    }
+    let top = Vector3::new(centre.x as f64, centre.y as f64, 0.001);
+    let p = cam.project(&(pose * nalgebra::Point3::from(top)).coords).ok_or("square centre not imaged")?;
+    Ok(([sx / sum - p.x, sy / sum - p.y], sum))
 }
 
 /// `frames` encoded by the project's MP4 writer and decoded again (pure-Rust decoder).
