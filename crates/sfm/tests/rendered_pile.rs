@@ -28,10 +28,11 @@ fn rendered_walk_is_reconstructed_within_tolerance() {
     let relative = common::relative_rotation_error(&scene, &truth);
     eprintln!("{report:?}\ncentre error {centre:.5} of trajectory length, rotation error {rotation:.4}° (relative {relative:.4}°)");
     assert_eq!(report.registered, tracks.keyframes.len(), "failures: {:?}", report.failures);
-    // Measured: RMSE 0.511 px, centre error 0.089% of the trajectory, rotation error 0.32°
-    // (0.22° relative to the first frame). The targets are 0.5 px, 0.2% and 0.1°; the
-    // bounds below hold the measured accuracy and flag regressions.
-    assert!(report.reprojection_rmse_px <= 0.6, "{report:?}");
-    assert!(centre <= 0.002, "centre error {centre} of the trajectory length");
-    assert!(rotation <= 0.5 && relative <= 0.5, "rotation error {rotation}° (relative {relative}°)");
+    // Measured: RMSE 0.130 px, centre error 0.028% of the trajectory, rotation error 0.116°
+    // (0.040° relative to the first frame); before the tracker's affine refinement against each
+    // track's first window they were 0.511 px, 0.090%, 0.317° and 0.220°. The targets
+    // are 0.5 px, 0.2% and 0.1°; the bounds below hold the measured accuracy and flag regressions.
+    assert!(report.reprojection_rmse_px <= 0.2, "{report:?}");
+    assert!(centre <= 0.001, "centre error {centre} of the trajectory length");
+    assert!(rotation <= 0.2 && relative <= 0.1, "rotation error {rotation}° (relative {relative}°)");
 }
