@@ -42,8 +42,13 @@ fn closing_the_loop_removes_most_of_the_drift() {
     for p in &report.loop_closure.pairs {
         assert!(p.earlier < last / 4 && p.later > 3 * last / 4, "{p:?}");
     }
-    // Measured: open 1.30 % / 4.46°, closed 0.34 % / 1.67° (the strongest pair found 6.8° of drift).
-    assert!(rotation <= 0.5 * open_rotation, "rotation error {rotation}° vs {open_rotation}° open");
-    assert!(centre <= 0.5 * open_centre, "centre error {centre} vs {open_centre} open");
-    assert!(report.reprojection_rmse_px <= 0.7, "{report:?}");
+    // Measured: open 0.217 % / 0.691°, closed 0.086 % / 0.369°, RMSE 0.203 px (before the
+    // tracker's anchored affine refinement: open 1.30 % / 4.46°, closed 0.34 % / 1.67°; with less
+    // drift left, closing the loop removes a smaller share of the rotation error).
+    assert!(
+        rotation <= 0.6 * open_rotation && rotation <= 0.5,
+        "rotation error {rotation}° vs {open_rotation}° open"
+    );
+    assert!(centre <= 0.5 * open_centre && centre <= 0.0015, "centre error {centre} vs {open_centre} open");
+    assert!(report.reprojection_rmse_px <= 0.3, "{report:?}");
 }
