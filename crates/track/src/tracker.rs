@@ -5,7 +5,7 @@
 //! forward–backward pyramidal Lucas–Kanade, then each is re-aligned to the new frame by an
 //! affine warp of the window it had when it started (see `anchor`), which keeps it on its first
 //! point instead of drifting where the image deforms. A frame becomes a keyframe when the median
-//! displacement of the tracks alive since the last keyframe reaches `keyframe_displacement`
+//! displacement of the tracks alive since the last keyframe reaches `min_median_displacement`
 //! pixels, or when fewer than `keyframe_survival` of the last keyframe's tracks survive; at each
 //! keyframe new Shi–Tomasi corners are detected, limited per grid cell so that cells that lost
 //! their tracks are refilled first and coverage stays even. Before that, tracks whose motion
@@ -241,8 +241,8 @@ impl Tracker {
             .iter()
             .filter_map(|l| l.at_keyframe.map(|k| (l.pos[0] - k[0]).hypot(l.pos[1] - k[1])))
             .collect();
-        let keyframe =
-            previous.is_none() || self.config.keyframes.is_keyframe(&displacements, self.at_last_keyframe);
+        let keyframe = previous.is_none()
+            || self.config.keyframes.is_keyframe(&displacements, self.at_last_keyframe, img.width());
         let (mut started, mut rejected) = (0, 0);
         if keyframe {
             rejected = self.reject_epipolar_outliers(img.size(), frame);

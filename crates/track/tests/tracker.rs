@@ -4,7 +4,7 @@ mod common;
 
 use common::{dist, render, Affine, Texture};
 use markerless_image::{GoodFeaturesParams, GrayF32Image, Image};
-use markerless_track::{TrackError, Tracker, TrackerConfig, Tracks};
+use markerless_track::{KeyframePolicy, TrackError, Tracker, TrackerConfig, Tracks};
 
 const W: usize = 320;
 const H: usize = 240;
@@ -13,6 +13,8 @@ fn small_config() -> TrackerConfig {
     TrackerConfig {
         detector: GoodFeaturesParams { max_corners: 300, ..Default::default() },
         grid: (4, 3),
+        // A keyframe every 5 px of the 320-px-wide frames.
+        keyframes: KeyframePolicy { min_median_displacement: 5.0 / W as f32, ..Default::default() },
         ..Default::default()
     }
 }
