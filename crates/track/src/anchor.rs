@@ -138,7 +138,8 @@ impl Anchor {
 
     /// Samples `img` on the template grid warped by `x ↦ a·x + t` into `cur` and returns
     /// `Σ SD·(I(W(x)) − T(x))` over the window; `None` when the warped window is not inside the
-    /// image with a one-pixel margin for interpolation.
+    /// image with a two-pixel margin on the far sides (one for interpolation, one for the
+    /// rounding of the incremental sample positions).
     fn sample_and_sum(
         &self,
         img: &GrayF32Image,
@@ -152,7 +153,7 @@ impl Anchor {
         let inside = [(-half, -half), (half, -half), (-half, half), (half, half)].iter().all(|&(x, y)| {
             let u = a[0][0] * x + a[0][1] * y + t[0];
             let v = a[1][0] * x + a[1][1] * y + t[1];
-            u >= 0.0 && v >= 0.0 && u < (w - 1) as f32 && v < (h - 1) as f32
+            u >= 0.0 && v >= 0.0 && u < w as f32 - 2.0 && v < h as f32 - 2.0
         });
         if !inside {
             return None;
@@ -238,6 +239,27 @@ mod tests {
             (0.31, 0.29, 0.7, 12.0),
         ];
         128.0 + waves.iter().map(|&(kx, ky, ph, amp)| amp * (kx * u + ky * v + ph).sin()).sum::<f32>()
+    }
+
+    #[test]
+    fn windows_warped_against_the_border_never_sample_outside() {
+        // Rotated, scaled windows placed so that their far corner lies a hair inside the last
+        // row and column: the incremental sample positions, rounded in f32, must not step past.
+        let (w, h) = (960usize, 540usize);
+        let img = Image::from_fn(w, h, |x, y| texture(x as f32, y as f32));
+        let anchor = Anchor::new(&img, [480.0, 270.0], 21).unwrap();
+        let mut cur = vec![0.0; 21 * 21];
+        let half = 10.0f32;
+        for k in 0..2000 {
+            let (r, s) = (0.0004 * k as f32, 1.0 + 0.00007 * k as f32);
+            let a = [[s * r.cos(), -s * r.sin()], [s * r.sin(), s * r.cos()]];
+            let far =
+                |row: usize| (a[row][0] * half + a[row][1] * half).max(a[row][0] * half - a[row][1] * half);
+            for limit in [w as f32 - 1.0, w as f32 - 2.0] {
+                let t = [limit - 1e-4 - far(0), h as f32 - (w as f32 - limit) - 1e-4 - far(1)];
+                let _ = anchor.sample_and_sum(&img, &a, t, &mut cur);
+            }
+        }
     }
 
     #[test]

@@ -2,9 +2,10 @@
 //!
 //! Each pushed frame gets one image pyramid, reused as the target of the forward pass from the
 //! previous frame and as the template of the next pair. Live tracks are followed with
-//! forward–backward pyramidal Lucas–Kanade, then each is re-aligned to the new frame by an
-//! affine warp of the window it had when it started (see `anchor`), which keeps it on its first
-//! point instead of drifting where the image deforms. A frame becomes a keyframe when the median
+//! forward–backward pyramidal Lucas–Kanade; on each keyframe every track is then re-aligned by
+//! an affine warp of the window it had when it started (see `anchor`), which keeps it on its
+//! first point instead of drifting where the image deforms (between keyframes it drifts only
+//! over a few frames, and the mapper reads keyframes only). A frame becomes a keyframe when the median
 //! displacement of the tracks alive since the last keyframe reaches `min_median_displacement`
 //! pixels, or when fewer than `keyframe_survival` of the last keyframe's tracks survive; at each
 //! keyframe new Shi–Tomasi corners are detected, limited per grid cell so that cells that lost
@@ -43,9 +44,9 @@ pub struct TrackerConfig {
     pub epipolar_threshold: Option<f32>,
     /// Seed of the fundamental-matrix RANSAC (combined with the frame index).
     pub seed: u64,
-    /// After each frame-to-frame step, re-align every track's first-frame window to the new
-    /// frame with an affine warp, gain and bias, and move the track to the aligned centre
-    /// (tracks whose alignment fails end). Without it tracks drift by up to pixels where the
+    /// On each keyframe, re-align every track's first-frame window to the frame with an affine
+    /// warp, gain and bias, and move the track to the aligned centre (tracks whose alignment
+    /// fails end). Without it tracks drift by up to pixels where the
     /// image of the surface deforms. Default on.
     pub anchor_refinement: bool,
 }
@@ -232,7 +233,7 @@ impl Tracker {
         self.out.timestamps.push(t);
 
         let previous = self.previous.take();
-        let (tracked, lost) = match &previous {
+        let (mut tracked, mut lost) = match &previous {
             Some(prev) => self.follow(prev, &pyramid, frame),
             None => (0, 0),
         };
@@ -245,6 +246,10 @@ impl Tracker {
             || self.config.keyframes.is_keyframe(&displacements, self.at_last_keyframe, img.width());
         let (mut started, mut rejected) = (0, 0);
         if keyframe {
+            if self.config.anchor_refinement {
+                let ended = self.refine_to_anchors(img);
+                (tracked, lost) = (tracked - ended, lost + ended);
+            }
             rejected = self.reject_epipolar_outliers(img.size(), frame);
             self.out.keyframes.push(frame as u32);
             started = self.replenish(img, frame);
@@ -280,22 +285,7 @@ impl Tracker {
     /// Tracks the live points into `next`; returns (followed, lost).
     fn follow(&mut self, prev: &Pyramid, next: &Pyramid, frame: usize) -> (usize, usize) {
         let points: Vec<[f32; 2]> = self.live.iter().map(|l| l.pos).collect();
-        let mut moved = track_points_fb(prev, next, &points, &self.config.lk, self.config.fb_threshold);
-        if self.config.anchor_refinement {
-            // The refinement may move a point as far as the forward–backward check tolerates.
-            let limits = RefineLimits {
-                max_iterations: self.config.lk.max_iterations,
-                epsilon: self.config.lk.epsilon,
-                max_shift: self.config.fb_threshold,
-                max_residual: self.config.lk.max_residual,
-            };
-            let img = next.level(0);
-            self.live.par_iter_mut().zip(moved.par_iter_mut()).for_each_init(Vec::new, |cur, (l, q)| {
-                if let (Some(anchor), Some(p)) = (l.anchor.as_mut(), q.as_ref()) {
-                    *q = anchor.refine(img, *p, &limits, cur);
-                }
-            });
-        }
+        let moved = track_points_fb(prev, next, &points, &self.config.lk, self.config.fb_threshold);
         let before = self.live.len();
         let mut kept = Vec::with_capacity(before);
         for (l, q) in std::mem::take(&mut self.live).into_iter().zip(moved) {
@@ -310,6 +300,45 @@ impl Tracker {
         }
         self.live = kept;
         (self.live.len(), before - self.live.len())
+    }
+
+    /// Re-aligns every live track's first window to `img` (a keyframe) and moves the track and
+    /// its observation on this frame to the aligned centre; tracks whose alignment fails end,
+    /// without their observations since the previous keyframe. Returns how many ended.
+    fn refine_to_anchors(&mut self, img: &GrayF32Image) -> usize {
+        // The refinement may move a point as far as the forward–backward check tolerates.
+        let limits = RefineLimits {
+            max_iterations: self.config.lk.max_iterations,
+            epsilon: self.config.lk.epsilon,
+            max_shift: self.config.fb_threshold,
+            max_residual: self.config.lk.max_residual,
+        };
+        let refined: Vec<Option<[f32; 2]>> = self
+            .live
+            .par_iter_mut()
+            .map_init(Vec::new, |cur, l| match l.anchor.as_mut() {
+                Some(anchor) => anchor.refine(img, l.pos, &limits, cur),
+                None => Some(l.pos),
+            })
+            .collect();
+        let before = self.live.len();
+        let mut kept = Vec::with_capacity(before);
+        for (l, q) in std::mem::take(&mut self.live).into_iter().zip(refined) {
+            let observations = &mut self.out.tracks[l.track].observations;
+            match q {
+                Some(q) => {
+                    let last = observations.last_mut().expect("followed into this frame");
+                    (last.x, last.y) = (q[0], q[1]);
+                    kept.push(Live { pos: q, ..l });
+                }
+                None => {
+                    let since = self.out.keyframes.last().copied().unwrap_or(0);
+                    observations.retain(|o| o.frame <= since);
+                }
+            }
+        }
+        self.live = kept;
+        before - self.live.len()
     }
 
     /// Ends the live tracks whose motion since the last keyframe disagrees with the fundamental

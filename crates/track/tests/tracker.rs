@@ -62,14 +62,15 @@ fn pan_keeps_tracks_accurate_with_keyframes_every_five_pixels() {
     assert!(tracks.validate().is_ok());
 }
 
-/// Errors (px) of every later observation against the true motion of its first observation,
-/// for a sequence whose frame `i` shows the texture moved by `motion(i)`.
+/// Errors (px) of every later keyframe observation (what the mapper reads) against the true
+/// motion of its first observation, for a sequence whose frame `i` shows the texture moved by
+/// `motion(i)`.
 fn errors_under(tracks: &Tracks, motion: &dyn Fn(usize) -> Affine) -> Vec<f32> {
     let mut errors = Vec::new();
     for t in &tracks.tracks {
         let first = t.observations[0];
         let origin = motion(first.frame as usize).inverse_apply([first.x, first.y]);
-        for o in &t.observations[1..] {
+        for o in t.observations[1..].iter().filter(|o| tracks.keyframes.binary_search(&o.frame).is_ok()) {
             errors.push(dist([o.x, o.y], motion(o.frame as usize).apply(origin)));
         }
     }
