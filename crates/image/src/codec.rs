@@ -19,6 +19,26 @@ fn open(path: &Path) -> Result<image::DynamicImage, CodecError> {
     image::open(path).map_err(|source| CodecError { path: path.to_owned(), source })
 }
 
+/// File extensions (lower case) of the images [`image_files`] lists.
+const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+
+/// The `.png`/`.jpg`/`.jpeg` files (any case) directly in `dir`, sorted by file name.
+pub fn image_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        let is_image = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()));
+        if is_image && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+    Ok(files)
+}
+
 /// Reads a PNG/JPEG file as 8-bit RGB.
 pub fn load_rgb(path: &Path) -> Result<RgbImage, CodecError> {
     let img = open(path)?.into_rgb8();
@@ -59,6 +79,24 @@ mod tests {
         save_rgb(&img, &path).unwrap();
         assert_eq!(load_rgb(&path).unwrap(), img);
         assert_eq!(load_gray(&path).unwrap().size(), (5, 4));
+    }
+
+    #[test]
+    fn image_files_lists_images_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = RgbImage::from_fn(2, 2, |_, _| [0, 0, 0]);
+        for name in ["b.PNG", "a.jpg", "c.png"] {
+            save_rgb(&img, &dir.path().join(name.to_lowercase())).unwrap();
+            std::fs::rename(dir.path().join(name.to_lowercase()), dir.path().join(name)).unwrap();
+        }
+        std::fs::write(dir.path().join("notes.txt"), "x").unwrap();
+        std::fs::create_dir(dir.path().join("d.png")).unwrap();
+        let names: Vec<String> = image_files(dir.path())
+            .unwrap()
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["a.jpg", "b.PNG", "c.png"]);
     }
 
     #[test]

@@ -2,13 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use markerless_image::{load_rgb, save_rgb, RgbImage};
+use markerless_image::{image_files, load_rgb, save_rgb, RgbImage};
 
 use crate::error::VideoError;
 use crate::source::{Backend, SourceInfo};
-
-/// File extensions (lower case) read as frames.
-const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
 
 /// Frames from a folder of images, in file-name order, `t = index / fps`.
 pub(crate) struct ImageFolderSource {
@@ -22,18 +19,7 @@ pub(crate) struct ImageFolderSource {
 impl ImageFolderSource {
     /// Lists the folder's `.png`/`.jpg`/`.jpeg` files (any case) and reads the first one.
     pub fn open(dir: &Path, fps: f64) -> Result<Self, VideoError> {
-        let mut files = Vec::new();
-        for entry in std::fs::read_dir(dir).map_err(|e| VideoError::io(dir, e))? {
-            let path = entry.map_err(|e| VideoError::io(dir, e))?.path();
-            let is_image = path
-                .extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()));
-            if is_image && path.is_file() {
-                files.push(path);
-            }
-        }
-        files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+        let files = image_files(dir).map_err(|e| VideoError::io(dir, e))?;
         let Some(first_path) = files.first() else {
             return Err(VideoError::NoFrames { path: dir.to_owned() });
         };

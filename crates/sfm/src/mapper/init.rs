@@ -9,6 +9,7 @@ use markerless_geom::triangulate::{triangulate_optimal, triangulation_angle};
 use markerless_geom::Se3;
 use nalgebra::Vector2;
 
+use super::order::RegistrationOrder;
 use super::state::Map;
 use super::MapperOptions;
 
@@ -94,13 +95,61 @@ fn evaluate(
     Ok((InitialPair { first: a, second: b, relative, median_angle }, score))
 }
 
-/// The best initial pair: for each first view in video order, the next `initial_search`
-/// views are tried and the best-scoring pair is kept; the earliest first view with a valid
-/// pair wins. On failure, the reasons per tried pair.
-pub(super) fn find_initial_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, Vec<String>> {
+/// Pixel units of the map's camera.
+fn units(map: &Map) -> ImageUnits {
     let (w, h) = (map.camera.width() as f64, map.camera.height() as f64);
     let (fx, fy) = map.camera.focal();
-    let units = ImageUnits { focal_px: 0.5 * (fx + fy), width_px: w, height_px: h };
+    ImageUnits { focal_px: 0.5 * (fx + fy), width_px: w, height_px: h }
+}
+
+/// The initial pair for `order`: [`sequential_pair`] or [`best_connected_pair`].
+pub(super) fn find_initial_pair(
+    map: &Map,
+    order: RegistrationOrder,
+    opts: &MapperOptions,
+) -> Result<InitialPair, Vec<String>> {
+    match order {
+        RegistrationOrder::Sequential => sequential_pair(map, opts),
+        RegistrationOrder::NextBestView => best_connected_pair(map, opts),
+    }
+}
+
+/// Pairs of views tried by [`best_connected_pair`] before giving up.
+const MAX_UNORDERED_TRIALS: usize = 50;
+
+/// For unordered photos: view pairs by decreasing number of shared tracks (ties to the lower
+/// indices); the first that passes every check wins. On failure, the reasons per tried pair.
+fn best_connected_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, Vec<String>> {
+    let mut shared = std::collections::HashMap::<(u32, u32), usize>::new();
+    for obs in &map.track_obs {
+        for (i, &(a, _)) in obs.iter().enumerate() {
+            for &(b, _) in &obs[i + 1..] {
+                *shared.entry((a, b)).or_default() += 1;
+            }
+        }
+    }
+    let mut pairs: Vec<((u32, u32), usize)> = shared.into_iter().collect();
+    pairs.sort_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(&y.0)));
+    let units = units(map);
+    let mut reasons = Vec::new();
+    for &((a, b), _) in pairs.iter().take(MAX_UNORDERED_TRIALS) {
+        match evaluate(map, a as usize, b as usize, opts, units) {
+            Ok((pair, _)) => return Ok(pair),
+            Err(reason) => reasons
+                .push(format!("{}-{}: {reason}", map.views[a as usize].name, map.views[b as usize].name)),
+        }
+    }
+    if pairs.is_empty() {
+        reasons.push("no two views share a track".into());
+    }
+    Err(reasons)
+}
+
+/// For video: for each first view in video order, the next `initial_search` views are tried
+/// and the best-scoring pair is kept; the earliest first view with a valid pair wins. On
+/// failure, the reasons per tried pair.
+fn sequential_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, Vec<String>> {
+    let units = units(map);
     let n = map.views.len();
     let mut reasons = Vec::new();
     for a in 0..n.saturating_sub(1) {

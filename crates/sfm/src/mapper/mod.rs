@@ -1,12 +1,14 @@
-//! Incremental mapper for video tracks: initial pair, sequential registration of keyframes by
-//! P3P + RANSAC with refinement, triangulation of new tracks with angle/reprojection/depth
-//! checks, local bundle adjustment around each new keyframe, periodic and final global
-//! adjustment, loop closure when keyframe images are given ([`loops`]), outlier filtering and
-//! re-triangulation, then sanity checks of the result.
+//! Incremental mapper for video tracks and photo sets: initial pair, registration of views by
+//! P3P + RANSAC with refinement in a sequential or next-best-view order, triangulation of new
+//! tracks with angle/reprojection/depth checks, local bundle adjustment around each new view,
+//! periodic and final global adjustment, loop closure when keyframe images are given
+//! ([`loops`]), outlier filtering and re-triangulation, then sanity checks of the result.
 
 mod bundle;
 mod init;
 mod loops;
+mod order;
+mod photos;
 mod state;
 
 use std::time::Instant;
@@ -20,6 +22,8 @@ use serde::Serialize;
 
 use crate::scene::Scene;
 pub use loops::{LoopOptions, LoopPair, LoopReport};
+pub use order::RegistrationOrder;
+pub use photos::{map_photos, PhotoTracks};
 use state::Map;
 
 /// Mapper settings (pixels, degrees).
@@ -202,8 +206,9 @@ fn triangulate_view(map: &mut Map, v: usize, opts: &MapperOptions) -> usize {
     tracks.into_iter().filter(|&t| map.triangulate_track(t, opts)).count()
 }
 
-/// Builds a model from the keyframes of `tracks` seen by `camera`; with `keyframe_images` (the
-/// grey image of each of `tracks.keyframes`, in order) it also closes loops.
+/// Builds a model from the keyframes of `tracks` seen by `camera`, registered in video order;
+/// with `keyframe_images` (the grey image of each of `tracks.keyframes`, in order) it also
+/// closes loops.
 pub fn map_tracks(
     tracks: &Tracks,
     camera: &Camera,
@@ -211,11 +216,31 @@ pub fn map_tracks(
     opts: &MapperOptions,
 ) -> Result<(Scene, MapReport), MapError> {
     let start = Instant::now();
-    let mut map = Map::new(tracks, camera)?;
+    let map = Map::new(tracks, camera)?;
+    let video = Video { tracks, keyframe_images };
+    map_views(map, RegistrationOrder::Sequential, Some(video), opts, start)
+}
+
+/// What only a video gives the mapper: its tracks over every frame (for registering the
+/// non-keyframes) and, optionally, the keyframe images (for closing loops).
+struct Video<'a> {
+    tracks: &'a Tracks,
+    keyframe_images: Option<&'a [GrayImage]>,
+}
+
+/// Builds a model from the views of `map`, registered in `order`; `start` is when the caller
+/// began (the report's wall time counts from it).
+fn map_views(
+    mut map: Map,
+    order: RegistrationOrder,
+    video: Option<Video<'_>>,
+    opts: &MapperOptions,
+    start: Instant,
+) -> Result<(Scene, MapReport), MapError> {
     if map.views.len() < 2 {
         return Err(MapError::TooFewKeyframes(map.views.len()));
     }
-    let pair = init::find_initial_pair(&map, opts).map_err(MapError::NoInitialPair)?;
+    let pair = init::find_initial_pair(&map, order, opts).map_err(MapError::NoInitialPair)?;
     let (first, second) = (pair.first, pair.second);
     map.views[first].pose = Some(markerless_geom::Se3::identity());
     map.views[second].pose = Some(pair.relative);
@@ -227,29 +252,30 @@ pub fn map_tracks(
     bundles += 1;
     map.filter_outliers(opts.max_error_px, min_angle);
 
-    let (fx, fy) = camera.focal();
+    let (fx, fy) = map.camera.focal();
     let units = ImageUnits {
         focal_px: 0.5 * (fx + fy),
-        width_px: camera.width() as f64,
-        height_px: camera.height() as f64,
+        width_px: map.camera.width() as f64,
+        height_px: map.camera.height() as f64,
     };
-    let order: Vec<usize> =
-        (first + 1..second).chain(second + 1..map.views.len()).chain((0..first).rev()).collect();
-    let mut failures = Vec::new();
+    let mut scheduler = order::Scheduler::new(order, &map, first, second);
     let mut recent: Vec<usize> = vec![first, second];
-    for (step, &v) in order.iter().enumerate() {
+    let mut step = 0;
+    while let Some(v) = scheduler.next(&map, opts) {
+        step += 1;
         if let Err(reason) = register(&mut map, v, opts, units) {
-            failures.push(RegistrationFailure { frame: map.views[v].frame, reason });
+            scheduler.failed(&map, v, reason);
             continue;
         }
+        scheduler.registered(v);
         map.extend_landmarks(v as u32, opts.max_error_px);
         triangulate_view(&mut map, v, opts);
         recent.push(v);
-        let window: Vec<usize> = recent.iter().rev().take(opts.local_window).copied().collect();
+        let window = order::local_window(order, &map, &recent, v, opts);
         bundle::adjust(&mut map, &window, gauge, opts)?;
         bundles += 1;
         map.filter_outliers(opts.max_error_px, min_angle);
-        if (step + 1) % opts.global_every == 0 {
+        if step % opts.global_every == 0 {
             let all: Vec<usize> = map.registered().collect();
             bundle::adjust(&mut map, &all, gauge, opts)?;
             bundles += 1;
@@ -257,7 +283,7 @@ pub fn map_tracks(
         }
     }
     let mut loop_closure = LoopReport::default();
-    if let Some(images) = keyframe_images {
+    if let Some(images) = video.as_ref().and_then(|v| v.keyframe_images) {
         loop_closure = loops::close_loops(&mut map, images, &opts.loops, opts.max_error_px, opts.seed)
             .map_err(MapError::LoopImages)?;
         if !loop_closure.pairs.is_empty() {
@@ -285,10 +311,15 @@ pub fn map_tracks(
     bundles += 1;
     map.filter_outliers(opts.max_error_px, min_angle);
 
+    let failures = scheduler.into_failures(&map, opts);
     let keyframes = map.views.len();
     let registered = map.registered().count();
-    let non_keyframes_registered =
-        if opts.register_non_keyframes { register_non_keyframes(&mut map, tracks, opts, units) } else { 0 };
+    let non_keyframes_registered = match &video {
+        Some(video) if opts.register_non_keyframes => {
+            register_non_keyframes(&mut map, video.tracks, opts, units)
+        }
+        _ => 0,
+    };
 
     let scene = map.to_scene();
     scene.validate().map_err(|e| MapError::Insane(e.0))?;

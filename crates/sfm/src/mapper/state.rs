@@ -26,11 +26,13 @@ pub(super) struct Obs {
     pub landmark: Option<u32>,
 }
 
-/// A keyframe.
+/// A keyframe (or photo).
 #[derive(Clone, Debug)]
 pub(super) struct View {
-    /// Frame index in the video.
+    /// Frame index in the video (photo index in a photo set).
     pub frame: u32,
+    /// Image name in the scene.
+    pub name: String,
     /// Observations, in track order.
     pub obs: Vec<Obs>,
     /// `cam_from_world` once registered.
@@ -57,7 +59,12 @@ pub(super) struct Map {
     pub track_obs: Vec<Vec<(u32, u32)>>,
     /// Per track, its landmark.
     pub track_landmark: Vec<Option<u32>>,
+    /// Per track, the colour its point gets.
+    pub track_colour: Vec<[u8; 3]>,
 }
+
+/// Grey, the colour of points whose images were not kept (video tracks).
+const GREY: [u8; 3] = [128, 128, 128];
 
 impl Map {
     /// Keyframe views of `tracks` with bearings unprojected by `camera`.
@@ -74,24 +81,51 @@ impl Map {
         }
         let n_frames = tracks.timestamps.len();
         let mut view_of_frame = vec![None; n_frames];
-        let mut views = Vec::with_capacity(tracks.keyframes.len());
-        for &k in &tracks.keyframes {
-            view_of_frame[k as usize] = Some(views.len() as u32);
-            views.push(View { frame: k, obs: Vec::new(), pose: None });
+        for (v, &k) in tracks.keyframes.iter().enumerate() {
+            view_of_frame[k as usize] = Some(v as u32);
         }
-        let mut track_obs = vec![Vec::new(); tracks.tracks.len()];
-        for (t, track) in tracks.tracks.iter().enumerate() {
-            for o in &track.observations {
-                let Some(v) = view_of_frame.get(o.frame as usize).copied().flatten() else { continue };
-                let px = Vector2::new(o.x as f64, o.y as f64);
+        let views = tracks.keyframes.iter().map(|&k| (k, format!("{k:06}.png"))).collect();
+        let observations: Vec<Vec<(u32, Vector2<f64>)>> = tracks
+            .tracks
+            .iter()
+            .map(|track| {
+                track
+                    .observations
+                    .iter()
+                    .filter_map(|o| {
+                        let v = view_of_frame.get(o.frame as usize).copied().flatten()?;
+                        Some((v, Vector2::new(o.x as f64, o.y as f64)))
+                    })
+                    .collect()
+            })
+            .collect();
+        let colours = vec![GREY; observations.len()];
+        Ok(Map::from_observations(camera, views, &observations, colours))
+    }
+
+    /// Views `(frame, name)` and tracks of `(view, pixel)` observations in increasing view
+    /// order, with one colour per track; observations `camera` cannot unproject are dropped.
+    pub fn from_observations(
+        camera: &Camera,
+        views: Vec<(u32, String)>,
+        tracks: &[Vec<(u32, Vector2<f64>)>],
+        track_colour: Vec<[u8; 3]>,
+    ) -> Map {
+        let mut views: Vec<View> = views
+            .into_iter()
+            .map(|(frame, name)| View { frame, name, obs: Vec::new(), pose: None })
+            .collect();
+        let mut track_obs = vec![Vec::new(); tracks.len()];
+        for (t, track) in tracks.iter().enumerate() {
+            for &(v, px) in track {
                 let Some(bearing) = camera.unproject(&px) else { continue };
                 let view = &mut views[v as usize];
                 track_obs[t].push((v, view.obs.len() as u32));
                 view.obs.push(Obs { track: t as u32, px, bearing, landmark: None });
             }
         }
-        let track_landmark = vec![None; tracks.tracks.len()];
-        Ok(Map { camera: camera.clone(), views, landmarks: Vec::new(), track_obs, track_landmark })
+        let track_landmark = vec![None; tracks.len()];
+        Map { camera: camera.clone(), views, landmarks: Vec::new(), track_obs, track_landmark, track_colour }
     }
 
     /// Adds frame `frame` of `tracks` (not a keyframe) as an unregistered view with its
@@ -108,7 +142,7 @@ impl Map {
             self.track_obs[t].push((v as u32, obs.len() as u32));
             obs.push(Obs { track: t as u32, px, bearing, landmark: None });
         }
-        self.views.push(View { frame, obs, pose: None });
+        self.views.push(View { frame, name: format!("{frame:06}.png"), obs, pose: None });
         v
     }
 
@@ -266,8 +300,8 @@ impl Map {
         removed
     }
 
-    /// The scene: every view as a frame named `NNNNNN.png` by its frame index, in frame order,
-    /// live landmarks as points (grey), keypoints from the observations.
+    /// The scene: every view as a frame with its name and frame index, in frame order, live
+    /// landmarks as points coloured by their track, keypoints from the observations.
     pub fn to_scene(&self) -> Scene {
         let mut order: Vec<usize> = (0..self.views.len()).collect();
         order.sort_by_key(|&v| self.views[v].frame);
@@ -279,9 +313,10 @@ impl Map {
         let mut points = Vec::new();
         for (l, lm) in self.landmarks.iter().enumerate().filter(|(_, l)| l.alive && l.obs.len() >= 2) {
             new_id[l] = Some(points.len() as u32);
+            let (v, o) = lm.obs[0];
             points.push(Point3D {
                 xyz: lm.xyz,
-                colour: [128, 128, 128],
+                colour: self.track_colour[self.views[v as usize].obs[o as usize].track as usize],
                 track: lm
                     .obs
                     .iter()
@@ -293,7 +328,7 @@ impl Map {
             .iter()
             .map(|&v| &self.views[v])
             .map(|view| Frame {
-                name: format!("{:06}.png", view.frame),
+                name: view.name.clone(),
                 index: view.frame,
                 camera: 0,
                 cam_from_world: view.pose.unwrap_or_else(Se3::identity),

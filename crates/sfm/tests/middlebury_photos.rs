@@ -1,0 +1,150 @@
+//! The photo-set pipeline on the real Middlebury temple ring (16 photos of 640×480, published
+//! K, R, t per photo): every photo registered, and each pose against the published one after a
+//! Sim(3) alignment of the camera centres (rotation error in degrees, centre error as a
+//! fraction of the ring's diameter).
+
+use std::path::{Path, PathBuf};
+
+use markerless_geom::{rotation_distance, umeyama, Camera, Se3};
+use markerless_sfm::photoset::{list_photos, reconstruct, PhotoSetError, PhotoSetOptions};
+use markerless_sfm::{MapError, Scene};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+const TEMPLE: &str = "../../../shared/data/middlebury_mview/templeSparseRing";
+
+/// The camera and the published `cam_from_world` of each photo of `*_par.txt`, by file name.
+fn ground_truth(par: &Path) -> (Camera, Vec<(String, Se3)>) {
+    let text = std::fs::read_to_string(par).unwrap();
+    let mut camera = None;
+    let poses = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|line| {
+            let mut fields = line.split_whitespace();
+            let name = fields.next().unwrap().to_string();
+            let v: Vec<f64> = fields.map(|s| s.parse().unwrap()).collect();
+            camera.get_or_insert_with(|| Camera::pinhole(640, 480, v[0], v[4], v[2], v[5]).unwrap());
+            let r = Matrix3::from_row_slice(&v[9..18]);
+            let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+            (name, Se3::new(rotation, Vector3::new(v[18], v[19], v[20])))
+        })
+        .collect();
+    (camera.unwrap(), poses)
+}
+
+/// Per registered photo `(name, rotation error °, centre error / ring diameter)`.
+fn pose_errors(scene: &Scene, truth: &[(String, Se3)]) -> Vec<(String, f64, f64)> {
+    let pose_of = |name: &str| truth.iter().find(|(n, _)| n == name).map(|(_, p)| *p).unwrap();
+    let reg: Vec<_> = scene.frames.iter().filter(|f| f.registered).collect();
+    let est: Vec<Vector3<f64>> = reg.iter().map(|f| f.cam_from_world.centre()).collect();
+    let gt: Vec<Vector3<f64>> = reg.iter().map(|f| pose_of(&f.name).centre()).collect();
+    let s = umeyama(&est, &gt, true).unwrap();
+    let all: Vec<Vector3<f64>> = truth.iter().map(|(_, p)| p.centre()).collect();
+    let diameter = all.iter().flat_map(|a| all.iter().map(move |b| (a - b).norm())).fold(0.0, f64::max);
+    reg.iter()
+        .zip(&est)
+        .map(|(f, c)| {
+            let aligned = s.transform_pose(&f.cam_from_world);
+            let truth = pose_of(&f.name);
+            let rot = rotation_distance(&aligned.rotation, &truth.rotation).to_degrees();
+            (f.name.clone(), rot, (s.act(c) - truth.centre()).norm() / diameter)
+        })
+        .collect()
+}
+
+#[test]
+fn temple_ring_registers_every_photo_close_to_the_published_poses() {
+    let dir = Path::new(TEMPLE);
+    if !dir.exists() {
+        eprintln!("skipping: {TEMPLE} not found (shared/data is not present)");
+        return;
+    }
+    let (camera, truth) = ground_truth(&dir.join("templeSR_par.txt"));
+    let photos = list_photos(dir).unwrap();
+    assert_eq!(photos.len(), 16);
+    let (scene, report) = reconstruct(&photos, &camera, &PhotoSetOptions::default()).unwrap();
+    eprintln!(
+        "{} keypoints, {}/{} pairs verified, {} tracks ({} ambiguous), {} points, mean track {:.2}, RMSE {:.3} px, {:?}",
+        report.keypoints,
+        report.pairs_verified,
+        report.pairs_matched,
+        report.tracks,
+        report.ambiguous_tracks,
+        report.map.points,
+        report.map.mean_track_length,
+        report.map.reprojection_rmse_px,
+        report.timings_s
+    );
+    eprintln!("initial pair {:?}", report.map.initial_pair);
+    for f in &report.map.failures {
+        eprintln!("not registered: {} ({})", report.images[f.frame as usize], f.reason);
+    }
+    assert_eq!(report.map.registered, 16, "failures: {:?}", report.map.failures);
+    let errors = pose_errors(&scene, &truth);
+    for (name, rot, centre) in &errors {
+        eprintln!(
+            "{name}: rotation error {rot:.3}°, centre error {:.3}% of the ring diameter",
+            100.0 * centre
+        );
+    }
+    let worst_rot = errors.iter().map(|e| e.1).fold(0.0, f64::max);
+    let worst_centre = errors.iter().map(|e| e.2).fold(0.0, f64::max);
+    // Measured: worst 0.52°, 0.31 % (templeSR0013, across the ring's widest gap).
+    assert!(worst_rot < 1.0, "worst rotation error {worst_rot:.3}°");
+    assert!(worst_centre < 0.01, "worst centre error {:.3}% of the ring diameter", 100.0 * worst_centre);
+    assert!(report.map.reprojection_rmse_px < 1.0);
+    assert!(report.map.mean_track_length > 2.3, "mean track length {}", report.map.mean_track_length);
+}
+
+fn camera_640x480() -> Camera {
+    Camera::pinhole(640, 480, 1520.4, 1525.9, 302.32, 246.87).unwrap()
+}
+
+fn copy_photos(names: &[&str]) -> tempfile::TempDir {
+    let tmp = tempfile::tempdir().unwrap();
+    for name in names {
+        std::fs::copy(Path::new(TEMPLE).join(name), tmp.path().join(name)).unwrap();
+    }
+    tmp
+}
+
+#[test]
+fn bad_photo_sets_are_clear_errors_naming_the_file() {
+    if !Path::new(TEMPLE).exists() {
+        eprintln!("skipping: {TEMPLE} not found (shared/data is not present)");
+        return;
+    }
+    let empty = tempfile::tempdir().unwrap();
+    std::fs::write(empty.path().join("notes.txt"), "not an image").unwrap();
+    let err = list_photos(empty.path()).unwrap_err();
+    assert!(matches!(err, PhotoSetError::NoImages { .. }), "{err}");
+    assert!(err.to_string().contains(&empty.path().display().to_string()), "{err}");
+
+    let one = copy_photos(&["templeSR0001.png"]);
+    let err = list_photos(one.path()).unwrap_err();
+    assert!(
+        matches!(err, PhotoSetError::OneImage { .. }) && err.to_string().contains("templeSR0001.png"),
+        "{err}"
+    );
+
+    // A camera of another size than the photos.
+    let two = copy_photos(&["templeSR0001.png", "templeSR0002.png"]);
+    let photos: Vec<PathBuf> = list_photos(two.path()).unwrap();
+    let small = Camera::pinhole(320, 240, 760.0, 763.0, 151.0, 123.0).unwrap();
+    let err = reconstruct(&photos, &small, &PhotoSetOptions::default()).unwrap_err();
+    assert!(matches!(err, PhotoSetError::Size { width: 640, height: 480, .. }), "{err}");
+    assert!(err.to_string().contains("templeSR0001.png") && err.to_string().contains("320x240"), "{err}");
+
+    // A corrupt file among good ones.
+    std::fs::write(two.path().join("templeSR0003.png"), b"not a png").unwrap();
+    let photos = list_photos(two.path()).unwrap();
+    let err = reconstruct(&photos, &camera_640x480(), &PhotoSetOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("templeSR0003.png"), "{err}");
+
+    // Two photos from opposite sides of the temple share no verified geometry.
+    let apart = copy_photos(&["templeSR0001.png", "templeSR0009.png"]);
+    let photos = list_photos(apart.path()).unwrap();
+    let err = reconstruct(&photos, &camera_640x480(), &PhotoSetOptions::default()).unwrap_err();
+    assert!(matches!(err, PhotoSetError::Map(MapError::NoInitialPair(_))), "{err}");
+}
