@@ -1,40 +1,62 @@
-//! `markerless reconstruct`: tracking and incremental mapping of a video into `DIR/tracks.bin`
-//! and the sparse model `DIR/sparse/` (`scene.bin`, `summary.json`, COLMAP text files).
+//! `markerless reconstruct`: tracking and incremental mapping of a video (into `DIR/tracks.bin`),
+//! or SIFT matching and incremental mapping of a folder of photos, into the sparse model
+//! `DIR/sparse/` (`scene.bin`, `summary.json`, COLMAP text files).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
 use markerless_geom::Camera;
-use markerless_sfm::{colmap, map_tracks, LoopReport, MapperOptions, RegistrationFailure, SceneSummary};
+use markerless_sfm::photoset::{self, PhotoSetOptions};
+use markerless_sfm::{
+    colmap, map_tracks, LoopReport, MapReport, MapperOptions, RegistrationFailure, Scene, SceneSummary,
+};
 use serde::Serialize;
 
 use super::track::{track_video, Tracked, VideoArgs};
 use crate::output::Output;
 
-/// Arguments of `reconstruct`.
+/// Arguments of `reconstruct`: exactly one of `--video` and `--images`.
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["video", "images"])))]
 pub struct Args {
-    #[command(flatten)]
-    input: VideoArgs,
-    /// Workspace folder; receives `tracks.bin` and `sparse/`.
+    /// The video: an MP4/MOV file or a folder of frames (sorted by name), tracked with KLT.
+    #[arg(long)]
+    video: Option<PathBuf>,
+    /// A folder of unordered photos (`.png`/`.jpg`), matched with SIFT; all taken with `--camera`.
+    #[arg(long)]
+    images: Option<PathBuf>,
+    /// Camera intrinsics (`camera.json`); its width and height must match the frames' or photos'.
+    #[arg(long)]
+    camera: PathBuf,
+    /// Frame timestamps of the video (`frames.csv`, header `frame,t`).
+    #[arg(long, conflicts_with = "images")]
+    frames: Option<PathBuf>,
+    /// Workspace folder; receives `sparse/` (and `tracks.bin` for a video).
     #[arg(long)]
     out: PathBuf,
-    /// Number of live tracks aimed for.
+    /// Number of live tracks aimed for (video).
     #[arg(long, default_value_t = 1100)]
     max_corners: usize,
     /// Seed of the robust estimators.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Also register every frame that is not a keyframe (P3P against the finished model).
-    #[arg(long)]
+    /// Also register every frame that is not a keyframe (P3P against the finished model; video).
+    #[arg(long, conflicts_with = "images")]
     all_frames: bool,
 }
 
-/// Wall time per stage, seconds.
+/// Wall time per stage, seconds (tracking for a video; features, matching and tracks for photos).
 #[derive(Serialize)]
 struct Timings {
-    track: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    track: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    features: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    matching: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracks: Option<f64>,
     sfm: f64,
 }
 
@@ -53,11 +75,21 @@ struct Summary {
     sparse: PathBuf,
 }
 
-/// Tracks the video, maps the keyframes and writes the workspace.
-pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let camera = Camera::from_json_file(&args.input.camera)?;
+/// The model and what made it.
+struct Mapped {
+    scene: Scene,
+    report: MapReport,
+    timings: Timings,
+    /// Image name per scene frame (photos), for the failure lines.
+    names: Option<Vec<String>>,
+}
+
+/// Tracks the video and maps its keyframes.
+fn from_video(args: &Args, video: &Path, camera: &Camera, out: &Output) -> anyhow::Result<Mapped> {
+    let input =
+        VideoArgs { video: video.to_owned(), camera: args.camera.clone(), frames: args.frames.clone() };
     let Tracked { tracks, keyframe_images, seconds: track_seconds, .. } =
-        track_video(&args.input, args.max_corners, out)?;
+        track_video(&input, args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     tracks.save(&args.out.join("tracks.bin"))?;
 
@@ -68,11 +100,49 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         register_non_keyframes: args.all_frames,
         ..MapperOptions::default()
     };
-    let mapped = map_tracks(&tracks, &camera, Some(&keyframe_images), &options);
+    let mapped = map_tracks(&tracks, camera, Some(&keyframe_images), &options);
     bar.finish_and_clear();
-    let (scene, report) =
-        mapped.with_context(|| format!("{}: mapping failed", args.input.video.display()))?;
-    let sfm_seconds = start.elapsed().as_secs_f64();
+    let (scene, report) = mapped.with_context(|| format!("{}: mapping failed", video.display()))?;
+    let timings = Timings {
+        track: Some(track_seconds),
+        features: None,
+        matching: None,
+        tracks: None,
+        sfm: start.elapsed().as_secs_f64(),
+    };
+    Ok(Mapped { scene, report, timings, names: None })
+}
+
+/// Matches the photos of `dir` and maps them.
+fn from_photos(args: &Args, dir: &Path, camera: &Camera, out: &Output) -> anyhow::Result<Mapped> {
+    let photos = photoset::list_photos(dir)?;
+    let bar = out.progress(0, &format!("matching and mapping {} photos", photos.len()));
+    let options = PhotoSetOptions {
+        mapper: MapperOptions { seed: args.seed, ..PhotoSetOptions::default().mapper },
+        ..PhotoSetOptions::default()
+    };
+    let result = photoset::reconstruct(&photos, camera, &options);
+    bar.finish_and_clear();
+    let (scene, report) = result.with_context(|| format!("{}: reconstruction failed", dir.display()))?;
+    let t = report.timings_s;
+    let timings = Timings {
+        track: None,
+        features: Some(t.features),
+        matching: Some(t.matching),
+        tracks: Some(t.tracks),
+        sfm: t.mapping,
+    };
+    Ok(Mapped { scene, report: report.map, timings, names: Some(report.images) })
+}
+
+/// Builds the model from the video or the photos and writes the workspace.
+pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let camera = Camera::from_json_file(&args.camera)?;
+    let Mapped { scene, report, timings, names } = match (&args.video, &args.images) {
+        (Some(video), None) => from_video(args, video, &camera, out)?,
+        (None, Some(dir)) => from_photos(args, dir, &camera, out)?,
+        _ => anyhow::bail!("pass exactly one of --video and --images"),
+    };
 
     let sparse = args.out.join("sparse");
     std::fs::create_dir_all(&sparse).with_context(|| format!("creating {}", sparse.display()))?;
@@ -82,6 +152,16 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", summary_file.display()))?;
     colmap::export(&scene, &sparse, colmap::Format::Text)?;
 
+    let stages: Vec<String> = [
+        ("tracking", timings.track),
+        ("features", timings.features),
+        ("matching", timings.matching),
+        ("tracks", timings.tracks),
+        ("mapping", Some(timings.sfm)),
+    ]
+    .iter()
+    .filter_map(|(name, t)| t.map(|t| format!("{name} {t:.1} s")))
+    .collect();
     let summary = Summary {
         keyframes: report.keyframes,
         registered_frames: report.registered,
@@ -91,29 +171,39 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         reprojection_rmse_px: report.reprojection_rmse_px,
         failures: report.failures,
         loop_closure: report.loop_closure,
-        timings_s: Timings { track: track_seconds, sfm: sfm_seconds },
+        timings_s: timings,
         sparse,
     };
+    let unit = if names.is_some() { "photos" } else { "keyframes" };
+    let l = &summary.loop_closure;
+    let loops = if names.is_some() {
+        String::new()
+    } else {
+        format!(
+            ", {} loop pairs ({} observations linked, {} points merged)",
+            l.pairs.len(),
+            l.linked,
+            l.merged
+        )
+    };
     let mut human = format!(
-        "{}/{} keyframes registered, {} points (mean track length {:.1}), reprojection RMSE {:.3} px, \
-         {} loop pairs ({} observations linked, {} points merged); tracking {:.1} s, mapping {:.1} s -> {}",
+        "{}/{} {unit} registered, {} points (mean track length {:.1}), reprojection RMSE {:.3} px{loops}; {} -> {}",
         summary.registered_frames,
         summary.keyframes,
         summary.points,
         summary.mean_track_length,
         summary.reprojection_rmse_px,
-        summary.loop_closure.pairs.len(),
-        summary.loop_closure.linked,
-        summary.loop_closure.merged,
-        track_seconds,
-        sfm_seconds,
+        stages.join(", "),
         summary.sparse.display()
     );
     if args.all_frames {
         human.push_str(&format!("; {} other frames registered", summary.non_keyframes_registered));
     }
     for f in &summary.failures {
-        human.push_str(&format!("\n  frame {} not registered: {}", f.frame, f.reason));
+        match names.as_ref().and_then(|n| n.get(f.frame as usize)) {
+            Some(name) => human.push_str(&format!("\n  photo {name} not registered: {}", f.reason)),
+            None => human.push_str(&format!("\n  frame {} not registered: {}", f.frame, f.reason)),
+        }
     }
     out.emit(&summary, &human)
 }
