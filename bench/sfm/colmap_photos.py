@@ -1,0 +1,60 @@
+"""COLMAP (pycolmap) on a Middlebury ring: SIFT extraction, exhaustive matching with geometric
+verification and incremental mapping, with the published intrinsics as a fixed PINHOLE camera.
+Writes the model as COLMAP text to OUT/sparse and prints one JSON line with the stage times.
+
+Usage: colmap_photos.py IMAGES PAR OUT THREADS
+"""
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import pycolmap
+
+
+def main():
+    images, par, out, threads = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
+    first = par.read_text().split("\n")[1].split()
+    fx, cx, fy, cy = float(first[1]), float(first[3]), float(first[5]), float(first[6])
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    db = out / "database.db"
+    names = sorted(p.name for p in images.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = "PINHOLE"
+    reader.camera_params = f"{fx},{fy},{cx},{cy}"
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.num_threads = threads
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = threads
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.num_threads = threads
+    mapping.ba_refine_focal_length = False
+    mapping.ba_refine_principal_point = False
+    mapping.ba_refine_extra_params = False
+    mapping.random_seed = 0
+
+    t0 = time.perf_counter()
+    pycolmap.extract_features(db, images, image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
+                              reader_options=reader, extraction_options=extraction, device=pycolmap.Device.cpu)
+    t1 = time.perf_counter()
+    pycolmap.match_exhaustive(db, matching_options=matching, device=pycolmap.Device.cpu)
+    t2 = time.perf_counter()
+    models = pycolmap.incremental_mapping(db, images, out, options=mapping)
+    t3 = time.perf_counter()
+    best = max(models.values(), key=lambda r: r.num_reg_images()) if models else None
+    sparse = out / "sparse"
+    sparse.mkdir()
+    if best is not None:
+        best.write_text(str(sparse))
+    print(json.dumps({
+        "tool": "colmap", "version": pycolmap.__version__, "models": len(models),
+        "features_s": t1 - t0, "matching_s": t2 - t1, "mapping_s": t3 - t2, "total_s": t3 - t0,
+    }))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,70 @@
+//! The next-best-view mapper against exact ground truth: the keyframes of the synthetic walk
+//! around a pile, handed over as an unordered photo set (shuffled, seeded).
+
+mod common;
+
+use common::{make, pose_errors, Setup};
+use markerless_geom::Se3;
+use markerless_sfm::{map_photos, MapError, MapperOptions, PhotoTracks};
+use nalgebra::Vector2;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// The keyframes as photos in a shuffled order, and the true pose of each photo.
+fn shuffled_photos(setup: &Setup, seed: u64) -> (PhotoTracks, markerless_geom::Camera, Vec<Se3>) {
+    let syn = make(setup);
+    let mut order: Vec<u32> = syn.tracks.keyframes.clone();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+    let photo_of_frame = |f: u32| order.iter().position(|&k| k == f).map(|p| p as u32);
+    let tracks: Vec<Vec<(u32, Vector2<f64>)>> = syn
+        .tracks
+        .tracks
+        .iter()
+        .map(|t| {
+            let mut obs: Vec<(u32, Vector2<f64>)> = t
+                .observations
+                .iter()
+                .filter_map(|o| Some((photo_of_frame(o.frame)?, Vector2::new(o.x as f64, o.y as f64))))
+                .collect();
+            obs.sort_by_key(|o| o.0);
+            obs
+        })
+        .filter(|t| t.len() >= 2)
+        .collect();
+    let photos = PhotoTracks {
+        names: order.iter().map(|k| format!("frame{k:04}.png")).collect(),
+        colours: vec![[200, 100, 50]; tracks.len()],
+        tracks,
+    };
+    let truth = order.iter().map(|&k| syn.poses[k as usize]).collect();
+    (photos, syn.camera, truth)
+}
+
+#[test]
+fn shuffled_keyframes_are_all_registered_by_next_best_view() {
+    let (photos, camera, truth) = shuffled_photos(&Setup::default(), 3);
+    let (scene, report) = map_photos(&photos, &camera, &MapperOptions::default()).unwrap();
+    let (centre, rotation) = pose_errors(&scene, &truth);
+    eprintln!("{report:?}\ncentre error {centre:.5} of trajectory, rotation error {rotation:.4}°");
+    assert_eq!(report.registered, photos.names.len(), "failures: {:?}", report.failures);
+    assert!(report.reprojection_rmse_px <= 0.5, "{report:?}");
+    assert!(centre <= 0.002, "centre error {centre}");
+    assert!(rotation <= 0.1, "rotation error {rotation}°");
+    assert_eq!(scene.frames[0].name, photos.names[0]);
+    assert!(scene.points.iter().all(|p| p.colour == [200, 100, 50]));
+}
+
+#[test]
+fn malformed_photo_tracks_are_refused() {
+    let (mut photos, camera, _) = shuffled_photos(&Setup { frames: 20, ..Setup::default() }, 1);
+    photos.tracks[0].reverse();
+    let err = map_photos(&photos, &camera, &MapperOptions::default()).unwrap_err();
+    assert!(matches!(&err, MapError::InvalidTracks(m) if m.contains("track 0")), "{err}");
+    photos.tracks[0].reverse();
+    photos.colours.pop();
+    assert!(matches!(
+        map_photos(&photos, &camera, &MapperOptions::default()),
+        Err(MapError::InvalidTracks(_))
+    ));
+}
