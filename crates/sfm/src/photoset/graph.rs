@@ -75,10 +75,8 @@ pub fn build_tracks(keypoints: &[usize], pairs: &[PairMatches]) -> GraphTracks {
     let mut track_of_root = vec![u32::MAX; linked.len()];
     let mut tracks: Vec<Vec<(u32, u32)>> = Vec::new();
     for image in 0..keypoints.len() {
-        for node in offset[image]..offset[image + 1] {
-            if !linked[node] {
-                continue;
-            }
+        let nodes = offset[image]..offset[image + 1];
+        for node in nodes.filter(|&n| linked[n]) {
             let root = sets.find(node as u32) as usize;
             if track_of_root[root] == u32::MAX {
                 track_of_root[root] = tracks.len() as u32;
