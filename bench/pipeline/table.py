@@ -1,5 +1,6 @@
 """Scores `markerless volume` workspaces against the simulator's gt.json (see run.sh)."""
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -76,6 +77,8 @@ def score(ws, gt):
         "volume": report["volume_m3"],
         "ci": report["volume_ci95_m3"],
         "volume_err": 100 * (report["volume_m3"] / gt["volume_m3"] - 1),
+        # The volume stage's own error: the scale error divided out (volume ∝ scale³).
+        "volume_err_true_scale": 100 * (report["volume_m3"] / (1 + err / 100) ** 3 / gt["volume_m3"] - 1),
         "seconds": sum(report["timings_s"].values()),
         "timings": report["timings_s"],
         "track": track_residuals(ws, gt),
@@ -102,7 +105,8 @@ def main():
             ratio = base["metres_per_unit"] / vi["metres_per_unit"]
             base["volume_err"] = 100 * (vi["volume"] * ratio**3 / gt["volume_m3"] - 1)
     print("# Whole pipeline on simulated piles (video + IMU → metric volume)\n")
-    print("Command: `bench/pipeline/run.sh " + " ".join(seeds) + "` (release build, 2-core machine).")
+    load = os.getloadavg()[1]
+    print("Command: `bench/pipeline/run.sh " + " ".join(seeds) + f"` (release build, 2-core machine, load average {load:.1f} over the last 5 minutes).")
     print("Each seed: `markerless simulate pile --seed N` (960×540, 30 fps, 20 s, phone-grade IMU noise and")
     print("biases, IMU log starting 0.3–1.0 s before the video), then `markerless volume` from `video.mp4`,")
     print("`camera.json` and `imu.csv` only: frame times come from the container, so the IMU–video offset")
@@ -110,20 +114,22 @@ def main():
     print("camera centres (`metric/images.txt`) to the true ones; offset error against `gt.json`.")
     print("The published baseline's scale (`markerless scale --scale-method integrate`) is computed on the")
     print("same reconstruction; its volume is the measured one times the cube of the scale ratio.\n")
-    print("| seed | true m³ | volume m³ (95 %) | volume err | scale err | gravity err | offset err | time s (track/sfm/scale/volume) | baseline scale err | baseline volume err |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    vi_scale, vi_vol, base_scale, base_vol = [], [], [], []
+    print("| seed | true m³ | volume m³ (95 %) | volume err | at true scale | scale err | gravity err | offset err | time s (track/sfm/scale/volume) | baseline scale err | baseline volume err |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    vi_scale, vi_vol, vi_true, base_scale, base_vol = [], [], [], [], []
     for seed, (gt, m) in rows.items():
         vi, base = m["visual-inertial"], m["integrate"]
         if "failed" in vi:
-            cells = [f"failed: {vi['failed']}"] + [""] * 5
+            cells = [f"failed: {vi['failed']}"] + [""] * 6
         else:
             vi_scale.append(abs(vi["scale_err"]))
             vi_vol.append(abs(vi["volume_err"]))
+            vi_true.append(abs(vi["volume_err_true_scale"]))
             t = vi["timings"]
             cells = [
                 f"{vi['volume']:.2f} ({vi['ci'][0]:.2f}–{vi['ci'][1]:.2f})",
                 f"{vi['volume_err']:+.2f} %",
+                f"{vi['volume_err_true_scale']:+.2f} %",
                 f"{vi['scale_err']:+.2f} %",
                 f"{vi['gravity_deg']:.3f}°",
                 f"{vi['offset_ms']:+.2f} ms",
@@ -141,6 +147,7 @@ def main():
             print(f"- {name}: mean |err| {np.mean(values):.2f} %, worst {np.max(values):.2f} % over {len(values)} seeds")
     print()
     summary("volume, visual-inertial scale", vi_vol)
+    summary("volume at the true scale (the scale error divided out)", vi_true)
     summary("scale, visual-inertial", vi_scale)
     summary("volume, published integration baseline", base_vol)
     summary("scale, published integration baseline", base_scale)
