@@ -163,6 +163,76 @@ fn box_sum(src: &[f32], w: usize, h: usize, r: usize, col: &mut [f64], out: &mut
     }
 }
 
+/// Streaming `(2r+1)²` window sums of four interleaved quantities, with the same f64 prefix-sum
+/// arithmetic as [`box_sum`] (so bit-identical results) but one row pass and a ring of `2r + 2`
+/// running column sums instead of a whole-image buffer.
+struct WindowSums {
+    w: usize,
+    r: usize,
+    /// One input row of the four quantities.
+    input: Vec<[f32; 4]>,
+    /// Horizontal prefix sums of the current row (`w + 1`).
+    pre: Vec<[f64; 4]>,
+    /// Column sums of the last `2r + 2` rows of horizontal window sums.
+    ring: Vec<[f64; 4]>,
+    /// Window sums of one output row, columns `r..w − r`.
+    out: Vec<[f64; 4]>,
+}
+
+impl WindowSums {
+    fn new(w: usize, r: usize) -> Self {
+        let inner = w.saturating_sub(2 * r);
+        Self {
+            w,
+            r,
+            input: vec![[0.0; 4]; w],
+            pre: vec![[0.0; 4]; w + 1],
+            ring: vec![[0.0; 4]; (2 * r + 2) * inner],
+            out: vec![[0.0; 4]; inner],
+        }
+    }
+
+    /// Feeds rows `0..h` through `fill(y, row)` and calls `emit(y, r, sums)` for every row `y`
+    /// whose window lies inside the image, with the sums of columns `r..w − r`.
+    fn run(
+        &mut self,
+        h: usize,
+        mut fill: impl FnMut(usize, &mut [[f32; 4]]),
+        mut emit: impl FnMut(usize, usize, &[[f64; 4]]),
+    ) {
+        let (w, r) = (self.w, self.r);
+        if w <= 2 * r || h <= 2 * r {
+            return;
+        }
+        let inner = w - 2 * r;
+        let slots = 2 * r + 2;
+        self.ring[..inner].fill([0.0; 4]);
+        for t in 0..h {
+            fill(t, &mut self.input);
+            for x in 0..w {
+                let (p, v) = (self.pre[x], self.input[x]);
+                self.pre[x + 1] = [0, 1, 2, 3].map(|q| p[q] + v[q] as f64);
+            }
+            // Column sum row t + 1 = row t + this row's horizontal window sums.
+            let (prev, cur) = (t % slots, (t + 1) % slots);
+            for i in 0..inner {
+                let (hi, lo) = (self.pre[i + 2 * r + 1], self.pre[i]);
+                let c = self.ring[prev * inner + i];
+                self.ring[cur * inner + i] = [0, 1, 2, 3].map(|q| c[q] + (hi[q] - lo[q]));
+            }
+            if t >= 2 * r {
+                let y = t - r;
+                let old = (t + 1 - (2 * r + 1)) % slots;
+                for i in 0..inner {
+                    let (hi, lo) = (self.ring[cur * inner + i], self.ring[old * inner + i]);
+                    self.out[i] = [0, 1, 2, 3].map(|q| hi[q] - lo[q]);
+                }
+                emit(y, r, &self.out);
+            }
+        }
+    }
+}
+
 /// Camera-frame point to working-level pixel: an inlined fast path for undistorted pinholes.
 enum LevelProjection<'a> {
     Pinhole { fx: f32, fy: f32, cx: f32, cy: f32 },
@@ -222,11 +292,10 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
         .collect();
     let planes = p.planes.max(3);
     let mut cost = vec![f32::NAN; planes * n];
-    let (mut warp, mut valid, mut prod) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
-    let (mut s_w, mut s_ww, mut s_rw, mut s_v) =
-        (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let usable: Vec<bool> = rv.rays.iter().map(|ray| *ray != Vector3::zeros()).collect();
     let proj = LevelProjection::new(&views.camera, f);
     let (mut agg, mut cnt) = (vec![0.0f32; n], vec![0u8; n]);
+    let mut scratch = WindowSums::new(w, p.window);
     let inv = |k: usize| 1.0 / dmax + (1.0 / dmin - 1.0 / dmax) * k as f64 / (planes - 1) as f64;
     for k in 0..planes {
         let d = (1.0 / inv(k)) as f32;
@@ -234,36 +303,37 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
         cnt.fill(0);
         for ((b, a), &j) in geo.iter().zip(nbs) {
             let nb = &levels[j].gray;
-            for px in 0..n {
-                let x = b + a[px] * d;
-                let sample = match proj.project(&x) {
-                    Some((u, v)) if rv.rays[px] != Vector3::zeros() => sample_bilinear(nb, u, v),
-                    _ => None,
-                };
-                (warp[px], valid[px]) = sample.map_or((0.0, 0.0), |s| (s, 1.0));
-            }
-            box_sum(&valid, w, h, p.window, &mut tmp, &mut s_v);
-            box_sum(&warp, w, h, p.window, &mut tmp, &mut s_w);
-            for (o, v) in prod.iter_mut().zip(&warp) {
-                *o = v * v;
-            }
-            box_sum(&prod, w, h, p.window, &mut tmp, &mut s_ww);
-            for ((o, v), r) in prod.iter_mut().zip(&warp).zip(refi) {
-                *o = v * r;
-            }
-            box_sum(&prod, w, h, p.window, &mut tmp, &mut s_rw);
-            for px in 0..n {
-                let mu_w = s_w[px] / win;
-                let sd_w = (s_ww[px] / win - mu_w * mu_w).max(0.0).sqrt();
-                if !(s_v[px] > win - 0.5 && sd_w >= p.min_std && sd_r[px] >= p.min_std) {
-                    continue;
+            // Warped neighbour row `y` as (valid, value, value², value · reference) per pixel.
+            let warp_row = |y: usize, out: &mut [[f32; 4]]| {
+                let span = y * w..(y + 1) * w;
+                for (((o, a), &ok), &r) in
+                    out.iter_mut().zip(&a[span.clone()]).zip(&usable[span.clone()]).zip(&refi[span])
+                {
+                    let x = b + a * d;
+                    let sample = match proj.project(&x) {
+                        Some((u, v)) if ok => sample_bilinear(nb, u, v),
+                        _ => None,
+                    };
+                    *o = sample.map_or([0.0; 4], |s| [1.0, s, s * s, s * r]);
                 }
-                let z = (s_rw[px] / win - mu_r[px] * mu_w) / (sd_r[px] * sd_w);
-                if z.is_finite() {
-                    agg[px] += z;
-                    cnt[px] += 1;
+            };
+            scratch.run(h, warp_row, |y, x0, sums| {
+                let row = y * w + x0;
+                for (i, s) in sums.iter().enumerate() {
+                    let px = row + i;
+                    let [s_v, s_w, s_ww, s_rw] = s.map(|v| v as f32);
+                    let mu_w = s_w / win;
+                    let sd_w = (s_ww / win - mu_w * mu_w).max(0.0).sqrt();
+                    if !(s_v > win - 0.5 && sd_w >= p.min_std && sd_r[px] >= p.min_std) {
+                        continue;
+                    }
+                    let z = (s_rw / win - mu_r[px] * mu_w) / (sd_r[px] * sd_w);
+                    if z.is_finite() {
+                        agg[px] += z;
+                        cnt[px] += 1;
+                    }
                 }
-            }
+            });
         }
         for px in 0..n {
             if cnt[px] as usize == nbs.len() {
