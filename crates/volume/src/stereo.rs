@@ -335,15 +335,19 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
                 }
             });
         }
-        for px in 0..n {
-            if cnt[px] as usize == nbs.len() {
-                cost[px * planes + k] = agg[px] / cnt[px] as f32;
+        // Plane-major, so this pass writes contiguously.
+        for ((c, &a), &m) in cost[k * n..(k + 1) * n].iter_mut().zip(&agg).zip(&cnt) {
+            if m as usize == nbs.len() {
+                *c = a / m as f32;
             }
         }
     }
+    let mut c = vec![0.0f32; planes];
     let range = (0..n)
         .map(|px| {
-            let c = &cost[px * planes..(px + 1) * planes];
+            for (k, v) in c.iter_mut().enumerate() {
+                *v = cost[k * n + px];
+            }
             let (kb, sb) = c.iter().enumerate().filter(|(_, s)| s.is_finite()).fold(
                 (0, f32::NEG_INFINITY),
                 |acc, (k, &s)| {
