@@ -1,10 +1,14 @@
 //! Brute-force descriptor matching with the mutual-nearest-neighbour and Lowe ratio tests:
-//! L2 distances from contiguous `f32` rows (dot products against precomputed norms) or Hamming
-//! distances of 256-bit strings (popcount). Queries run in parallel; the result is deterministic.
+//! L2 distances from contiguous `f32` rows (blocks of dot products as one matrix product,
+//! against precomputed norms) or Hamming distances of 256-bit strings (popcount). Blocks of
+//! queries run in parallel; the result is deterministic.
 
 use crate::error::check_param;
 use crate::{BinaryDescriptor, FeatureError};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// A correspondence between query descriptor `query` and train descriptor `train`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,11 +45,15 @@ pub fn hamming(a: &BinaryDescriptor, b: &BinaryDescriptor) -> u32 {
     a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
 }
 
-/// A descriptor set that can list the distances of one of its rows to every row of another.
+/// Query rows handled together: one distance block is `BLOCK` × train rows.
+const BLOCK: usize = 64;
+
+/// A descriptor set that can list the distances of a block of its rows to every row of another.
 trait Metric: Sync {
     fn len(&self) -> usize;
-    /// Distances of row `i` of `self` to every row of `train`, written into `out`.
-    fn distances(&self, i: usize, train: &Self, out: &mut [f32]);
+    /// Distances of rows `rows` of `self` to every row of `train`, row-major into `out`
+    /// (`rows.len()` × `train.len()`).
+    fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]);
 }
 
 /// Row-major float descriptors with their squared norms.
@@ -57,23 +65,9 @@ struct FloatRows<'a> {
 
 impl<'a> FloatRows<'a> {
     fn new(data: &'a [f32], dim: usize) -> Self {
-        let norms = data.par_chunks_exact(dim).map(|r| dot(r, r)).collect();
+        let norms = data.par_chunks_exact(dim).map(|r| r.iter().map(|x| x * x).sum()).collect();
         Self { data, dim, norms }
     }
-}
-
-/// Dot product with eight independent accumulators (vectorises without `unsafe`).
-#[inline]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
-    for (x, y) in ca.zip(cb) {
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    acc.iter().sum::<f32>() + tail
 }
 
 impl Metric for FloatRows<'_> {
@@ -81,11 +75,18 @@ impl Metric for FloatRows<'_> {
         self.norms.len()
     }
 
-    fn distances(&self, i: usize, train: &Self, out: &mut [f32]) {
-        let q = &self.data[i * self.dim..(i + 1) * self.dim];
-        let nq = self.norms[i];
-        for ((o, t), &nt) in out.iter_mut().zip(train.data.chunks_exact(self.dim)).zip(&train.norms) {
-            *o = (nq + nt - 2.0 * dot(q, t)).max(0.0).sqrt();
+    /// ‖q − t‖ = √(‖q‖² + ‖t‖² − 2 q·t), the dot products of the block as one matrix product.
+    fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
+        let (m, n) = (rows.len(), train.len());
+        let q =
+            MatRef::from_row_major_slice(&self.data[rows.start * self.dim..rows.end * self.dim], m, self.dim);
+        let t = MatRef::from_row_major_slice(train.data, n, self.dim);
+        let dots = MatMut::from_row_major_slice_mut(&mut out[..m * n], m, n);
+        matmul(dots, Accum::Replace, q, t.transpose(), -2.0f32, Par::Seq);
+        for (row, &nq) in out.chunks_exact_mut(n).zip(&self.norms[rows]) {
+            for (o, &nt) in row.iter_mut().zip(&train.norms) {
+                *o = (nq + nt + *o).max(0.0).sqrt();
+            }
         }
     }
 }
@@ -95,10 +96,11 @@ impl Metric for [BinaryDescriptor] {
         <[BinaryDescriptor]>::len(self)
     }
 
-    fn distances(&self, i: usize, train: &Self, out: &mut [f32]) {
-        let q = &self[i];
-        for (o, t) in out.iter_mut().zip(train) {
-            *o = hamming(q, t) as f32;
+    fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
+        for (q, row) in self[rows].iter().zip(out.chunks_exact_mut(train.len())) {
+            for (o, t) in row.iter_mut().zip(train) {
+                *o = hamming(q, t) as f32;
+            }
         }
     }
 }
@@ -124,29 +126,34 @@ fn merge_columns(mut a: ColumnBest, b: ColumnBest) -> ColumnBest {
 }
 
 fn match_sets<M: Metric + ?Sized>(query: &M, train: &M, params: &MatchParams) -> Vec<Match> {
-    let nt = train.len();
-    if nt == 0 || query.len() == 0 {
+    let (nq, nt) = (query.len(), train.len());
+    if nt == 0 || nq == 0 {
         return Vec::new();
     }
     let empty_columns = || vec![(f32::INFINITY, usize::MAX); nt];
-    let (rows, columns) = (0..query.len())
+    let (rows, columns) = (0..nq.div_ceil(BLOCK))
         .into_par_iter()
         .fold(
-            || (Vec::new(), empty_columns(), vec![0.0f32; nt]),
-            |(mut rows, mut columns, mut buf): (Vec<Nearest>, ColumnBest, Vec<f32>), i| {
-                query.distances(i, train, &mut buf);
-                let mut n = Nearest { best: f32::INFINITY, index: 0, second: f32::INFINITY };
-                for (j, &d) in buf.iter().enumerate() {
-                    if d < n.best {
-                        n = Nearest { best: d, index: j, second: n.best };
-                    } else if d < n.second {
-                        n.second = d;
+            || (Vec::new(), empty_columns(), vec![0.0f32; BLOCK * nt]),
+            |(mut rows, mut columns, mut buf): (Vec<Nearest>, ColumnBest, Vec<f32>), b| {
+                let block = b * BLOCK..((b + 1) * BLOCK).min(nq);
+                query.distances(block.clone(), train, &mut buf);
+                for (i, dists) in block.zip(buf.chunks_exact(nt)) {
+                    let mut n = Nearest { best: f32::INFINITY, index: 0, second: f32::INFINITY };
+                    for (j, (&d, column)) in dists.iter().zip(columns.iter_mut()).enumerate() {
+                        if d < n.second {
+                            if d < n.best {
+                                n = Nearest { best: d, index: j, second: n.best };
+                            } else {
+                                n.second = d;
+                            }
+                        }
+                        if d < column.0 {
+                            *column = (d, i);
+                        }
                     }
-                    if d < columns[j].0 {
-                        columns[j] = (d, i);
-                    }
+                    rows.push(n);
                 }
-                rows.push(n);
                 (rows, columns, buf)
             },
         )
