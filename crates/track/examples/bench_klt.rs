@@ -100,7 +100,7 @@ fn speed(dir: &Path) -> Result<(), String> {
             let next_f32 = frame.to_f32();
             let next = Pyramid::build(&next_f32, params.levels).map_err(|e| e.to_string())?;
             pyramid_s += t0.elapsed().as_secs_f64();
-            let out = track_points_fb(&prev, &next, &pts, &params, FB_THRESHOLD);
+            let out = track_points_fb(&prev, &next, &pts, None, &params, FB_THRESHOLD);
             corners_total += pts.len();
             tracked_total += out.iter().filter(|q| q.is_some()).count();
             prev = next;
@@ -191,7 +191,7 @@ fn accuracy(image: &Path, out: &Path) -> Result<(), String> {
         let params = lk();
         let pa = Pyramid::build(&a, params.levels).map_err(|e| e.to_string())?;
         let pb = Pyramid::build(&b8.to_f32(), params.levels).map_err(|e| e.to_string())?;
-        let found = track_points_fb(&pa, &pb, &pts, &params, FB_THRESHOLD);
+        let found = track_points_fb(&pa, &pb, &pts, None, &params, FB_THRESHOLD);
         let mut csv = String::from("x,y\n");
         for q in &found {
             match q {

@@ -363,20 +363,23 @@ pub fn track_points(
     out
 }
 
-/// Forward–backward tracking: tracks `points` from `prev` into `next`, then the results back
-/// into `prev`, and keeps a point only when the round trip lands within `max_error` pixels of
-/// where it started.
+/// Forward–backward tracking: tracks `points` from `prev` into `next` (seeded at `guesses`
+/// when given, as in [`track_points`]), then the results back into `prev` (seeded at their own
+/// position, or at the start point when `guesses` were given), and keeps a point only when the
+/// round trip lands within `max_error` pixels of where it started.
 pub fn track_points_fb(
     prev: &Pyramid,
     next: &Pyramid,
     points: &[[f32; 2]],
+    guesses: Option<&[[f32; 2]]>,
     params: &LkParams,
     max_error: f32,
 ) -> Vec<Option<[f32; 2]>> {
-    let forward = track_points(prev, next, points, None, params);
+    let forward = track_points(prev, next, points, guesses, params);
     let (idx, found): (Vec<usize>, Vec<[f32; 2]>) =
         forward.iter().enumerate().filter_map(|(i, q)| q.map(|q| (i, q))).unzip();
-    let backward = track_points(next, prev, &found, None, params);
+    let back_guesses: Option<Vec<[f32; 2]>> = guesses.map(|_| idx.iter().map(|&i| points[i]).collect());
+    let backward = track_points(next, prev, &found, back_guesses.as_deref(), params);
     let mut out = vec![None; points.len()];
     for ((&i, &q), back) in idx.iter().zip(&found).zip(backward) {
         if let Some(b) = back {

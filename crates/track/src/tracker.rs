@@ -285,7 +285,7 @@ impl Tracker {
     /// Tracks the live points into `next`; returns (followed, lost).
     fn follow(&mut self, prev: &Pyramid, next: &Pyramid, frame: usize) -> (usize, usize) {
         let points: Vec<[f32; 2]> = self.live.iter().map(|l| l.pos).collect();
-        let moved = track_points_fb(prev, next, &points, &self.config.lk, self.config.fb_threshold);
+        let moved = track_points_fb(prev, next, &points, None, &self.config.lk, self.config.fb_threshold);
         let before = self.live.len();
         let mut kept = Vec::with_capacity(before);
         for (l, q) in std::mem::take(&mut self.live).into_iter().zip(moved) {

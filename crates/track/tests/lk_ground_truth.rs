@@ -106,7 +106,7 @@ fn forward_backward_check_rejects_occluded_points() {
     let pts: Vec<[f32; 2]> = corners.iter().map(|c| [c.x, c.y]).collect();
     let params = LkParams::default();
     let (pa, pb) = (Pyramid::build(&a, 4).unwrap(), Pyramid::build(&b, 4).unwrap());
-    let out = track_points_fb(&pa, &pb, &pts, &params, 1.0);
+    let out = track_points_fb(&pa, &pb, &pts, None, &params, 1.0);
     let (mut hidden, mut hidden_kept, mut clear, mut clear_good) = (0, 0, 0, 0);
     for (&p, q) in pts.iter().zip(&out) {
         let t = motion.apply(p);

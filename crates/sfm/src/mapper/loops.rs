@@ -14,7 +14,7 @@
 use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
 use markerless_geom::{rotation_distance, Se3};
 use markerless_image::{GrayImage, Pyramid};
-use markerless_track::{track_points, LkParams};
+use markerless_track::{track_points_fb, LkParams};
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
@@ -158,8 +158,8 @@ fn find_pairs(map: &Map, opts: &LoopOptions) -> Vec<(usize, usize, Vec<Candidate
     pairs
 }
 
-/// Tracks `candidates` from `from` into `to` seeded at their predictions, keeping those whose
-/// track back lands within `max_fb` pixels of the start; returns `(candidate, pixel)` pairs.
+/// Tracks `candidates` from `from` into `to` seeded at their predictions, forward–backward
+/// checked within `max_fb` pixels; returns `(candidate, pixel)` pairs.
 fn guided_track(
     from: &Pyramid,
     to: &Pyramid,
@@ -169,18 +169,10 @@ fn guided_track(
 ) -> Vec<(usize, [f32; 2])> {
     let starts: Vec<[f32; 2]> = candidates.iter().map(|c| c.from).collect();
     let guesses: Vec<[f32; 2]> = candidates.iter().map(|c| c.to).collect();
-    let forward = track_points(from, to, &starts, Some(&guesses), lk);
-    let (idx, found): (Vec<usize>, Vec<[f32; 2]>) =
-        forward.iter().enumerate().filter_map(|(i, q)| q.map(|q| (i, q))).unzip();
-    let back_guesses: Vec<[f32; 2]> = idx.iter().map(|&i| starts[i]).collect();
-    let backward = track_points(to, from, &found, Some(&back_guesses), lk);
-    idx.into_iter()
-        .zip(found)
-        .zip(backward)
-        .filter_map(|((i, q), back)| {
-            let b = back?;
-            ((b[0] - starts[i][0]).hypot(b[1] - starts[i][1]) <= max_fb).then_some((i, q))
-        })
+    track_points_fb(from, to, &starts, Some(&guesses), lk, max_fb)
+        .into_iter()
+        .enumerate()
+        .filter_map(|(i, q)| q.map(|q| (i, q)))
         .collect()
 }
 
