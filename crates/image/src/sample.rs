@@ -37,6 +37,7 @@ pub fn sample_bilinear_clamped(img: &GrayF32Image, x: f32, y: f32) -> f32 {
 /// this is four multiply-adds per sample over contiguous rows; grids that cross the border fall
 /// back to border-repeating samples. Returns whether the grid lay fully inside the image.
 /// `out.len()` must be `stride * rows` and the image must not be empty.
+#[inline]
 pub fn sample_grid(
     img: &GrayF32Image,
     (x0, y0): (f32, f32),

@@ -247,6 +247,9 @@ impl Scratch {
 }
 
 /// Tracks one point from `prev` to `next`, starting the search at `guess` (level-0 pixels).
+/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
+/// are formed implicitly, and the sums keep their lane order).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn track_point(
     prev: &Pyramid,
     next: &Pyramid,

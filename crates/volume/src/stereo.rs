@@ -194,6 +194,7 @@ impl WindowSums {
 
     /// Feeds rows `0..h` through `fill(y, row)` and calls `emit(y, r, sums)` for every row `y`
     /// whose window lies inside the image, with the sums of columns `r..w − r`.
+    #[inline]
     fn run(
         &mut self,
         h: usize,
@@ -264,7 +265,9 @@ impl LevelProjection<'_> {
     }
 }
 
-/// Plane-sweep depth map of reference `r` against `nbs`.
+/// Plane-sweep depth map of reference `r` against `nbs`. Compiled also for AVX2 + FMA and
+/// chosen at run time (same results: no multiply-adds are fused implicitly).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &StereoParams, f: f64) -> DepthMap {
     let rv = &levels[r];
     let (w, h) = rv.gray.size();

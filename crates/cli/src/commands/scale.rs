@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use markerless_geom::lie::Sim3;
 use markerless_geom::Camera;
+use markerless_image::RgbImage;
 use markerless_imu::{
     estimate_scale, ImuLog, ImuToCamera, MetricScale, ScaleMethod, ScaleOptions, TimedPose,
 };
 use markerless_sfm::{colmap, Scene};
 use markerless_track::Tracks;
-use markerless_video::{FrameTimes, OpenOptions};
+use markerless_video::{FrameTimes, OpenOptions, VideoError};
 use markerless_volume::{
     ground_up, ruler_scale, PlaneFitParams, Plot, RulerParams, RulerScale, Series, View,
 };
@@ -155,8 +156,21 @@ struct Summary {
     metric: PathBuf,
 }
 
-/// The registered keyframes decoded again from the video, with their model-frame poses.
+/// The registered frames of `scene` with their colour pictures, decoded again from `video`.
 pub fn model_views(video: &Path, frames: Option<PathBuf>, scene: &Scene) -> anyhow::Result<Vec<View>> {
+    let source =
+        markerless_video::open(video, &OpenOptions { frames_csv: frames, ..OpenOptions::default() })?;
+    views_of(scene, source.map(|f| f.map(|f| (f.index, f.image))), video)
+}
+
+/// The registered frames of `scene` with their pictures, taken from `(frame index, picture)`
+/// pairs in video order (a decoder, or the keyframes kept while tracking `video`); fails when a
+/// registered frame is missing.
+pub fn views_of(
+    scene: &Scene,
+    images: impl Iterator<Item = Result<(usize, RgbImage), VideoError>>,
+    video: &Path,
+) -> anyhow::Result<Vec<View>> {
     let wanted: std::collections::BTreeMap<u32, Isometry3<f64>> = scene
         .frames
         .iter()
@@ -166,12 +180,11 @@ pub fn model_views(video: &Path, frames: Option<PathBuf>, scene: &Scene) -> anyh
             (f.index, Isometry3::from_parts(Translation3::from(p.translation), p.rotation))
         })
         .collect();
-    let mut source =
-        markerless_video::open(video, &OpenOptions { frames_csv: frames, ..OpenOptions::default() })?;
     let mut views = Vec::with_capacity(wanted.len());
-    while let Some(frame) = source.next_frame()? {
-        if let Some(pose) = wanted.get(&(frame.index as u32)) {
-            views.push(View { image: frame.image, cam_from_world: *pose });
+    for item in images {
+        let (index, image) = item?;
+        if let Some(pose) = wanted.get(&(index as u32)) {
+            views.push(View { image, cam_from_world: *pose });
         }
         if views.len() == wanted.len() {
             break;

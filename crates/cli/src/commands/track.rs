@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use markerless_geom::Camera;
-use markerless_image::GrayImage;
+use markerless_image::{GrayF32Image, GrayImage, RgbImage};
 use markerless_track::{Tracker, TrackerConfig, Tracks};
 use markerless_video::OpenOptions;
 use serde::Serialize;
@@ -55,14 +55,27 @@ struct Summary {
     tracks_file: PathBuf,
 }
 
-/// Tracks of a whole video, with the grey image of each keyframe, the number alive at the end
-/// and the tracking time (s).
+/// Tracks of a whole video, with the grey and colour images of each keyframe (in keyframe
+/// order), the number alive at the end and the tracking time (s).
 pub(crate) struct Tracked {
     pub(crate) tracks: Tracks,
     pub(crate) keyframe_images: Vec<GrayImage>,
+    pub(crate) keyframe_colour: Vec<RgbImage>,
     pub(crate) alive: usize,
     pub(crate) seconds: f64,
 }
+
+/// A decoded frame ready for the tracker: its colour, grey and float grey pictures.
+struct Prepared {
+    index: usize,
+    t: f64,
+    colour: RgbImage,
+    gray: GrayImage,
+    gray_f32: GrayF32Image,
+}
+
+/// Frames decoded ahead of the tracker on their own thread.
+const DECODE_AHEAD: usize = 4;
 
 /// Decodes the video frame by frame (timestamps from `frames.csv` when given) and tracks it;
 /// fails when the camera size differs from the video's or the video has no frames.
@@ -70,7 +83,7 @@ pub(crate) fn track_video(input: &VideoArgs, max_corners: usize, out: &Output) -
     let VideoArgs { video, camera: camera_file, frames } = input;
     let camera = Camera::from_json_file(camera_file)?;
     let options = OpenOptions { frames_csv: frames.clone(), ..OpenOptions::default() };
-    let mut source = markerless_video::open(video, &options)?;
+    let source = markerless_video::open(video, &options)?;
     let info = source.info().clone();
     if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
         bail!(
@@ -88,18 +101,37 @@ pub(crate) fn track_video(input: &VideoArgs, max_corners: usize, out: &Output) -
     let mut tracker = Tracker::new(config)?;
     let bar = out.progress(info.frame_count.unwrap_or(0) as u64, "tracking");
     let start = Instant::now();
-    let mut keyframe_images = Vec::new();
-    while let Some(frame) = source.next_frame()? {
-        let gray = frame.image.to_gray();
-        let stats = tracker
-            .push(&gray.to_f32(), frame.t)
-            .with_context(|| format!("{}: frame {}", video.display(), frame.index))?;
-        if stats.keyframe {
-            keyframe_images.push(gray);
+    let (mut keyframe_images, mut keyframe_colour) = (Vec::new(), Vec::new());
+    // Decoding and the grey conversions run one stage ahead, overlapping the tracking.
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        let (send, frames) = std::sync::mpsc::sync_channel(DECODE_AHEAD);
+        scope.spawn(move || {
+            for frame in source {
+                let prepared = frame.map(|f| {
+                    let gray = f.image.to_gray();
+                    let gray_f32 = gray.to_f32();
+                    Prepared { index: f.index, t: f.t, colour: f.image, gray, gray_f32 }
+                });
+                // A closed channel means the tracker stopped on an error: stop decoding.
+                if send.send(prepared).is_err() {
+                    break;
+                }
+            }
+        });
+        for frame in frames {
+            let frame = frame?;
+            let stats = tracker
+                .push(&frame.gray_f32, frame.t)
+                .with_context(|| format!("{}: frame {}", video.display(), frame.index))?;
+            if stats.keyframe {
+                keyframe_images.push(frame.gray);
+                keyframe_colour.push(frame.colour);
+            }
+            bar.inc(1);
+            bar.set_message(format!("{} tracks", stats.tracked + stats.started));
         }
-        bar.inc(1);
-        bar.set_message(format!("{} tracks", stats.tracked + stats.started));
-    }
+        Ok(())
+    })?;
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     let alive = tracker.alive();
@@ -107,7 +139,7 @@ pub(crate) fn track_video(input: &VideoArgs, max_corners: usize, out: &Output) -
     if tracks.timestamps.is_empty() {
         bail!("{}: the video has no frames", video.display());
     }
-    Ok(Tracked { tracks, keyframe_images, alive, seconds })
+    Ok(Tracked { tracks, keyframe_images, keyframe_colour, alive, seconds })
 }
 
 /// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.

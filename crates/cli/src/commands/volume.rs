@@ -16,8 +16,8 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use serde::Serialize;
 
 use super::scale::{
-    imu_fit_plot, measure_ruler, metric_from_model, metric_from_ruler, metric_scene, model_views,
-    timed_poses, write_metric, ImuArgs, RulerReport, ScaleReport,
+    imu_fit_plot, measure_ruler, metric_from_model, metric_from_ruler, metric_scene, timed_poses, views_of,
+    write_metric, ImuArgs, RulerReport, ScaleReport,
 };
 use super::track::{track_video, Tracked, VideoArgs};
 use crate::output::Output;
@@ -120,7 +120,8 @@ fn metric_view(sim: &Sim3, v: View) -> View {
 pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
     let camera = Camera::from_json_file(&args.input.camera)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let Tracked { tracks, keyframe_images, seconds: track_s, .. } = track_video(&args.input, 1100, out)?;
+    let Tracked { tracks, keyframe_images, keyframe_colour, seconds: track_s, .. } =
+        track_video(&args.input, 1100, out)?;
     tracks.save(&args.out.join("tracks.bin"))?;
 
     let start = Instant::now();
@@ -145,7 +146,8 @@ pub fn measure(args: &Args, out: &Output) -> anyhow::Result<Report> {
         );
     }
     let start = Instant::now();
-    let views = model_views(&args.input.video, args.input.frames.clone(), &scene)?;
+    let keyframes = tracks.keyframes.iter().map(|&k| k as usize).zip(keyframe_colour).map(Ok);
+    let views = views_of(&scene, keyframes, &args.input.video)?;
     let ruler = args.ruler_length.map(|length| measure_ruler(&camera, &views, length, &args.input.video));
     let (sim, scale, imu_time_offset_s, ruler, plots) = match &args.imu {
         Some(imu) => {
