@@ -4,7 +4,7 @@ use crate::GrayF32Image;
 
 /// Bilinear value at `(x, y)` pixels, or `None` outside `[0, w−1] × [0, h−1]` or for non-finite
 /// coordinates.
-#[inline]
+#[inline(always)]
 pub fn sample_bilinear(img: &GrayF32Image, x: f32, y: f32) -> Option<f32> {
     let (w, h) = img.size();
     if !(x >= 0.0 && y >= 0.0 && x <= (w as f32 - 1.0) && y <= (h as f32 - 1.0)) {
@@ -15,7 +15,7 @@ pub fn sample_bilinear(img: &GrayF32Image, x: f32, y: f32) -> Option<f32> {
 
 /// Bilinear value at `(x, y)` pixels with the border pixels repeated outside the image
 /// (non-finite coordinates read pixel `(0, 0)`); the image must not be empty.
-#[inline]
+#[inline(always)]
 pub fn sample_bilinear_clamped(img: &GrayF32Image, x: f32, y: f32) -> f32 {
     let (w, h) = img.size();
     let xc = if x.is_finite() { x.clamp(0.0, w as f32 - 1.0) } else { 0.0 };
@@ -37,7 +37,7 @@ pub fn sample_bilinear_clamped(img: &GrayF32Image, x: f32, y: f32) -> f32 {
 /// this is four multiply-adds per sample over contiguous rows; grids that cross the border fall
 /// back to border-repeating samples. Returns whether the grid lay fully inside the image.
 /// `out.len()` must be `stride * rows` and the image must not be empty.
-#[inline]
+#[inline(always)]
 pub fn sample_grid(
     img: &GrayF32Image,
     (x0, y0): (f32, f32),
@@ -71,7 +71,7 @@ pub fn sample_grid(
 /// One row of a bilinear grid: `out[i]` blends columns `ix + i` and `ix + i + 1` of rows `r0`
 /// (above) and `r1` (below) with `weights` `[w00, w01, w10, w11]`, repeating edge pixels for
 /// columns outside the row. The inside stretch is a plain multiply-add loop over contiguous data.
-#[inline]
+#[inline(always)]
 fn blend_row(r0: &[f32], r1: &[f32], ix: isize, weights: [f32; 4], out: &mut [f32]) {
     let (w, cols) = (r0.len() as isize, out.len() as isize);
     // Columns i < lo have both neighbours left of the image, i >= hi both at or right of its

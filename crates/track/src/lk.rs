@@ -105,7 +105,7 @@ struct Scratch {
 
 /// Lane-wise sums `Σ f(a, b, c, d)` over four equally long slices whose length is a multiple of
 /// [`LANES`], returning three sums. Two interleaved accumulator sets halve the add latency chain.
-#[inline]
+#[inline(always)]
 fn lane_sums3(
     a: &[f32],
     b: &[f32],
@@ -154,6 +154,7 @@ impl Scratch {
 
     /// Fills template values and Scharr gradients (intensity/pixel) from `ext`; returns the
     /// Hessian entries `(Σgx², Σgx·gy, Σgy²)`.
+    #[inline(always)]
     fn template_from_ext(&mut self) -> (f32, f32, f32) {
         let (n, m, st) = (self.n, self.n + 2, self.stride);
         for j in 0..n {
@@ -179,6 +180,7 @@ impl Scratch {
 
     /// `(Σ gx·e, Σ gy·e)` with `e = J − tpl` and `J` the next image sampled bilinearly on the
     /// window whose top-left sample is at `(x0, y0)` pixels.
+    #[inline(always)]
     fn steepest_descent(&mut self, img: &GrayF32Image, x0: f32, y0: f32) -> (f32, f32) {
         self.fused_steepest_descent(img, x0, y0).unwrap_or_else(|| {
             sample_grid(img, (x0, y0), (self.n, self.n), &mut self.cur, self.stride);
@@ -189,6 +191,7 @@ impl Scratch {
     /// [`Self::steepest_descent`] sampling and accumulating in one pass over full padded rows,
     /// when the padded window lies inside the image (`None` otherwise). Padding columns are
     /// sampled too, but their zero gradients drop them from the sums.
+    #[inline(always)]
     fn fused_steepest_descent(&self, img: &GrayF32Image, x0: f32, y0: f32) -> Option<(f32, f32)> {
         let (n, st) = (self.n, self.stride);
         let (fx, fy) = (x0.floor(), y0.floor());
@@ -227,6 +230,7 @@ impl Scratch {
     }
 
     /// Mean of `|e − ē|` over the window, `e = cur − tpl`, `ē` its mean (intensity units).
+    #[inline(always)]
     fn centred_mean_abs_residual(&self) -> f32 {
         let (n, st) = (self.n, self.stride);
         let rows =
@@ -238,6 +242,7 @@ impl Scratch {
     }
 
     /// `(Σ gx·e, Σ gy·e)` with `e = cur − tpl` (padding contributes nothing: its gradients are 0).
+    #[inline(always)]
     fn sampled_steepest_descent(&self) -> (f32, f32) {
         let (bx, by, _) = lane_sums3(&self.cur, &self.tpl, &self.gx, &self.gy, |c, t, gx, gy| {
             ((c - t) * gx, (c - t) * gy, 0.0)

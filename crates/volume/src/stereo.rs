@@ -194,7 +194,7 @@ impl WindowSums {
 
     /// Feeds rows `0..h` through `fill(y, row)` and calls `emit(y, r, sums)` for every row `y`
     /// whose window lies inside the image, with the sums of columns `r..w − r`.
-    #[inline]
+    #[inline(always)]
     fn run(
         &mut self,
         h: usize,
@@ -252,7 +252,7 @@ impl LevelProjection<'_> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn project(&self, x: &Vector3<f32>) -> Option<(f32, f32)> {
         match *self {
             LevelProjection::Pinhole { fx, fy, cx, cy } => {
