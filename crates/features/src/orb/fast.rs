@@ -25,88 +25,86 @@ const CIRCLE: [(isize, isize); 16] = [
 /// Contiguous arc length.
 const ARC: usize = 9;
 
-/// Does the 16-bit circular mask hold `ARC` consecutive set bits?
-#[inline]
-fn has_arc(mask: u32) -> bool {
-    let mut m = mask | (mask << 16);
-    // After k steps bit i is set iff bits i..i+k+1 were all set.
-    for _ in 1..ARC {
-        m &= m >> 1;
+/// Pixels scored together by [`score_block`] (one or two SIMD registers of bytes).
+const LANES: usize = 32;
+
+/// FAST scores of the `N` pixels `x0 .. x0 + N` of row `y` (which must lie 3 pixels inside the
+/// image): the largest `t'` for which the pixel is a FAST-9 corner, or 0 when that is not above
+/// `t`. Over the 16 arcs of 9 circle pixels, a bright arc clears the centre `p` by its minimum
+/// minus `p`, a dark one by `p` minus its maximum; so the score is
+/// `max(max_arcs min(arc) − p, p − min_arcs max(arc))`, saturating at 0. Every step is a
+/// lane-wise byte operation on `[u8; N]`, so that it vectorises.
+fn score_block<const N: usize>(img: &GrayImage, x0: usize, y: usize, t: u8, out: &mut [u8; N]) {
+    let lanes = |dx: isize, dy: isize| -> &[u8; N] {
+        let start = (x0 as isize + dx) as usize;
+        img.row((y as isize + dy) as usize)[start..start + N].try_into().expect("N pixels")
+    };
+    let centre = lanes(0, 0);
+    // A 9-arc holds two neighbouring compass pixels (of 0, 4, 8, 12): skip blocks where no
+    // pixel has such a pair all brighter than centre + t or all darker than centre − t.
+    let compass = [lanes(0, -3), lanes(3, 0), lanes(0, 3), lanes(-3, 0)];
+    let mut any = false;
+    for i in 0..N {
+        let (hi, lo) = (centre[i].saturating_add(t), centre[i].saturating_sub(t));
+        let b: [bool; 4] = std::array::from_fn(|k| compass[k][i] > hi);
+        let d: [bool; 4] = std::array::from_fn(|k| compass[k][i] < lo);
+        let pair = |m: [bool; 4]| (m[0] & m[1]) | (m[1] & m[2]) | (m[2] & m[3]) | (m[3] & m[0]);
+        any |= pair(b) | pair(d);
     }
-    m & 0xffff != 0
+    if !any {
+        *out = [0; N];
+        return;
+    }
+    let ring: [[u8; N]; 16] = std::array::from_fn(|k| *lanes(CIRCLE[k].0, CIRCLE[k].1));
+    let max_min = arc_extreme(&ring, u8::min, u8::max, 0);
+    let min_max = arc_extreme(&ring, u8::max, u8::min, 255);
+    for i in 0..N {
+        let s = max_min[i].saturating_sub(centre[i]).max(centre[i].saturating_sub(min_max[i]));
+        out[i] = if s > t { s } else { 0 };
+    }
 }
 
-/// Largest `t'` ≥ `t` for which `(x, y)` is a FAST-9 corner (the minimum difference over the
-/// best 9-arc), or 0 when it is no corner at threshold `t`; `(x, y)` must be 3 pixels inside.
-fn score(img: &GrayImage, x: usize, y: usize, t: i16) -> i16 {
-    let w = img.width() as isize;
-    let data = img.as_slice();
-    let centre = (y * img.width() + x) as isize;
-    let p = i16::from(data[centre as usize]);
-    let ring: [i16; 16] = std::array::from_fn(|i| {
-        let (dx, dy) = CIRCLE[i];
-        i16::from(data[(centre + dy * w + dx) as usize]) - p
-    });
-    let (mut bright, mut dark) = (0u32, 0u32);
-    for (i, &d) in ring.iter().enumerate() {
-        bright |= u32::from(d > t) << i;
-        dark |= u32::from(d < -t) << i;
-    }
-    if !has_arc(bright) && !has_arc(dark) {
-        return 0;
-    }
-    best_arc(&ring)
-}
-
-/// `max` over the 16 arcs of 9 pixels of `min(arc)` and of `−max(arc)`: the largest threshold
-/// at which the ring still holds a bright or a dark arc. Sliding minima by doubling (spans 2, 4,
-/// 8, then 9) over the ring written out twice, in fixed-width loops that vectorise.
-fn best_arc(ring: &[i16; 16]) -> i16 {
-    let mut lo = [0i16; 32];
-    let mut hi = [0i16; 32];
-    for i in 0..32 {
-        lo[i] = ring[i % 16];
-        hi[i] = ring[i % 16];
-    }
-    let ext = lo;
-    for k in [1, 2, 4] {
-        for i in 0..32 - k {
-            lo[i] = lo[i].min(lo[i + k]);
-            hi[i] = hi[i].max(hi[i + k]);
+/// Lane-wise, over the 16 cyclic arcs of [`ARC`] entries of `m`: `reduce` over the arcs of
+/// `combine` over each arc (min then max: the largest arc minimum; max then min: the smallest
+/// arc maximum), by sliding extrema with doubling spans (2, 4, 8, then 9).
+fn arc_extreme<const N: usize>(
+    m: &[[u8; N]; 16],
+    combine: impl Fn(u8, u8) -> u8 + Copy,
+    reduce: impl Fn(u8, u8) -> u8,
+    start: u8,
+) -> [u8; N] {
+    let pair = |a: &[u8; N], b: &[u8; N]| -> [u8; N] { std::array::from_fn(|i| combine(a[i], b[i])) };
+    let m2: [[u8; N]; 16] = std::array::from_fn(|k| pair(&m[k], &m[(k + 1) % 16]));
+    let m4: [[u8; N]; 16] = std::array::from_fn(|k| pair(&m2[k], &m2[(k + 2) % 16]));
+    let m8: [[u8; N]; 16] = std::array::from_fn(|k| pair(&m4[k], &m4[(k + 4) % 16]));
+    let mut best = [start; N];
+    for k in 0..16 {
+        let arc = pair(&m8[k], &m[(k + ARC - 1) % 16]);
+        for i in 0..N {
+            best[i] = reduce(best[i], arc[i]);
         }
-    }
-    let mut best = 0i16;
-    for i in 0..16 {
-        best = best.max(lo[i].min(ext[i + 8])).max(-hi[i].max(ext[i + 8]));
     }
     best
 }
 
-/// Marks `flags[i]` for the pixels `x0 + i` of row `y` that pass the pre-test on every second
-/// circle pixel: 9 contiguous circle pixels include 4 contiguous ones of these 8, so a corner
-/// has 4 of them in a row all brighter than `p + t` or all darker than `p − t`. Branch-free so
-/// that it vectorises.
-fn pretest_row(img: &GrayImage, y: usize, x0: usize, t: u8, flags: &mut [u8]) {
-    let n = flags.len();
-    let at = |dx: isize, dy: isize| {
-        let start = (x0 as isize + dx) as usize;
-        &img.row((y as isize + dy) as usize)[start..start + n]
-    };
-    // Circle pixels 0, 2, 4, …, 14 (clockwise from the top).
-    let ring = [at(0, -3), at(2, -2), at(3, 0), at(2, 2), at(0, 3), at(-2, 2), at(-3, 0), at(-2, -2)];
-    let centre = at(0, 0);
-    for i in 0..n {
-        let p = centre[i];
-        // `p + t` saturating at 255 (or `p − t` at 0) can pass no strict test: no false marks.
-        let (hi, lo) = (p.saturating_add(t), p.saturating_sub(t));
-        let b: [bool; 8] = std::array::from_fn(|k| ring[k][i] > hi);
-        let d: [bool; 8] = std::array::from_fn(|k| ring[k][i] < lo);
-        // Four cyclically contiguous true values of the 8: pairs, then pairs of pairs.
-        let run4 = |m: [bool; 8]| {
-            let pair: [bool; 8] = std::array::from_fn(|k| m[k] & m[(k + 1) % 8]);
-            (0..8).fold(false, |any, k| any | (pair[k] & pair[(k + 2) % 8]))
-        };
-        flags[i] = u8::from(run4(b) | run4(d));
+/// FAST scores of `n` pixels from `(x0, y)` into `out`: blocks of [`LANES`], the last one
+/// shifted left to end at the row's end (overlapping), single pixels when `n < LANES`.
+fn score_row(img: &GrayImage, x0: usize, y: usize, t: u8, out: &mut [u8]) {
+    let n = out.len();
+    if n < LANES {
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut one = [0u8; 1];
+            score_block(img, x0 + i, y, t, &mut one);
+            *o = one[0];
+        }
+        return;
+    }
+    let mut i = 0;
+    while i < n {
+        let start = i.min(n - LANES);
+        let block: &mut [u8; LANES] = (&mut out[start..start + LANES]).try_into().expect("LANES pixels");
+        score_block(img, x0 + start, y, t, block);
+        i = start + LANES;
     }
 }
 
@@ -120,50 +118,51 @@ pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usiz
         return Vec::new();
     }
     let t8 = t.floor().clamp(0.0, 255.0) as u8;
-    let t16 = i16::from(t8);
     // Scores of the searched area plus a one-pixel ring for the suppression.
     let (x0, y0, sw, sh) = (border - 1, border - 1, w - 2 * border + 2, h - 2 * border + 2);
-    let mut s = vec![0i16; sw * sh];
-    let mut flags = vec![0u8; sw];
-    let mut candidates = Vec::new();
-    for j in 0..sh {
-        pretest_row(img, y0 + j, x0, t8, &mut flags);
-        // Whole zero words of flags are skipped at once.
-        for (c, chunk) in flags.chunks(8).enumerate() {
-            let word = chunk.iter().rev().fold(0u64, |acc, &f| (acc << 8) | u64::from(f));
-            if word == 0 {
-                continue;
-            }
-            for (k, &f) in chunk.iter().enumerate() {
-                let i = c * 8 + k;
-                if f == 0 {
-                    continue;
-                }
-                let sc = score(img, x0 + i, y0 + j, t16);
-                if sc > t16 {
-                    s[j * sw + i] = sc;
-                    // The outer ring only takes part in the suppression.
-                    if (1..sw - 1).contains(&i) && (1..sh - 1).contains(&j) {
-                        candidates.push((i, j));
-                    }
-                }
+    let mut s = vec![0u8; sw * sh];
+    for (j, row) in s.chunks_exact_mut(sw).enumerate() {
+        score_row(img, x0, y0 + j, t8, row);
+    }
+    let mut out = Vec::new();
+    let mut keep = vec![0u8; sw - 2];
+    for j in 1..sh - 1 {
+        let row = |dj: usize, di: usize| &s[(j + dj - 1) * sw + di..(j + dj - 1) * sw + di + sw - 2];
+        suppress_row(
+            [row(0, 0), row(0, 1), row(0, 2)],
+            [row(1, 0), row(1, 1), row(1, 2)],
+            [row(2, 0), row(2, 1), row(2, 2)],
+            &mut keep,
+        );
+        // Whole zero words are skipped at once.
+        for (c, chunk) in keep.chunks(8).enumerate() {
+            let mut word = chunk.iter().rev().fold(0u64, |acc, &f| (acc << 8) | u64::from(f));
+            while word != 0 {
+                let k = word.trailing_zeros() as usize / 8;
+                word &= !(0xff << (8 * k));
+                let i = c * 8 + k + 1;
+                out.push((x0 + i, y0 + j, f32::from(s[j * sw + i])));
             }
         }
     }
-    candidates
-        .into_iter()
-        .filter_map(|(i, j)| {
-            let v = s[j * sw + i];
-            // Strict against earlier neighbours, non-strict against later ones: one winner per tie.
-            let earlier = [(j - 1) * sw + i - 1, (j - 1) * sw + i, (j - 1) * sw + i + 1, j * sw + i - 1];
-            let later = [j * sw + i + 1, (j + 1) * sw + i - 1, (j + 1) * sw + i, (j + 1) * sw + i + 1];
-            (earlier.iter().all(|&k| s[k] < v) && later.iter().all(|&k| s[k] <= v)).then_some((
-                x0 + i,
-                y0 + j,
-                f32::from(v),
-            ))
-        })
-        .collect()
+    out
+}
+
+/// 3×3 non-maximum suppression of one score row: `keep[i]` is 1 when the centre `mid[1][i]` is
+/// non-zero, above its earlier neighbours (`up[·][i]`, `mid[0][i]`) and not below its later ones
+/// (`mid[2][i]`, `down[·][i]`), so that exactly one pixel of a tied plateau wins. The slices
+/// are the rows shifted by −1, 0, +1 pixels.
+fn suppress_row(up: [&[u8]; 3], mid: [&[u8]; 3], down: [&[u8]; 3], keep: &mut [u8]) {
+    let n = keep.len();
+    let (u0, u1, u2) = (&up[0][..n], &up[1][..n], &up[2][..n]);
+    let (m0, v, m2) = (&mid[0][..n], &mid[1][..n], &mid[2][..n]);
+    let (d0, d1, d2) = (&down[0][..n], &down[1][..n], &down[2][..n]);
+    for i in 0..n {
+        let c = v[i];
+        let earlier = (c > u0[i]) & (c > u1[i]) & (c > u2[i]) & (c > m0[i]);
+        let later = (c >= m2[i]) & (c >= d0[i]) & (c >= d1[i]) & (c >= d2[i]);
+        keep[i] = u8::from(earlier & later & (c > 0));
+    }
 }
 
 #[cfg(test)]
@@ -184,51 +183,71 @@ mod tests {
         assert!(detect(&Image::filled(40, 40, 9u8), 20.0, 4).is_empty());
     }
 
-    #[test]
-    fn pretest_keeps_every_corner() {
-        // On noise with blobs, every pixel scoring as a corner passes the pre-test.
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let img = Image::from_fn(64, 48, |x, y| {
+    /// Brute-force FAST-9 score: the best arc's extreme difference, or 0 when not above `t`.
+    fn reference_score(img: &GrayImage, x: usize, y: usize, t: i32) -> u8 {
+        let p = i32::from(img.get(x, y));
+        let d: Vec<i32> = CIRCLE
+            .iter()
+            .map(|&(dx, dy)| i32::from(img.get((x as isize + dx) as usize, (y as isize + dy) as usize)) - p)
+            .collect();
+        let best = (0..16)
+            .map(|s| {
+                let arc = (0..ARC).map(|k| d[(s + k) % 16]);
+                arc.clone().min().unwrap().max(-arc.max().unwrap())
+            })
+            .max()
+            .unwrap();
+        if best > t {
+            best as u8
+        } else {
+            0
+        }
+    }
+
+    fn noisy_blobs(w: usize, h: usize, seed: u64) -> GrayImage {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        Image::from_fn(w, h, |x, y| {
             let blob = if (x / 7 + y / 5) % 3 == 0 { 120 } else { 0 };
-            blob + rng.gen_range(0..100u8)
-        });
-        let mut flags = vec![0u8; 64 - 6];
-        let mut corners = 0;
-        for y in 3..45 {
-            pretest_row(&img, y, 3, 20, &mut flags);
-            for x in 3..61 {
-                if score(&img, x, y, 20) > 20 {
-                    corners += 1;
-                    assert_eq!(flags[x - 3], 1, "corner ({x}, {y}) rejected");
+            blob + rng.gen_range(0..136u8)
+        })
+    }
+
+    #[test]
+    fn row_scores_are_the_brute_force_scores() {
+        // Wide rows (blocks, the last one overlapping) and narrow ones (single pixels).
+        for (w, seed) in [(80, 3), (20, 4)] {
+            let img = noisy_blobs(w, 30, seed);
+            let mut row = vec![0u8; w - 6];
+            let mut corners = 0;
+            for y in 3..27 {
+                score_row(&img, 3, y, 20, &mut row);
+                for (i, &got) in row.iter().enumerate() {
+                    assert_eq!(got, reference_score(&img, 3 + i, y, 20), "({}, {y})", 3 + i);
+                    corners += usize::from(got > 0);
+                }
+            }
+            assert!(corners > 20, "{corners} corners");
+        }
+    }
+
+    #[test]
+    fn detections_are_the_strict_local_maxima_of_the_score() {
+        let img = noisy_blobs(90, 60, 7);
+        let border = 5;
+        let got = detect(&img, 20.0, border);
+        let s = |x: usize, y: usize| reference_score(&img, x, y, 20);
+        let mut want = Vec::new();
+        for y in border..60 - border {
+            for x in border..90 - border {
+                let v = s(x, y);
+                let earlier = [s(x - 1, y - 1), s(x, y - 1), s(x + 1, y - 1), s(x - 1, y)];
+                let later = [s(x + 1, y), s(x - 1, y + 1), s(x, y + 1), s(x + 1, y + 1)];
+                if v > 0 && earlier.iter().all(|&e| e < v) && later.iter().all(|&l| l <= v) {
+                    want.push((x, y, f32::from(v)));
                 }
             }
         }
-        assert!(corners > 50, "{corners} corners");
-    }
-
-    #[test]
-    fn best_arc_is_the_brute_force_arc_extremum() {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for _ in 0..500 {
-            let ring: [i16; 16] = std::array::from_fn(|_| rng.gen_range(-255..=255));
-            let want = (0..16)
-                .map(|s| {
-                    let arc = (0..ARC).map(|k| ring[(s + k) % 16]);
-                    arc.clone().min().unwrap().max(-arc.max().unwrap())
-                })
-                .max()
-                .unwrap()
-                .max(0);
-            assert_eq!(best_arc(&ring), want, "{ring:?}");
-        }
-    }
-
-    #[test]
-    fn arc_test_needs_nine_contiguous_bits_around_the_circle() {
-        assert!(has_arc(0b1_1111_1111));
-        assert!(!has_arc(0b1111_1111));
-        // Wrapping: bits 12..15 and 0..4 form a 9-arc.
-        assert!(has_arc(0b1111_0000_0001_1111));
-        assert!(!has_arc(0b1111_0000_0000_1111));
+        assert!(want.len() > 30, "{} corners", want.len());
+        assert_eq!(got, want);
     }
 }

@@ -196,34 +196,56 @@ fn harris(img: &GrayImage, x: usize, y: usize) -> f32 {
     a * b - c * c - HARRIS_K * (a + b) * (a + b)
 }
 
-/// Intensity-centroid orientation over the disc of radius `r` around `(x, y)`, radians.
-fn centroid_angle(img: &GrayImage, x: usize, y: usize, r: usize) -> f32 {
-    let (mut m10, mut m01) = (0.0f32, 0.0f32);
-    let ri = r as isize;
-    for dy in -ri..=ri {
-        let row = img.row((y as isize + dy) as usize);
-        let span = ((r * r) as f32 - (dy * dy) as f32).sqrt() as isize;
-        for dx in -span..=span {
-            let v = f32::from(row[(x as isize + dx) as usize]);
-            m10 += dx as f32 * v;
-            m01 += dy as f32 * v;
-        }
-    }
-    m01.atan2(m10).rem_euclid(std::f32::consts::TAU)
+/// Half-widths of the disc of radius `r` (pixels) per row offset `0 ..= r`.
+fn disc_spans(r: usize) -> Vec<usize> {
+    (0..=r).map(|dy| (((r * r - dy * dy) as f32).sqrt()) as usize).collect()
 }
 
-/// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
+/// Intensity-centroid orientation over the disc with row half-widths `spans` around `(x, y)`,
+/// radians. Integer moments, one contiguous slice per row.
+fn centroid_angle(img: &GrayImage, x: usize, y: usize, spans: &[usize]) -> f32 {
+    let (mut m10, mut m01) = (0i64, 0i64);
+    let r = spans.len() - 1;
+    for (j, yy) in (y - r..=y + r).enumerate() {
+        let span = spans[j.abs_diff(r)];
+        let seg = &img.row(yy)[x - span..=x + span];
+        let (mut sum, mut first) = (0i32, 0i32);
+        for (i, &v) in seg.iter().enumerate() {
+            sum += i32::from(v);
+            first += i as i32 * i32::from(v);
+        }
+        // Σ dx·v with dx = i − span.
+        m10 += i64::from(first - span as i32 * sum);
+        m01 += (j as i64 - r as i64) * i64::from(sum);
+    }
+    (m01 as f32).atan2(m10 as f32).rem_euclid(std::f32::consts::TAU)
+}
+
+/// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`: the test
+/// points rotated and rounded to the nearest pixel as offsets into the level first (a loop that
+/// vectorises), then looked up.
 fn describe(blurred: &GrayImage, tests: &[[f32; 4]], x: usize, y: usize, angle: f32) -> BinaryDescriptor {
-    let (c, s) = (angle.cos(), angle.sin());
-    let at = |px: f32, py: f32| {
-        let u = (x as f32 + c * px - s * py).round() as usize;
-        let v = (y as f32 + s * px + c * py).round() as usize;
-        blurred.get(u, v)
+    let (s, c) = angle.sin_cos();
+    let w = blurred.width() as i32;
+    let data = blurred.as_slice();
+    let centre = y * blurred.width() + x;
+    // Rounding to nearest as ⌊v + ½⌋ on values shifted positive by a bound on the radius.
+    let offset = |px: f32, py: f32| {
+        let u = (c * px - s * py + 64.5) as i32 - 64;
+        let v = (s * px + c * py + 64.5) as i32 - 64;
+        v * w + u
     };
+    let mut first = [0i32; 256];
+    let mut second = [0i32; 256];
+    for ((a, b), t) in first.iter_mut().zip(second.iter_mut()).zip(tests) {
+        *a = offset(t[0], t[1]);
+        *b = offset(t[2], t[3]);
+    }
+    let at = |o: i32| data[centre.wrapping_add_signed(o as isize)];
     let mut d = [0u64; 4];
-    for (k, t) in tests.iter().enumerate() {
-        if at(t[0], t[1]) < at(t[2], t[3]) {
-            d[k / 64] |= 1 << (k % 64);
+    for (word, (a, b)) in d.iter_mut().zip(first.chunks_exact(64).zip(second.chunks_exact(64))) {
+        for (k, (&a, &b)) in a.iter().zip(b).enumerate() {
+            *word |= u64::from(at(a) < at(b)) << k;
         }
     }
     d
@@ -242,19 +264,24 @@ fn level_features(
     if corners.is_empty() || budget == 0 {
         return Vec::new();
     }
-    // Pre-select twice the budget by FAST score, then rank by Harris (as OpenCV does).
-    corners.sort_by(|a, b| b.2.total_cmp(&a.2));
-    corners.truncate(2 * budget);
+    // Pre-select twice the budget by FAST score (ties in row-major order), then rank by Harris
+    // (as OpenCV does).
+    if corners.len() > 2 * budget {
+        corners
+            .select_nth_unstable_by(2 * budget, |a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
+        corners.truncate(2 * budget);
+    }
     let mut ranked: Vec<(usize, usize, f32)> =
         corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
     ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
     ranked.truncate(budget);
     let blurred = blur_u8(level, blur_kernel);
     let scale = p.scale_factor.powi(index as i32);
+    let spans = disc_spans(p.patch_size / 2);
     ranked
         .into_iter()
         .map(|(x, y, response)| {
-            let angle = centroid_angle(level, x, y, p.patch_size / 2);
+            let angle = centroid_angle(level, x, y, &spans);
             let kp = Keypoint {
                 x: x as f32 * scale,
                 y: y as f32 * scale,
@@ -333,7 +360,7 @@ mod tests {
         let a = 2.2f32;
         // A steep ramp, so that rounding to 8 bits moves the centroid little.
         let img = Image::from_fn(50, 50, |x, y| 120.0 + 2.5 * (a.cos() * x as f32 + a.sin() * y as f32));
-        let got = centroid_angle(&img.to_u8(), 25, 25, 15);
+        let got = centroid_angle(&img.to_u8(), 25, 25, &disc_spans(15));
         assert!((got - a).abs() < 3e-3, "{got}");
     }
 
