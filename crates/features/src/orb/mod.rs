@@ -120,31 +120,41 @@ fn pattern(patch_size: usize) -> Vec<[f32; 4]> {
 }
 
 /// Taps of a bilinear resampling at `i · step` for `i < n` on an axis of `len` samples, clamped
-/// to the last sample: `(first index, second index, weight of the second)`.
-fn axis_taps(n: usize, step: f32, len: usize) -> Vec<(usize, usize, f32)> {
+/// to the last sample: first indices and weights of the next sample (the caller pads the axis
+/// with a copy of its last sample, so the next index is always the first plus one).
+fn axis_taps(n: usize, step: f32, len: usize) -> (Vec<u32>, Vec<f32>) {
     (0..n)
         .map(|i| {
             let c = (i as f32 * step).clamp(0.0, len as f32 - 1.0);
-            let i0 = c.floor() as usize;
-            (i0, (i0 + 1).min(len - 1), c - i0 as f32)
+            let i0 = c.floor();
+            (i0 as u32, c - i0)
         })
-        .collect()
+        .unzip()
 }
 
 /// `src` resampled bilinearly to `w × h` and rounded: output pixel `(x, y)` reads
 /// `(x · step, y · step)`.
 fn downscale(src: &GrayImage, step: f32, w: usize, h: usize) -> GrayImage {
-    let (xs, ys) = (axis_taps(w, step, src.width()), axis_taps(h, step, src.height()));
+    let (sw, sh) = src.size();
+    let (x0s, axs) = axis_taps(w, step, sw);
+    let (y0s, ays) = axis_taps(h, step, sh);
     let mut out = Image::filled(w, h, 0u8);
-    let mut column = vec![0.0f32; src.width()];
-    for (dst, &(y0, y1, ay)) in out.rows_mut().zip(&ys) {
-        // Vertical interpolation over whole rows (vectorised), then horizontal taps.
+    // One padding sample (the clamped last tap reads it with weight 0), and a power-of-two
+    // length so that masked indices need no bounds checks and the horizontal taps vectorise
+    // as gathers.
+    let mut column = vec![0.0f32; (sw + 1).next_power_of_two()];
+    let mask = column.len() - 1;
+    for ((dst, &y0), &ay) in out.rows_mut().zip(&y0s).zip(&ays) {
+        let (y0, y1) = (y0 as usize, (y0 as usize + 1).min(sh - 1));
+        // Vertical interpolation over whole rows, then horizontal taps (both vectorise).
         for ((c, &p), &q) in column.iter_mut().zip(src.row(y0)).zip(src.row(y1)) {
             let (p, q) = (f32::from(p), f32::from(q));
             *c = p + ay * (q - p);
         }
-        for (o, &(x0, x1, ax)) in dst.iter_mut().zip(&xs) {
-            *o = (column[x0] + ax * (column[x1] - column[x0]) + 0.5) as u8;
+        column[sw] = column[sw - 1];
+        for ((o, &x0), &ax) in dst.iter_mut().zip(&x0s).zip(&axs) {
+            let (p, q) = (column[x0 as usize & mask], column[(x0 as usize + 1) & mask]);
+            *o = round_u8(p + ax * (q - p));
         }
     }
     out
@@ -169,9 +179,16 @@ fn pyramid(img: &GrayImage, p: &OrbParams) -> Vec<GrayImage> {
     levels
 }
 
+/// `v` in [−0.5, 255.5) rounded to the nearest integer (ties to even): adding 1.5·2²³ leaves
+/// the rounded value in the low mantissa bits. Unlike a float-to-int cast, this vectorises.
+#[inline]
+fn round_u8(v: f32) -> u8 {
+    ((v + 12_582_912.0).to_bits() & 0xff) as u8
+}
+
 /// `img` rounded to 8 bits (saturating), in a loop that vectorises.
 fn to_u8(img: &GrayF32Image) -> GrayImage {
-    let data = img.as_slice().iter().map(|&v| (v.clamp(0.0, 255.0) + 0.5) as u8).collect();
+    let data = img.as_slice().iter().map(|&v| round_u8(v.clamp(0.0, 255.0))).collect();
     Image::from_vec(img.width(), img.height(), data).expect("same size")
 }
 
