@@ -186,6 +186,12 @@ fn round_u8(v: f32) -> u8 {
     ((v + 12_582_912.0).to_bits() & 0xff) as u8
 }
 
+/// `v` (|v| < 2²²) rounded to the nearest integer (ties to even), by the same trick.
+#[inline]
+fn round_i32(v: f32) -> i32 {
+    (v + 12_582_912.0).to_bits() as i32 - 0x4b40_0000
+}
+
 /// `img` rounded to 8 bits (saturating), in a loop that vectorises.
 fn to_u8(img: &GrayF32Image) -> GrayImage {
     let data = img.as_slice().iter().map(|&v| round_u8(v.clamp(0.0, 255.0))).collect();
@@ -246,12 +252,7 @@ fn describe(blurred: &GrayImage, tests: &[[f32; 4]], x: usize, y: usize, angle: 
     let w = blurred.width() as i32;
     let data = blurred.as_slice();
     let centre = y * blurred.width() + x;
-    // Rounding to nearest as ⌊v + ½⌋ on values shifted positive by a bound on the radius.
-    let offset = |px: f32, py: f32| {
-        let u = (c * px - s * py + 64.5) as i32 - 64;
-        let v = (s * px + c * py + 64.5) as i32 - 64;
-        v * w + u
-    };
+    let offset = |px: f32, py: f32| round_i32(s * px + c * py) * w + round_i32(c * px - s * py);
     let mut first = [0i32; 256];
     let mut second = [0i32; 256];
     for ((a, b), t) in first.iter_mut().zip(second.iter_mut()).zip(tests) {
