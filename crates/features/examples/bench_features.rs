@@ -8,7 +8,8 @@
 //!   and writes a known homography warp of each; one manifest line per size.
 //! - `profile ALGO REPS IMAGE`: runs only `sift` or `orb` REPS times on one image on the current
 //!   thread (for `perf stat` / `perf record`), printing the keypoint count.
-//! - `accuracy MANIFEST`: SIFT and ORB repeatability and match precision on every warp.
+//! - `accuracy MANIFEST [sift|orb]`: SIFT and ORB (or only the one named) repeatability and
+//!   match precision on every warp.
 //! - `ring PAR`: verified SIFT matches of ring neighbours (< 30° apart) against the true cameras.
 //! - `search CHECKS QUERY IMAGE...`: one image's SIFT descriptors against all the others' pooled:
 //!   brute force vs the k-d tree (build and query ms, agreement of the nearest neighbour).
@@ -30,10 +31,10 @@ fn main() -> Res<()> {
         Some("warps") => warps(Path::new(&args[1]), &args[2..]),
         Some("profile") => profile(&args[1], args[2].parse()?, Path::new(&args[3])),
         Some("sizes") => sizes(Path::new(&args[1]), &args[2..]),
-        Some("accuracy") => accuracy(Path::new(&args[1])),
+        Some("accuracy") => accuracy(Path::new(&args[1]), args.get(2).map(String::as_str)),
         Some("ring") => ring(Path::new(&args[1])),
         Some("search") => search(args[1].parse()?, Path::new(&args[2]), &args[3..]),
-        _ => Err("usage: bench_features speed THREADS REPS MANIFEST | warps OUT IMAGE... | sizes OUT IMAGE... | profile ALGO REPS IMAGE | accuracy MANIFEST | ring PAR | search CHECKS QUERY IMAGE...".into()),
+        _ => Err("usage: bench_features speed THREADS REPS MANIFEST | warps OUT IMAGE... | sizes OUT IMAGE... | profile ALGO REPS IMAGE | accuracy MANIFEST [sift|orb] | ring PAR | search CHECKS QUERY IMAGE...".into()),
     }
 }
 
@@ -302,7 +303,8 @@ fn repeatability(
     found as f64 / visible.max(1) as f64
 }
 
-fn accuracy(manifest: &Path) -> Res<()> {
+fn accuracy(manifest: &Path, only: Option<&str>) -> Res<()> {
+    let run = |algo: &str| only.is_none_or(|o| o == algo);
     for line in std::fs::read_to_string(manifest)?.lines().filter(|l| !l.trim().is_empty()) {
         let (src, dst, warp) = (field(line, "src")?, field(line, "warped")?, field(line, "warp")?);
         let (hv, scale) = (numbers(field(line, "h")?)?, field(line, "scale")?.parse::<f32>()?);
@@ -314,15 +316,20 @@ fn accuracy(manifest: &Path) -> Res<()> {
             let m = map(p.x, p.y);
             (m[0] - q.x).hypot(m[1] - q.y) < 3.0
         };
-        let (f1, f2) = (sift(&i1, &SiftParams::default())?, sift(&i2, &SiftParams::default())?);
-        let m = match_float(&f1.descriptors, &f2.descriptors, SIFT_DIM, &MatchParams::default())?;
-        let ok = m.iter().filter(|m| correct(&f1.keypoints[m.query], &f2.keypoints[m.train])).count();
-        let rep = repeatability(&f1.keypoints, &f2.keypoints, &map, scale, w, h);
-        println!(
-            r#"{{"impl":"markerless","algo":"sift","src":"{src}","warp":"{warp}","keypoints":{},"matches":{},"correct":{ok},"repeatability":{rep:.4}}}"#,
-            f1.keypoints.len(),
-            m.len()
-        );
+        if run("sift") {
+            let (f1, f2) = (sift(&i1, &SiftParams::default())?, sift(&i2, &SiftParams::default())?);
+            let m = match_float(&f1.descriptors, &f2.descriptors, SIFT_DIM, &MatchParams::default())?;
+            let ok = m.iter().filter(|m| correct(&f1.keypoints[m.query], &f2.keypoints[m.train])).count();
+            let rep = repeatability(&f1.keypoints, &f2.keypoints, &map, scale, w, h);
+            println!(
+                r#"{{"impl":"markerless","algo":"sift","src":"{src}","warp":"{warp}","keypoints":{},"matches":{},"correct":{ok},"repeatability":{rep:.4}}}"#,
+                f1.keypoints.len(),
+                m.len()
+            );
+        }
+        if !run("orb") {
+            continue;
+        }
         let (o1, o2) = (orb(&i1, &OrbParams::default())?, orb(&i2, &OrbParams::default())?);
         let m = match_binary(&o1.descriptors, &o2.descriptors, &MatchParams::default())?;
         let ok = m.iter().filter(|m| correct(&o1.keypoints[m.query], &o2.keypoints[m.train])).count();

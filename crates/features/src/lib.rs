@@ -25,7 +25,10 @@ pub use error::FeatureError;
 pub use kdtree::{match_approx, KdTree};
 pub use keypoint::Keypoint;
 pub use matching::{hamming, match_binary, match_float, Match, MatchParams};
-pub use orb::{orb, BinaryDescriptor, OrbFeatures, OrbParams};
+pub use orb::{
+    learn_orb_pattern, orb, orb_with_pattern, BinaryDescriptor, BinaryTest, LearnedPattern, OrbFeatures,
+    OrbParams, PatternLearning, LEARNED_PATCH, LEARNED_PATTERN,
+};
 pub use pairs::{exhaustive_pairs, loop_candidates, sequential_pairs, Candidate, LoopParams};
 pub use sift::{sift, SiftFeatures, SiftParams, SIFT_DIM};
 pub use verify::{verify_calibrated, verify_uncalibrated, TwoViewConfig, TwoViewGeometry, VerifyParams};

@@ -4,20 +4,27 @@
 //! The pyramid is 8-bit, as OpenCV's: levels are rounded after each bilinear resampling and
 //! the descriptor's smoothing is a fixed-point 7-tap Gaussian.
 //!
-//! The test pattern is drawn once from an isotropic Gaussian (BRIEF's "G II" sampling,
-//! σ = patch/5) with a fixed seed, not OpenCV's learned table, so bit strings are comparable
-//! between runs of this crate but not with OpenCV's.
+//! The 256 tests are a pattern learned offline from training images (not among the
+//! benchmark's) by the paper's greedy decorrelation ([`learn_orb_pattern`], table in
+//! `pattern.rs` with the command that generated it); it is not OpenCV's table, so bit strings
+//! are comparable between runs of this crate but not with OpenCV's.
 
 mod fast;
+mod learn;
+mod pattern;
+
+pub use learn::{learn_orb_pattern, LearnedPattern, PatternLearning};
+pub use pattern::{LEARNED_PATCH, LEARNED_PATTERN};
 
 use crate::blur::blur_u8;
 use crate::error::{check_finite, check_param};
 use crate::{FeatureError, Keypoint};
 use markerless_image::{GrayF32Image, GrayImage, Image};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use std::sync::OnceLock;
+
+/// One binary test `[x1, y1, x2, y2]`: two points in patch pixels about the keypoint, before
+/// steering by its orientation.
+pub type BinaryTest = [i8; 4];
 
 /// A 256-bit binary descriptor, bit `k` = test `k` (little-endian within each word).
 pub type BinaryDescriptor = [u64; 4];
@@ -39,9 +46,6 @@ fn blur_kernel() -> Vec<f32> {
     let sum = k[0] + 2.0 * k[1..].iter().sum::<f32>();
     k.into_iter().map(|v| v / sum).collect()
 }
-/// Seed of the fixed test pattern.
-const PATTERN_SEED: u64 = 0x5eed_0f0b;
-
 /// ORB settings (defaults are OpenCV's `ORB_create()`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct OrbParams {
@@ -93,30 +97,6 @@ fn check(p: &OrbParams) -> Result<(), FeatureError> {
         ">= patch_size/2 · √2, so rotated tests stay inside the image",
     )?;
     check_param("fast_threshold", p.fast_threshold as f64, p.fast_threshold > 0.0, "> 0")
-}
-
-/// 256 test pairs `[x1, y1, x2, y2]` in patch pixels, Gaussian σ = `patch/5`, clipped to the
-/// half-patch square, the two points distinct.
-fn pattern(patch_size: usize) -> Vec<[f32; 4]> {
-    let half = (patch_size / 2) as f32;
-    let sigma = patch_size as f32 / 5.0;
-    let mut rng = ChaCha8Rng::seed_from_u64(PATTERN_SEED);
-    let mut gauss = move || loop {
-        // Box–Muller; redraw samples outside the patch.
-        let (u, v): (f32, f32) = (rng.gen_range(f32::EPSILON..1.0), rng.gen());
-        let g = (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos() * sigma;
-        if g.abs() <= half {
-            break g.round();
-        }
-    };
-    let mut out = Vec::with_capacity(256);
-    while out.len() < 256 {
-        let t = [gauss(), gauss(), gauss(), gauss()];
-        if t[0] != t[2] || t[1] != t[3] {
-            out.push(t);
-        }
-    }
-    out
 }
 
 /// Taps of a bilinear resampling at `i · step` for `i < n` on an axis of `len` samples, clamped
@@ -244,40 +224,67 @@ fn centroid_angle(img: &GrayImage, x: usize, y: usize, spans: &[usize]) -> f32 {
     (m01 as f32).atan2(m10 as f32).rem_euclid(std::f32::consts::TAU)
 }
 
-/// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`: the test
-/// points rotated and rounded to the nearest pixel as offsets into the level first (a loop that
-/// vectorises), then looked up.
-fn describe(blurred: &GrayImage, tests: &[[f32; 4]], x: usize, y: usize, angle: f32) -> BinaryDescriptor {
+/// Points of a test pattern, structure of arrays: test `k` compares point `2k` with `2k + 1`.
+struct Points {
+    /// x, patch pixels about the keypoint before steering.
+    x: Vec<f32>,
+    /// y, patch pixels.
+    y: Vec<f32>,
+}
+
+impl Points {
+    fn of_tests(tests: &[[f32; 4]]) -> Self {
+        let x = tests.iter().flat_map(|t| [t[0], t[2]]).collect();
+        let y = tests.iter().flat_map(|t| [t[1], t[3]]).collect();
+        Self { x, y }
+    }
+}
+
+/// Bilinear samples of `blurred` at `points` rotated by `angle` (radians) about `(x, y)` into
+/// `out`: corner offsets and weights first (a loop that vectorises), then the lookups. The
+/// rotated points must lie one pixel inside the level.
+fn steered_samples(blurred: &GrayImage, x: usize, y: usize, angle: f32, points: &Points, out: &mut [f32]) {
     let (s, c) = angle.sin_cos();
     let w = blurred.width() as i32;
     let data = blurred.as_slice();
     let centre = y * blurred.width() + x;
-    let offset = |px: f32, py: f32| round_i32(s * px + c * py) * w + round_i32(c * px - s * py);
-    let mut first = [0i32; 256];
-    let mut second = [0i32; 256];
-    for ((a, b), t) in first.iter_mut().zip(second.iter_mut()).zip(tests) {
-        *a = offset(t[0], t[1]);
-        *b = offset(t[2], t[3]);
+    const CHUNK: usize = 64;
+    let mut offset = [0i32; CHUNK];
+    let mut au = [0f32; CHUNK];
+    let mut av = [0f32; CHUNK];
+    for ((px, py), out) in points.x.chunks(CHUNK).zip(points.y.chunks(CHUNK)).zip(out.chunks_mut(CHUNK)) {
+        for i in 0..px.len() {
+            let (u, v) = (c * px[i] - s * py[i], s * px[i] + c * py[i]);
+            let (fu, fv) = (u.floor(), v.floor());
+            offset[i] = round_i32(fv) * w + round_i32(fu);
+            au[i] = u - fu;
+            av[i] = v - fv;
+        }
+        for (i, o) in out.iter_mut().enumerate() {
+            let at = |d: i32| f32::from(data[centre.wrapping_add_signed((offset[i] + d) as isize)]);
+            let top = at(0) + au[i] * (at(1) - at(0));
+            let bottom = at(w) + au[i] * (at(w + 1) - at(w));
+            *o = top + av[i] * (bottom - top);
+        }
     }
-    let at = |o: i32| data[centre.wrapping_add_signed(o as isize)];
+}
+
+/// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
+fn describe(blurred: &GrayImage, points: &Points, x: usize, y: usize, angle: f32) -> BinaryDescriptor {
+    let mut v = [0f32; 512];
+    steered_samples(blurred, x, y, angle, points, &mut v);
     let mut d = [0u64; 4];
-    for (word, (a, b)) in d.iter_mut().zip(first.chunks_exact(64).zip(second.chunks_exact(64))) {
-        for (k, (&a, &b)) in a.iter().zip(b).enumerate() {
-            *word |= u64::from(at(a) < at(b)) << k;
+    for (word, chunk) in d.iter_mut().zip(v.chunks_exact(128)) {
+        for (k, pair) in chunk.chunks_exact(2).enumerate() {
+            *word |= u64::from(pair[0] < pair[1]) << k;
         }
     }
     d
 }
 
-/// Features of one pyramid level, the best `budget` by Harris measure.
-fn level_features(
-    level: &GrayImage,
-    index: usize,
-    budget: usize,
-    p: &OrbParams,
-    tests: &[[f32; 4]],
-    blur_kernel: &[f32],
-) -> Vec<(Keypoint, BinaryDescriptor)> {
+/// Corners of one pyramid level, the best `budget` by Harris measure, with their
+/// orientation: `(x, y, Harris measure, angle in radians)`.
+fn oriented_corners(level: &GrayImage, budget: usize, p: &OrbParams) -> Vec<(usize, usize, f32, f32)> {
     let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
     if corners.is_empty() || budget == 0 {
         return Vec::new();
@@ -293,13 +300,27 @@ fn level_features(
         corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
     ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
     ranked.truncate(budget);
-    let blurred = blur_u8(level, blur_kernel);
-    let scale = p.scale_factor.powi(index as i32);
     let spans = disc_spans(p.patch_size / 2);
-    ranked
+    ranked.into_iter().map(|(x, y, response)| (x, y, response, centroid_angle(level, x, y, &spans))).collect()
+}
+
+/// Features of one pyramid level, the best `budget` by Harris measure.
+fn level_features(
+    level: &GrayImage,
+    index: usize,
+    budget: usize,
+    p: &OrbParams,
+    points: &Points,
+) -> Vec<(Keypoint, BinaryDescriptor)> {
+    let corners = oriented_corners(level, budget, p);
+    if corners.is_empty() {
+        return Vec::new();
+    }
+    let blurred = blur_u8(level, &blur_kernel());
+    let scale = p.scale_factor.powi(index as i32);
+    corners
         .into_iter()
-        .map(|(x, y, response)| {
-            let angle = centroid_angle(level, x, y, &spans);
+        .map(|(x, y, response, angle)| {
             let kp = Keypoint {
                 x: x as f32 * scale,
                 y: y as f32 * scale,
@@ -308,7 +329,7 @@ fn level_features(
                 response,
                 octave: index as i32,
             };
-            (kp, describe(&blurred, tests, x, y, angle))
+            (kp, describe(&blurred, points, x, y, angle))
         })
         .collect()
 }
@@ -323,32 +344,54 @@ fn budgets(p: &OrbParams, levels: usize) -> Vec<usize> {
     out
 }
 
-/// Detects ORB keypoints in `img` (grey, 0–255) and describes them. Images smaller than the
-/// border on the finest level give no features; non-finite pixels are an error.
-pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, FeatureError> {
-    check(params)?;
-    check_finite(img)?;
-    static TESTS: OnceLock<(usize, Vec<[f32; 4]>)> = OnceLock::new();
-    let cached = TESTS.get_or_init(|| (params.patch_size, pattern(params.patch_size)));
-    let owned;
-    let tests = if cached.0 == params.patch_size {
-        &cached.1
-    } else {
-        owned = pattern(params.patch_size);
-        &owned
-    };
-    if img.width() <= 2 * params.edge_threshold || img.height() <= 2 * params.edge_threshold {
-        return Ok(OrbFeatures::default());
+/// The 8-bit pyramid of `img`, finest level first (empty when `img` is within the border).
+fn levels(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayImage> {
+    if img.width() <= 2 * p.edge_threshold || img.height() <= 2 * p.edge_threshold {
+        return Vec::new();
     }
     let finest = to_u8(img);
-    let coarser = pyramid(&finest, params);
-    let levels: Vec<&GrayImage> = std::iter::once(&finest).chain(&coarser).collect();
+    let coarser = pyramid(&finest, p);
+    std::iter::once(finest).chain(coarser).collect()
+}
+
+/// Detects ORB keypoints in `img` (grey, 0–255) and describes them with the learned test
+/// pattern ([`LEARNED_PATTERN`], scaled by `patch_size / 31`). Images smaller than the border
+/// on the finest level give no features; non-finite pixels are an error.
+pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, FeatureError> {
+    let scale = params.patch_size as f32 / LEARNED_PATCH as f32;
+    let tests: Vec<[f32; 4]> = LEARNED_PATTERN.iter().map(|t| t.map(|v| f32::from(v) * scale)).collect();
+    features(img, params, &tests)
+}
+
+/// [`orb`] with another set of 256 binary tests `[x1, y1, x2, y2]` (patch pixels about the
+/// keypoint before steering, each within `patch_size / 2`; bit `k` is set when the blurred
+/// level is darker at the first point of test `k` than at the second).
+pub fn orb_with_pattern(
+    img: &GrayF32Image,
+    params: &OrbParams,
+    tests: &[BinaryTest],
+) -> Result<OrbFeatures, FeatureError> {
+    let half = (params.patch_size / 2) as f64;
+    check_param("tests", tests.len() as f64, tests.len() == 256, "256 tests")?;
+    let reach = tests.iter().flatten().map(|&v| f64::from(v).abs()).fold(0.0, f64::max);
+    check_param("tests", reach, reach <= half, "coordinates within patch_size / 2")?;
+    let tests: Vec<[f32; 4]> = tests.iter().map(|t| t.map(f32::from)).collect();
+    features(img, params, &tests)
+}
+
+fn features(img: &GrayF32Image, params: &OrbParams, tests: &[[f32; 4]]) -> Result<OrbFeatures, FeatureError> {
+    check(params)?;
+    check_finite(img)?;
+    let levels = levels(img, params);
+    if levels.is_empty() {
+        return Ok(OrbFeatures::default());
+    }
     let budget = budgets(params, levels.len());
-    let kernel = blur_kernel();
+    let points = Points::of_tests(tests);
     let found: Vec<Vec<_>> = levels
         .par_iter()
         .enumerate()
-        .map(|(l, &level)| level_features(level, l, budget[l], params, tests, &kernel))
+        .map(|(l, level)| level_features(level, l, budget[l], params, &points))
         .collect();
     let mut out = OrbFeatures::default();
     for (kp, d) in found.into_iter().flatten() {
@@ -363,13 +406,32 @@ mod tests {
     use super::*;
 
     #[test]
-    fn pattern_is_fixed_and_inside_the_patch() {
-        let a = pattern(31);
-        assert_eq!(a, pattern(31));
-        assert_eq!(a.len(), 256);
-        assert!(a.iter().flatten().all(|v| v.abs() <= 15.0));
-        let spread = (a.iter().map(|t| t[0] * t[0]).sum::<f32>() / 256.0).sqrt();
-        assert!((spread - 6.2).abs() < 1.0, "σ {spread}");
+    fn learned_pattern_is_256_distinct_non_overlapping_tests_inside_the_patch() {
+        let t = &LEARNED_PATTERN;
+        assert!(t.iter().flatten().all(|v| v.abs() <= 13));
+        // The two points' 5×5 windows are disjoint.
+        assert!(t.iter().all(|t| (t[0] - t[2]).abs() >= 5 || (t[1] - t[3]).abs() >= 5));
+        let mut sorted = t.to_vec();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 256);
+    }
+
+    #[test]
+    fn steered_samples_are_bilinear_at_the_rotated_points() {
+        let img = Image::from_fn(40, 40, |x, y| ((x * 37 + y * 11) % 200) as u8);
+        let points = Points { x: vec![0.0, 3.0, -5.5, 7.25], y: vec![0.0, -2.0, 4.0, 6.5] };
+        let angle = 0.7f32;
+        let mut got = [0f32; 4];
+        steered_samples(&img, 20, 18, angle, &points, &mut got);
+        let f = img.to_f32();
+        for (i, &g) in got.iter().enumerate() {
+            let (s, c) = angle.sin_cos();
+            let (px, py) = (points.x[i], points.y[i]);
+            let want =
+                markerless_image::sample_bilinear_clamped(&f, 20.0 + c * px - s * py, 18.0 + s * px + c * py);
+            assert!((g - want).abs() < 1e-3, "point {i}: {g} vs {want}");
+        }
     }
 
     #[test]
