@@ -118,22 +118,21 @@ pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usiz
         return Vec::new();
     }
     let t8 = t.floor().clamp(0.0, 255.0) as u8;
-    // Scores of the searched area plus a one-pixel ring for the suppression.
+    // Scores of the searched area plus a one-pixel ring for the suppression, three rows at a
+    // time (row j in slot j mod 3) so that they stay in the first-level cache.
     let (x0, y0, sw, sh) = (border - 1, border - 1, w - 2 * border + 2, h - 2 * border + 2);
-    let mut s = vec![0u8; sw * sh];
-    for (j, row) in s.chunks_exact_mut(sw).enumerate() {
-        score_row(img, x0, y0 + j, t8, row);
-    }
+    let mut rows = [vec![0u8; sw], vec![0u8; sw], vec![0u8; sw]];
+    score_row(img, x0, y0, t8, &mut rows[0]);
+    score_row(img, x0, y0 + 1, t8, &mut rows[1]);
     let mut out = Vec::new();
     let mut keep = vec![0u8; sw - 2];
     for j in 1..sh - 1 {
-        let row = |dj: usize, di: usize| &s[(j + dj - 1) * sw + di..(j + dj - 1) * sw + di + sw - 2];
-        suppress_row(
-            [row(0, 0), row(0, 1), row(0, 2)],
-            [row(1, 0), row(1, 1), row(1, 2)],
-            [row(2, 0), row(2, 1), row(2, 2)],
-            &mut keep,
-        );
+        score_row(img, x0, y0 + j + 1, t8, &mut rows[(j + 1) % 3]);
+        let (up, mid, down) = (&rows[(j - 1) % 3], &rows[j % 3], &rows[(j + 1) % 3]);
+        fn shifted(r: &[u8]) -> [&[u8]; 3] {
+            [&r[..r.len() - 2], &r[1..r.len() - 1], &r[2..]]
+        }
+        suppress_row(shifted(up), shifted(mid), shifted(down), &mut keep);
         // Whole zero words are skipped at once.
         for (c, chunk) in keep.chunks(8).enumerate() {
             let mut word = chunk.iter().rev().fold(0u64, |acc, &f| (acc << 8) | u64::from(f));
@@ -141,7 +140,7 @@ pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usiz
                 let k = word.trailing_zeros() as usize / 8;
                 word &= !(0xff << (8 * k));
                 let i = c * 8 + k + 1;
-                out.push((x0 + i, y0 + j, f32::from(s[j * sw + i])));
+                out.push((x0 + i, y0 + j, f32::from(mid[i])));
             }
         }
     }
