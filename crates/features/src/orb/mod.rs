@@ -4,20 +4,27 @@
 //! The pyramid is 8-bit, as OpenCV's: levels are rounded after each bilinear resampling and
 //! the descriptor's smoothing is a fixed-point 7-tap Gaussian.
 //!
-//! The test pattern is drawn once from an isotropic Gaussian (BRIEF's "G II" sampling,
-//! σ = patch/5) with a fixed seed, not OpenCV's learned table, so bit strings are comparable
-//! between runs of this crate but not with OpenCV's.
+//! The 256 tests are a pattern learned offline from training images (not among the
+//! benchmark's) by the paper's greedy decorrelation ([`learn_orb_pattern`], table in
+//! `pattern.rs` with the command that generated it); it is not OpenCV's table, so bit strings
+//! are comparable between runs of this crate but not with OpenCV's.
 
 mod fast;
+mod learn;
+mod pattern;
+
+pub use learn::{learn_orb_pattern, LearnedPattern, PatternLearning};
+pub use pattern::{LEARNED_PATCH, LEARNED_PATTERN};
 
 use crate::blur::blur_u8;
 use crate::error::{check_finite, check_param};
 use crate::{FeatureError, Keypoint};
 use markerless_image::{GrayF32Image, GrayImage, Image};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use std::sync::OnceLock;
+
+/// One binary test `[x1, y1, x2, y2]`: two points in patch pixels about the keypoint, before
+/// steering by its orientation.
+pub type BinaryTest = [i8; 4];
 
 /// A 256-bit binary descriptor, bit `k` = test `k` (little-endian within each word).
 pub type BinaryDescriptor = [u64; 4];
@@ -39,9 +46,6 @@ fn blur_kernel() -> Vec<f32> {
     let sum = k[0] + 2.0 * k[1..].iter().sum::<f32>();
     k.into_iter().map(|v| v / sum).collect()
 }
-/// Seed of the fixed test pattern.
-const PATTERN_SEED: u64 = 0x5eed_0f0b;
-
 /// ORB settings (defaults are OpenCV's `ORB_create()`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct OrbParams {
@@ -95,56 +99,42 @@ fn check(p: &OrbParams) -> Result<(), FeatureError> {
     check_param("fast_threshold", p.fast_threshold as f64, p.fast_threshold > 0.0, "> 0")
 }
 
-/// 256 test pairs `[x1, y1, x2, y2]` in patch pixels, Gaussian σ = `patch/5`, clipped to the
-/// half-patch square, the two points distinct.
-fn pattern(patch_size: usize) -> Vec<[f32; 4]> {
-    let half = (patch_size / 2) as f32;
-    let sigma = patch_size as f32 / 5.0;
-    let mut rng = ChaCha8Rng::seed_from_u64(PATTERN_SEED);
-    let mut gauss = move || loop {
-        // Box–Muller; redraw samples outside the patch.
-        let (u, v): (f32, f32) = (rng.gen_range(f32::EPSILON..1.0), rng.gen());
-        let g = (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos() * sigma;
-        if g.abs() <= half {
-            break g.round();
-        }
-    };
-    let mut out = Vec::with_capacity(256);
-    while out.len() < 256 {
-        let t = [gauss(), gauss(), gauss(), gauss()];
-        if t[0] != t[2] || t[1] != t[3] {
-            out.push(t);
-        }
-    }
-    out
-}
-
 /// Taps of a bilinear resampling at `i · step` for `i < n` on an axis of `len` samples, clamped
-/// to the last sample: `(first index, second index, weight of the second)`.
-fn axis_taps(n: usize, step: f32, len: usize) -> Vec<(usize, usize, f32)> {
+/// to the last sample: first indices and weights of the next sample (the caller pads the axis
+/// with a copy of its last sample, so the next index is always the first plus one).
+fn axis_taps(n: usize, step: f32, len: usize) -> (Vec<u32>, Vec<f32>) {
     (0..n)
         .map(|i| {
             let c = (i as f32 * step).clamp(0.0, len as f32 - 1.0);
-            let i0 = c.floor() as usize;
-            (i0, (i0 + 1).min(len - 1), c - i0 as f32)
+            let i0 = c.floor();
+            (i0 as u32, c - i0)
         })
-        .collect()
+        .unzip()
 }
 
 /// `src` resampled bilinearly to `w × h` and rounded: output pixel `(x, y)` reads
 /// `(x · step, y · step)`.
 fn downscale(src: &GrayImage, step: f32, w: usize, h: usize) -> GrayImage {
-    let (xs, ys) = (axis_taps(w, step, src.width()), axis_taps(h, step, src.height()));
+    let (sw, sh) = src.size();
+    let (x0s, axs) = axis_taps(w, step, sw);
+    let (y0s, ays) = axis_taps(h, step, sh);
     let mut out = Image::filled(w, h, 0u8);
-    let mut column = vec![0.0f32; src.width()];
-    for (dst, &(y0, y1, ay)) in out.rows_mut().zip(&ys) {
-        // Vertical interpolation over whole rows (vectorised), then horizontal taps.
+    // One padding sample (the clamped last tap reads it with weight 0), and a power-of-two
+    // length so that masked indices need no bounds checks and the horizontal taps vectorise
+    // as gathers.
+    let mut column = vec![0.0f32; (sw + 1).next_power_of_two()];
+    let mask = column.len() - 1;
+    for ((dst, &y0), &ay) in out.rows_mut().zip(&y0s).zip(&ays) {
+        let (y0, y1) = (y0 as usize, (y0 as usize + 1).min(sh - 1));
+        // Vertical interpolation over whole rows, then horizontal taps (both vectorise).
         for ((c, &p), &q) in column.iter_mut().zip(src.row(y0)).zip(src.row(y1)) {
             let (p, q) = (f32::from(p), f32::from(q));
             *c = p + ay * (q - p);
         }
-        for (o, &(x0, x1, ax)) in dst.iter_mut().zip(&xs) {
-            *o = (column[x0] + ax * (column[x1] - column[x0]) + 0.5) as u8;
+        column[sw] = column[sw - 1];
+        for ((o, &x0), &ax) in dst.iter_mut().zip(&x0s).zip(&axs) {
+            let (p, q) = (column[x0 as usize & mask], column[(x0 as usize + 1) & mask]);
+            *o = round_u8(p + ax * (q - p));
         }
     }
     out
@@ -169,9 +159,22 @@ fn pyramid(img: &GrayImage, p: &OrbParams) -> Vec<GrayImage> {
     levels
 }
 
+/// `v` in [−0.5, 255.5) rounded to the nearest integer (ties to even): adding 1.5·2²³ leaves
+/// the rounded value in the low mantissa bits. Unlike a float-to-int cast, this vectorises.
+#[inline]
+fn round_u8(v: f32) -> u8 {
+    ((v + 12_582_912.0).to_bits() & 0xff) as u8
+}
+
+/// `v` (|v| < 2²²) rounded to the nearest integer (ties to even), by the same trick.
+#[inline]
+fn round_i32(v: f32) -> i32 {
+    (v + 12_582_912.0).to_bits() as i32 - 0x4b40_0000
+}
+
 /// `img` rounded to 8 bits (saturating), in a loop that vectorises.
 fn to_u8(img: &GrayF32Image) -> GrayImage {
-    let data = img.as_slice().iter().map(|&v| (v.clamp(0.0, 255.0) + 0.5) as u8).collect();
+    let data = img.as_slice().iter().map(|&v| round_u8(v.clamp(0.0, 255.0))).collect();
     Image::from_vec(img.width(), img.height(), data).expect("same size")
 }
 
@@ -196,37 +199,109 @@ fn harris(img: &GrayImage, x: usize, y: usize) -> f32 {
     a * b - c * c - HARRIS_K * (a + b) * (a + b)
 }
 
-/// Intensity-centroid orientation over the disc of radius `r` around `(x, y)`, radians.
-fn centroid_angle(img: &GrayImage, x: usize, y: usize, r: usize) -> f32 {
-    let (mut m10, mut m01) = (0.0f32, 0.0f32);
-    let ri = r as isize;
-    for dy in -ri..=ri {
-        let row = img.row((y as isize + dy) as usize);
-        let span = ((r * r) as f32 - (dy * dy) as f32).sqrt() as isize;
-        for dx in -span..=span {
-            let v = f32::from(row[(x as isize + dx) as usize]);
-            m10 += dx as f32 * v;
-            m01 += dy as f32 * v;
+/// Half-widths of the disc of radius `r` (pixels) per row offset `0 ..= r`.
+fn disc_spans(r: usize) -> Vec<usize> {
+    (0..=r).map(|dy| (((r * r - dy * dy) as f32).sqrt()) as usize).collect()
+}
+
+/// Intensity-centroid orientation over the disc with row half-widths `spans` around `(x, y)`,
+/// radians. Integer moments, one contiguous slice per row.
+fn centroid_angle(img: &GrayImage, x: usize, y: usize, spans: &[usize]) -> f32 {
+    let (mut m10, mut m01) = (0i64, 0i64);
+    let r = spans.len() - 1;
+    for (j, yy) in (y - r..=y + r).enumerate() {
+        let span = spans[j.abs_diff(r)];
+        let seg = &img.row(yy)[x - span..=x + span];
+        let (mut sum, mut first) = (0i32, 0i32);
+        for (i, &v) in seg.iter().enumerate() {
+            sum += i32::from(v);
+            first += i as i32 * i32::from(v);
+        }
+        // Σ dx·v with dx = i − span.
+        m10 += i64::from(first - span as i32 * sum);
+        m01 += (j as i64 - r as i64) * i64::from(sum);
+    }
+    (m01 as f32).atan2(m10 as f32).rem_euclid(std::f32::consts::TAU)
+}
+
+/// Points of a test pattern, structure of arrays: test `k` compares point `2k` with `2k + 1`.
+struct Points {
+    /// x, patch pixels about the keypoint before steering.
+    x: Vec<f32>,
+    /// y, patch pixels.
+    y: Vec<f32>,
+}
+
+impl Points {
+    fn of_tests(tests: &[[f32; 4]]) -> Self {
+        let x = tests.iter().flat_map(|t| [t[0], t[2]]).collect();
+        let y = tests.iter().flat_map(|t| [t[1], t[3]]).collect();
+        Self { x, y }
+    }
+}
+
+/// Bilinear samples of `blurred` at `points` rotated by `angle` (radians) about `(x, y)` into
+/// `out`: corner offsets and weights first (a loop that vectorises), then the lookups. The
+/// rotated points must lie one pixel inside the level.
+fn steered_samples(blurred: &GrayImage, x: usize, y: usize, angle: f32, points: &Points, out: &mut [f32]) {
+    let (s, c) = angle.sin_cos();
+    let w = blurred.width() as i32;
+    let data = blurred.as_slice();
+    let centre = y * blurred.width() + x;
+    const CHUNK: usize = 64;
+    let mut offset = [0i32; CHUNK];
+    let mut au = [0f32; CHUNK];
+    let mut av = [0f32; CHUNK];
+    for ((px, py), out) in points.x.chunks(CHUNK).zip(points.y.chunks(CHUNK)).zip(out.chunks_mut(CHUNK)) {
+        for i in 0..px.len() {
+            let (u, v) = (c * px[i] - s * py[i], s * px[i] + c * py[i]);
+            let (fu, fv) = (u.floor(), v.floor());
+            offset[i] = round_i32(fv) * w + round_i32(fu);
+            au[i] = u - fu;
+            av[i] = v - fv;
+        }
+        for (i, o) in out.iter_mut().enumerate() {
+            let at = |d: i32| f32::from(data[centre.wrapping_add_signed((offset[i] + d) as isize)]);
+            let top = at(0) + au[i] * (at(1) - at(0));
+            let bottom = at(w) + au[i] * (at(w + 1) - at(w));
+            *o = top + av[i] * (bottom - top);
         }
     }
-    m01.atan2(m10).rem_euclid(std::f32::consts::TAU)
 }
 
 /// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
-fn describe(blurred: &GrayImage, tests: &[[f32; 4]], x: usize, y: usize, angle: f32) -> BinaryDescriptor {
-    let (c, s) = (angle.cos(), angle.sin());
-    let at = |px: f32, py: f32| {
-        let u = (x as f32 + c * px - s * py).round() as usize;
-        let v = (y as f32 + s * px + c * py).round() as usize;
-        blurred.get(u, v)
-    };
+fn describe(blurred: &GrayImage, points: &Points, x: usize, y: usize, angle: f32) -> BinaryDescriptor {
+    let mut v = [0f32; 512];
+    steered_samples(blurred, x, y, angle, points, &mut v);
     let mut d = [0u64; 4];
-    for (k, t) in tests.iter().enumerate() {
-        if at(t[0], t[1]) < at(t[2], t[3]) {
-            d[k / 64] |= 1 << (k % 64);
+    for (word, chunk) in d.iter_mut().zip(v.chunks_exact(128)) {
+        for (k, pair) in chunk.chunks_exact(2).enumerate() {
+            *word |= u64::from(pair[0] < pair[1]) << k;
         }
     }
     d
+}
+
+/// Corners of one pyramid level, the best `budget` by Harris measure, with their
+/// orientation: `(x, y, Harris measure, angle in radians)`.
+fn oriented_corners(level: &GrayImage, budget: usize, p: &OrbParams) -> Vec<(usize, usize, f32, f32)> {
+    let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
+    if corners.is_empty() || budget == 0 {
+        return Vec::new();
+    }
+    // Pre-select twice the budget by FAST score (ties in row-major order), then rank by Harris
+    // (as OpenCV does).
+    if corners.len() > 2 * budget {
+        corners
+            .select_nth_unstable_by(2 * budget, |a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
+        corners.truncate(2 * budget);
+    }
+    let mut ranked: Vec<(usize, usize, f32)> =
+        corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
+    ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
+    ranked.truncate(budget);
+    let spans = disc_spans(p.patch_size / 2);
+    ranked.into_iter().map(|(x, y, response)| (x, y, response, centroid_angle(level, x, y, &spans))).collect()
 }
 
 /// Features of one pyramid level, the best `budget` by Harris measure.
@@ -235,26 +310,17 @@ fn level_features(
     index: usize,
     budget: usize,
     p: &OrbParams,
-    tests: &[[f32; 4]],
-    blur_kernel: &[f32],
+    points: &Points,
 ) -> Vec<(Keypoint, BinaryDescriptor)> {
-    let mut corners = fast::detect(level, p.fast_threshold, p.edge_threshold);
-    if corners.is_empty() || budget == 0 {
+    let corners = oriented_corners(level, budget, p);
+    if corners.is_empty() {
         return Vec::new();
     }
-    // Pre-select twice the budget by FAST score, then rank by Harris (as OpenCV does).
-    corners.sort_by(|a, b| b.2.total_cmp(&a.2));
-    corners.truncate(2 * budget);
-    let mut ranked: Vec<(usize, usize, f32)> =
-        corners.iter().map(|&(x, y, _)| (x, y, harris(level, x, y))).collect();
-    ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then((a.1, a.0).cmp(&(b.1, b.0))));
-    ranked.truncate(budget);
-    let blurred = blur_u8(level, blur_kernel);
+    let blurred = blur_u8(level, &blur_kernel());
     let scale = p.scale_factor.powi(index as i32);
-    ranked
+    corners
         .into_iter()
-        .map(|(x, y, response)| {
-            let angle = centroid_angle(level, x, y, p.patch_size / 2);
+        .map(|(x, y, response, angle)| {
             let kp = Keypoint {
                 x: x as f32 * scale,
                 y: y as f32 * scale,
@@ -263,7 +329,7 @@ fn level_features(
                 response,
                 octave: index as i32,
             };
-            (kp, describe(&blurred, tests, x, y, angle))
+            (kp, describe(&blurred, points, x, y, angle))
         })
         .collect()
 }
@@ -278,32 +344,54 @@ fn budgets(p: &OrbParams, levels: usize) -> Vec<usize> {
     out
 }
 
-/// Detects ORB keypoints in `img` (grey, 0–255) and describes them. Images smaller than the
-/// border on the finest level give no features; non-finite pixels are an error.
-pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, FeatureError> {
-    check(params)?;
-    check_finite(img)?;
-    static TESTS: OnceLock<(usize, Vec<[f32; 4]>)> = OnceLock::new();
-    let cached = TESTS.get_or_init(|| (params.patch_size, pattern(params.patch_size)));
-    let owned;
-    let tests = if cached.0 == params.patch_size {
-        &cached.1
-    } else {
-        owned = pattern(params.patch_size);
-        &owned
-    };
-    if img.width() <= 2 * params.edge_threshold || img.height() <= 2 * params.edge_threshold {
-        return Ok(OrbFeatures::default());
+/// The 8-bit pyramid of `img`, finest level first (empty when `img` is within the border).
+fn levels(img: &GrayF32Image, p: &OrbParams) -> Vec<GrayImage> {
+    if img.width() <= 2 * p.edge_threshold || img.height() <= 2 * p.edge_threshold {
+        return Vec::new();
     }
     let finest = to_u8(img);
-    let coarser = pyramid(&finest, params);
-    let levels: Vec<&GrayImage> = std::iter::once(&finest).chain(&coarser).collect();
+    let coarser = pyramid(&finest, p);
+    std::iter::once(finest).chain(coarser).collect()
+}
+
+/// Detects ORB keypoints in `img` (grey, 0–255) and describes them with the learned test
+/// pattern ([`LEARNED_PATTERN`], scaled by `patch_size / 31`). Images smaller than the border
+/// on the finest level give no features; non-finite pixels are an error.
+pub fn orb(img: &GrayF32Image, params: &OrbParams) -> Result<OrbFeatures, FeatureError> {
+    let scale = params.patch_size as f32 / LEARNED_PATCH as f32;
+    let tests: Vec<[f32; 4]> = LEARNED_PATTERN.iter().map(|t| t.map(|v| f32::from(v) * scale)).collect();
+    features(img, params, &tests)
+}
+
+/// [`orb`] with another set of 256 binary tests `[x1, y1, x2, y2]` (patch pixels about the
+/// keypoint before steering, each within `patch_size / 2`; bit `k` is set when the blurred
+/// level is darker at the first point of test `k` than at the second).
+pub fn orb_with_pattern(
+    img: &GrayF32Image,
+    params: &OrbParams,
+    tests: &[BinaryTest],
+) -> Result<OrbFeatures, FeatureError> {
+    let half = (params.patch_size / 2) as f64;
+    check_param("tests", tests.len() as f64, tests.len() == 256, "256 tests")?;
+    let reach = tests.iter().flatten().map(|&v| f64::from(v).abs()).fold(0.0, f64::max);
+    check_param("tests", reach, reach <= half, "coordinates within patch_size / 2")?;
+    let tests: Vec<[f32; 4]> = tests.iter().map(|t| t.map(f32::from)).collect();
+    features(img, params, &tests)
+}
+
+fn features(img: &GrayF32Image, params: &OrbParams, tests: &[[f32; 4]]) -> Result<OrbFeatures, FeatureError> {
+    check(params)?;
+    check_finite(img)?;
+    let levels = levels(img, params);
+    if levels.is_empty() {
+        return Ok(OrbFeatures::default());
+    }
     let budget = budgets(params, levels.len());
-    let kernel = blur_kernel();
+    let points = Points::of_tests(tests);
     let found: Vec<Vec<_>> = levels
         .par_iter()
         .enumerate()
-        .map(|(l, &level)| level_features(level, l, budget[l], params, tests, &kernel))
+        .map(|(l, level)| level_features(level, l, budget[l], params, &points))
         .collect();
     let mut out = OrbFeatures::default();
     for (kp, d) in found.into_iter().flatten() {
@@ -318,13 +406,32 @@ mod tests {
     use super::*;
 
     #[test]
-    fn pattern_is_fixed_and_inside_the_patch() {
-        let a = pattern(31);
-        assert_eq!(a, pattern(31));
-        assert_eq!(a.len(), 256);
-        assert!(a.iter().flatten().all(|v| v.abs() <= 15.0));
-        let spread = (a.iter().map(|t| t[0] * t[0]).sum::<f32>() / 256.0).sqrt();
-        assert!((spread - 6.2).abs() < 1.0, "σ {spread}");
+    fn learned_pattern_is_256_distinct_non_overlapping_tests_inside_the_patch() {
+        let t = &LEARNED_PATTERN;
+        assert!(t.iter().flatten().all(|v| v.abs() <= 13));
+        // The two points' 5×5 windows are disjoint.
+        assert!(t.iter().all(|t| (t[0] - t[2]).abs() >= 5 || (t[1] - t[3]).abs() >= 5));
+        let mut sorted = t.to_vec();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 256);
+    }
+
+    #[test]
+    fn steered_samples_are_bilinear_at_the_rotated_points() {
+        let img = Image::from_fn(40, 40, |x, y| ((x * 37 + y * 11) % 200) as u8);
+        let points = Points { x: vec![0.0, 3.0, -5.5, 7.25], y: vec![0.0, -2.0, 4.0, 6.5] };
+        let angle = 0.7f32;
+        let mut got = [0f32; 4];
+        steered_samples(&img, 20, 18, angle, &points, &mut got);
+        let f = img.to_f32();
+        for (i, &g) in got.iter().enumerate() {
+            let (s, c) = angle.sin_cos();
+            let (px, py) = (points.x[i], points.y[i]);
+            let want =
+                markerless_image::sample_bilinear_clamped(&f, 20.0 + c * px - s * py, 18.0 + s * px + c * py);
+            assert!((g - want).abs() < 1e-3, "point {i}: {g} vs {want}");
+        }
     }
 
     #[test]
@@ -333,7 +440,7 @@ mod tests {
         let a = 2.2f32;
         // A steep ramp, so that rounding to 8 bits moves the centroid little.
         let img = Image::from_fn(50, 50, |x, y| 120.0 + 2.5 * (a.cos() * x as f32 + a.sin() * y as f32));
-        let got = centroid_angle(&img.to_u8(), 25, 25, 15);
+        let got = centroid_angle(&img.to_u8(), 25, 25, &disc_spans(15));
         assert!((got - a).abs() < 3e-3, "{got}");
     }
 
