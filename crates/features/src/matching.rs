@@ -1,7 +1,7 @@
 //! Brute-force descriptor matching with the mutual-nearest-neighbour and Lowe ratio tests:
-//! L2 distances from contiguous `f32` rows (blocks of dot products as one matrix product,
-//! against precomputed norms) or Hamming distances of 256-bit strings (popcount). Blocks of
-//! queries run in parallel; the result is deterministic.
+//! squared L2 distances from contiguous `f32` rows (blocks of dot products as one matrix
+//! product, plus precomputed norms in the scan) or Hamming distances of 256-bit strings
+//! (popcount). Blocks of queries run in parallel; the result is deterministic.
 
 use crate::error::check_param;
 use crate::{BinaryDescriptor, FeatureError};
@@ -9,6 +9,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 use std::ops::Range;
+use wide::{f32x8, u32x8};
 
 /// A correspondence between query descriptor `query` and train descriptor `train`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,18 +46,28 @@ pub fn hamming(a: &BinaryDescriptor, b: &BinaryDescriptor) -> u32 {
     a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
 }
 
-/// Query rows handled together: one distance block is `BLOCK` × train rows.
+/// Query rows handled together: one key block is `BLOCK` × train rows.
 const BLOCK: usize = 64;
 
-/// A descriptor set that can list the distances of a block of its rows to every row of another.
+/// Independent running minima per row scan: the scan vectorises across them.
+const LANES: usize = 8;
+
+/// A descriptor set that can list, for a block of its rows, keys to every row of another: any
+/// increasing function of the distance, `raw(i, j) + row_offset(i) + column_offset(j)`.
 trait Metric: Sync {
     fn len(&self) -> usize;
-    /// Distances of rows `rows` of `self` to every row of `train`, row-major into `out`
+    /// Raw keys of rows `rows` of `self` to every row of `train`, row-major into `out`
     /// (`rows.len()` × `train.len()`).
-    fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]);
+    fn raw_keys(&self, rows: Range<usize>, train: &Self, out: &mut [f32]);
+    /// Per-row key offsets (`len()` values; `None`: all zero).
+    fn offsets(&self) -> Option<&[f32]>;
+    /// The distance of a key.
+    fn distance(key: f32) -> f32;
+    /// The key ratio equivalent to distance ratio `ratio`.
+    fn key_ratio(ratio: f32) -> f32;
 }
 
-/// Row-major float descriptors with their squared norms.
+/// Row-major float descriptors with their squared norms; keys are squared L2 distances.
 struct FloatRows<'a> {
     data: &'a [f32],
     dim: usize,
@@ -75,19 +86,26 @@ impl Metric for FloatRows<'_> {
         self.norms.len()
     }
 
-    /// ‖q − t‖ = √(‖q‖² + ‖t‖² − 2 q·t), the dot products of the block as one matrix product.
-    fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
+    /// ‖q − t‖² = ‖q‖² + ‖t‖² − 2 q·t: the raw keys are −2 q·t, one matrix product per block.
+    fn raw_keys(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
         let (m, n) = (rows.len(), train.len());
         let q =
             MatRef::from_row_major_slice(&self.data[rows.start * self.dim..rows.end * self.dim], m, self.dim);
         let t = MatRef::from_row_major_slice(train.data, n, self.dim);
         let dots = MatMut::from_row_major_slice_mut(&mut out[..m * n], m, n);
         matmul(dots, Accum::Replace, q, t.transpose(), -2.0f32, Par::Seq);
-        for (row, &nq) in out.chunks_exact_mut(n).zip(&self.norms[rows]) {
-            for (o, &nt) in row.iter_mut().zip(&train.norms) {
-                *o = (nq + nt + *o).max(0.0).sqrt();
-            }
-        }
+    }
+
+    fn offsets(&self) -> Option<&[f32]> {
+        Some(&self.norms)
+    }
+
+    fn distance(key: f32) -> f32 {
+        key.max(0.0).sqrt()
+    }
+
+    fn key_ratio(ratio: f32) -> f32 {
+        ratio * ratio
     }
 }
 
@@ -96,16 +114,28 @@ impl Metric for [BinaryDescriptor] {
         <[BinaryDescriptor]>::len(self)
     }
 
-    fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
+    fn raw_keys(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
         for (q, row) in self[rows].iter().zip(out.chunks_exact_mut(train.len())) {
             for (o, t) in row.iter_mut().zip(train) {
                 *o = hamming(q, t) as f32;
             }
         }
     }
+
+    fn offsets(&self) -> Option<&[f32]> {
+        None
+    }
+
+    fn distance(key: f32) -> f32 {
+        key
+    }
+
+    fn key_ratio(ratio: f32) -> f32 {
+        ratio
+    }
 }
 
-/// Nearest and second-nearest train rows of one query.
+/// Nearest and second-nearest keys of one query, and the nearest train row.
 #[derive(Clone, Copy)]
 struct Nearest {
     best: f32,
@@ -113,16 +143,94 @@ struct Nearest {
     second: f32,
 }
 
-/// Per-train nearest query `(distance, index)`, ties to the lower index.
-type ColumnBest = Vec<(f32, usize)>;
+/// Per-train nearest query: keys and query indices, ties to the lower index.
+#[derive(Clone)]
+struct ColumnBest {
+    key: Vec<f32>,
+    query: Vec<u32>,
+}
 
-fn merge_columns(mut a: ColumnBest, b: ColumnBest) -> ColumnBest {
-    for (x, y) in a.iter_mut().zip(b) {
-        if y.0 < x.0 || (y.0 == x.0 && y.1 < x.1) {
-            *x = y;
+impl ColumnBest {
+    fn new(n: usize) -> Self {
+        Self { key: vec![f32::INFINITY; n], query: vec![u32::MAX; n] }
+    }
+
+    fn merge(mut self, other: Self) -> Self {
+        for ((k, q), (&ok, &oq)) in
+            self.key.iter_mut().zip(self.query.iter_mut()).zip(other.key.iter().zip(&other.query))
+        {
+            if ok < *k || (ok == *k && oq < *q) {
+                (*k, *q) = (ok, oq);
+            }
+        }
+        self
+    }
+}
+
+/// `if a < b { a } else { b }`: a plain compare-and-select, unlike `f32::min`'s NaN handling.
+#[inline(always)]
+fn lesser(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// Scans query `query`'s keys `raw[j] + offset + col_offsets[j]`: its nearest and
+/// second-nearest train rows, and the column minima it improves (earlier queries win ties).
+/// Each of [`LANES`] SIMD lanes keeps its own minima (lane `l` sees the columns
+/// `j ≡ l (mod LANES)`; compares and selects only), merged at the end.
+fn scan_row(raw: &[f32], offset: f32, col_offsets: &[f32], query: u32, columns: &mut ColumnBest) -> Nearest {
+    let n = raw.len();
+    let lanes = |s: &[f32]| f32x8::new(s.try_into().expect("LANES values"));
+    let (offset_v, query_v) = (f32x8::splat(offset), u32x8::splat(query));
+    let (mut best, mut second) = (f32x8::splat(f32::INFINITY), f32x8::splat(f32::INFINITY));
+    let (mut index, mut column) = (u32x8::splat(0), u32x8::new(std::array::from_fn(|l| l as u32)));
+    let (keys, queries, col_offsets) = (&mut columns.key[..n], &mut columns.query[..n], &col_offsets[..n]);
+    for ((r, o), (k, q)) in raw
+        .chunks_exact(LANES)
+        .zip(col_offsets.chunks_exact(LANES))
+        .zip(keys.chunks_exact_mut(LANES).zip(queries.chunks_exact_mut(LANES)))
+    {
+        let d = lanes(r) + offset_v + lanes(o);
+        let (old_key, old_query) = (lanes(k), u32x8::new((&*q).try_into().expect("LANES values")));
+        let better = d.simd_lt(old_key);
+        k.copy_from_slice(&d.fast_min(old_key).to_array());
+        q.copy_from_slice(&better.select(query_v, old_query).to_array());
+        // d < best: d is the new best and best the new second; else d may be the new second.
+        let nearer = d.simd_lt(best);
+        second = second.fast_min(d.fast_max(best));
+        index = nearer.select(column, index);
+        best = d.fast_min(best);
+        column += u32x8::splat(LANES as u32);
+    }
+    let (mut best, mut second, mut index) = (best.to_array(), second.to_array(), index.to_array());
+    // The tail, one column per lane.
+    for (l, j) in (n - n % LANES..n).enumerate() {
+        let d = raw[j] + offset + col_offsets[j];
+        if d < keys[j] {
+            (keys[j], queries[j]) = (d, query);
+        }
+        if d < best[l] {
+            (second[l], best[l], index[l]) = (best[l], d, j as u32);
+        } else {
+            second[l] = lesser(second[l], d);
         }
     }
-    a
+    // The lane with the smallest key (lowest index on ties) wins; the runner-up is the smallest
+    // of every other key kept.
+    let mut win = 0;
+    for lane in 1..LANES {
+        if best[lane] < best[win] || (best[lane] == best[win] && index[lane] < index[win]) {
+            win = lane;
+        }
+    }
+    let mut runner_up = second[win];
+    for lane in (0..LANES).filter(|&l| l != win) {
+        runner_up = lesser(runner_up, lesser(best[lane], second[lane]));
+    }
+    Nearest { best: best[win], index: index[win] as usize, second: runner_up }
 }
 
 fn match_sets<M: Metric + ?Sized>(query: &M, train: &M, params: &MatchParams) -> Vec<Match> {
@@ -130,49 +238,49 @@ fn match_sets<M: Metric + ?Sized>(query: &M, train: &M, params: &MatchParams) ->
     if nt == 0 || nq == 0 {
         return Vec::new();
     }
-    let empty_columns = || vec![(f32::INFINITY, usize::MAX); nt];
+    let zeros;
+    let col_offsets = match train.offsets() {
+        Some(o) => o,
+        None => {
+            zeros = vec![0.0f32; nt];
+            &zeros
+        }
+    };
     let (rows, columns) = (0..nq.div_ceil(BLOCK))
         .into_par_iter()
         .fold(
-            || (Vec::new(), empty_columns(), vec![0.0f32; BLOCK * nt]),
+            || (Vec::new(), ColumnBest::new(nt), vec![0.0f32; BLOCK * nt]),
             |(mut rows, mut columns, mut buf): (Vec<Nearest>, ColumnBest, Vec<f32>), b| {
                 let block = b * BLOCK..((b + 1) * BLOCK).min(nq);
-                query.distances(block.clone(), train, &mut buf);
-                for (i, dists) in block.zip(buf.chunks_exact(nt)) {
-                    let mut n = Nearest { best: f32::INFINITY, index: 0, second: f32::INFINITY };
-                    for (j, (&d, column)) in dists.iter().zip(columns.iter_mut()).enumerate() {
-                        if d < n.second {
-                            if d < n.best {
-                                n = Nearest { best: d, index: j, second: n.best };
-                            } else {
-                                n.second = d;
-                            }
-                        }
-                        if d < column.0 {
-                            *column = (d, i);
-                        }
-                    }
-                    rows.push(n);
+                query.raw_keys(block.clone(), train, &mut buf);
+                for (i, raw) in block.zip(buf.chunks_exact(nt)) {
+                    let offset = query.offsets().map_or(0.0, |o| o[i]);
+                    rows.push(scan_row(raw, offset, col_offsets, i as u32, &mut columns));
                 }
                 (rows, columns, buf)
             },
         )
         .map(|(rows, columns, _)| (rows, columns))
         .reduce(
-            || (Vec::new(), empty_columns()),
+            || (Vec::new(), ColumnBest::new(nt)),
             |(mut ra, ca), (rb, cb)| {
                 ra.extend(rb);
-                (ra, merge_columns(ca, cb))
+                (ra, ca.merge(cb))
             },
         );
+    let key_ratio = M::key_ratio(params.ratio);
     rows.into_iter()
         .enumerate()
-        .filter(|(i, n)| {
-            let ratio_ok = params.ratio >= 1.0 || !n.second.is_finite() || n.best < params.ratio * n.second;
-            let mutual_ok = !params.mutual || columns[n.index].1 == *i;
-            ratio_ok && mutual_ok && n.best <= params.max_distance
+        .filter_map(|(i, n)| {
+            let ratio_ok = params.ratio >= 1.0 || !n.second.is_finite() || n.best < key_ratio * n.second;
+            let mutual_ok = !params.mutual || columns.query[n.index] as usize == i;
+            let distance = M::distance(n.best);
+            (ratio_ok && mutual_ok && distance <= params.max_distance).then_some(Match {
+                query: i,
+                train: n.index,
+                distance,
+            })
         })
-        .map(|(i, n)| Match { query: i, train: n.index, distance: n.best })
         .collect()
 }
 

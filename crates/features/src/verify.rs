@@ -111,11 +111,14 @@ fn check(params: &VerifyParams) -> Result<(), FeatureError> {
     check_param("pose_error_px", p.pose_error_px, p.pose_error_px > 0.0, "a positive number of pixels")
 }
 
-fn options(params: &VerifyParams, salt: u64) -> RansacOptions {
+/// RANSAC options of one model; `min_inliers` sizes the iteration budget (a model with fewer
+/// inliers would not change the classification).
+fn options(params: &VerifyParams, salt: u64, min_inliers: usize) -> RansacOptions {
     RansacOptions {
         threshold: params.max_error_px,
         confidence: params.confidence,
         max_iterations: params.max_iterations,
+        min_inliers,
         seed: params.seed.wrapping_add(salt),
         ..RansacOptions::default()
     }
@@ -135,26 +138,44 @@ fn count<M>(r: &Option<RobustResult<M>>) -> usize {
     r.as_ref().map_or(0, |r| r.inliers.len())
 }
 
-/// Robust F and H on pixel pairs.
-type PixelModels = (Option<RobustResult<Matrix3<f64>>>, Option<RobustResult<Matrix3<f64>>>);
+type Robust3 = Option<RobustResult<Matrix3<f64>>>;
 
-fn pixel_models(
+/// Robust F on pixel pairs, searched for a model of at least `min_inliers` inliers.
+fn fundamental(
     x1: &[Vector2<f64>],
     x2: &[Vector2<f64>],
     units: ImageUnits,
     params: &VerifyParams,
-) -> Result<PixelModels, FeatureError> {
-    let f = if x1.len() >= 8 {
-        robust(ransac(&FundamentalEstimator::new(x1, x2, units)?, &options(params, 1)))?
+    min_inliers: usize,
+) -> Result<Robust3, FeatureError> {
+    if x1.len() < 8 {
+        return Ok(None);
+    }
+    robust(ransac(&FundamentalEstimator::new(x1, x2, units)?, &options(params, 1, min_inliers)))
+}
+
+/// Robust H on pixel pairs, searched for a model of at least `min_inliers` inliers.
+fn homography(
+    x1: &[Vector2<f64>],
+    x2: &[Vector2<f64>],
+    units: ImageUnits,
+    params: &VerifyParams,
+    min_inliers: usize,
+) -> Result<Robust3, FeatureError> {
+    if x1.len() < 4 {
+        return Ok(None);
+    }
+    robust(ransac(&HomographyEstimator::new(x1, x2, units)?, &options(params, 2, min_inliers)))
+}
+
+/// The H budget after the reference model (E's or F's) kept `reference` inliers: H matters
+/// when it beats `max_h_inlier_ratio × reference`, or alone with `min_inliers`.
+fn h_budget(params: &VerifyParams, reference: usize) -> usize {
+    if reference >= params.min_inliers {
+        (params.max_h_inlier_ratio * reference as f64).floor() as usize + 1
     } else {
-        None
-    };
-    let h = if x1.len() >= 4 {
-        robust(ransac(&HomographyEstimator::new(x1, x2, units)?, &options(params, 2)))?
-    } else {
-        None
-    };
-    Ok((f, h))
+        params.min_inliers
+    }
 }
 
 fn check_pairs(x1: &[Vector2<f64>], x2: &[Vector2<f64>]) -> Result<(), FeatureError> {
@@ -176,7 +197,8 @@ pub fn verify_uncalibrated(
     check(params)?;
     check_pairs(x1, x2)?;
     let units = ImageUnits { focal_px: 1.0, width_px: width.max(1) as f64, height_px: height.max(1) as f64 };
-    let (f, h) = pixel_models(x1, x2, units, params)?;
+    let f = fundamental(x1, x2, units, params, params.min_inliers)?;
+    let h = homography(x1, x2, units, params, h_budget(params, count(&f)))?;
     let (nf, nh) = (count(&f), count(&h));
     let mut out = TwoViewGeometry::degenerate();
     out.fundamental = f.as_ref().map(|r| r.model);
@@ -286,24 +308,48 @@ pub fn verify_calibrated(
         width_px: camera1.width() as f64,
         height_px: camera1.height() as f64,
     };
-    let (f, h) = pixel_models(x1, x2, units, params)?;
+    // E first: F then only needs searching for a model that would beat it, and H for one that
+    // would dominate the winner.
     let e = if x1.len() >= 6 {
-        robust(ransac(&RelativePoseEstimator::new(&b1, &b2, units)?, &options(params, 3)))?
+        let estimator = RelativePoseEstimator::new(&b1, &b2, units)?;
+        robust(ransac(&estimator, &options(params, 3, params.min_inliers)))?
     } else {
         None
     };
-    let (nf, ne, nh) = (count(&f), count(&e), count(&h));
+    let ne = count(&e);
+    let f_needed = if ne >= params.min_inliers {
+        // E wins unless F keeps at least ne / min_e_f_inlier_ratio.
+        let ratio = params.min_e_f_inlier_ratio;
+        if ratio > 0.0 {
+            ((ne as f64 / ratio).ceil() as usize).max(params.min_inliers)
+        } else {
+            x1.len() + 1
+        }
+    } else {
+        params.min_inliers
+    };
+    let f = fundamental(x1, x2, units, params, f_needed)?;
+    let nf = count(&f);
+    let e_wins = ne >= params.min_inliers && ne as f64 > params.min_e_f_inlier_ratio * nf as f64;
+    let reference = if e_wins {
+        ne
+    } else if nf >= params.min_inliers {
+        nf
+    } else {
+        0
+    };
+    let h = homography(x1, x2, units, params, h_budget(params, reference))?;
+    let nh = count(&h);
     let mut out = TwoViewGeometry::degenerate();
     out.fundamental = f.as_ref().map(|r| r.model);
     out.homography = h.as_ref().map(|r| r.model);
     out.essential = e.as_ref().map(|r| r.model.essential);
-    let e_wins = ne >= params.min_inliers && ne as f64 > params.min_e_f_inlier_ratio * nf as f64;
-    let (reference, mut inliers) = if e_wins {
-        (ne, e.as_ref().expect("has inliers").inliers.clone())
+    let mut inliers = if e_wins {
+        e.as_ref().expect("has inliers").inliers.clone()
     } else if nf >= params.min_inliers {
-        (nf, f.as_ref().expect("has inliers").inliers.clone())
+        f.as_ref().expect("has inliers").inliers.clone()
     } else if nh >= params.min_inliers {
-        (0, Vec::new())
+        Vec::new()
     } else {
         return Ok(out);
     };

@@ -210,3 +210,25 @@ fn robust_estimation_rejects_bad_input() {
     let noise = AbsolutePoseEstimator::new(&bearings, &points, UNITS).unwrap();
     assert!(matches!(ac_ransac(&noise, &AcRansacOptions::default()), Err(GeomError::NoSolution { .. })));
 }
+
+#[test]
+fn a_minimum_inlier_count_bounds_the_iterations_and_still_finds_such_a_model() {
+    // 40 data of which 20 fit a pose: with 15 inliers required, the budget is the one for a
+    // 15/40 inlier ratio (log(1 − 0.999) / log(1 − (15/40)³) ≈ 128 samples), far below the cap,
+    // and the planted model is found.
+    let mut r = rng(52);
+    let p = absolute_problem(&mut r, 40, 0.5);
+    let est = AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS).unwrap();
+    let options = RansacOptions { threshold: 3.0, confidence: 0.999, seed: 4, ..Default::default() };
+    let bounded = ransac(&est, &RansacOptions { min_inliers: 15, ..options.clone() }).unwrap();
+    assert!(bounded.stats.iterations <= 128, "{} iterations", bounded.stats.iterations);
+    assert!(precision_recall(&bounded.inliers, &p.inlier).1 > 0.9);
+    assert!(rotation_distance(&bounded.model.rotation, &p.pose.rotation) < 1e-2);
+    // Pure outliers: without the bound RANSAC draws the whole cap, with it the same budget.
+    let noise: Vec<Vector3<f64>> = (0..40).map(|_| random_bearing(&mut r)).collect();
+    let est = AbsolutePoseEstimator::new(&noise, &p.points, UNITS).unwrap();
+    let capped = RansacOptions { max_iterations: 2_000, ..options };
+    assert_eq!(ransac(&est, &capped).unwrap().stats.iterations, 2_000);
+    let bounded = ransac(&est, &RansacOptions { min_inliers: 15, ..capped }).unwrap();
+    assert!(bounded.stats.iterations <= 128, "{} iterations", bounded.stats.iterations);
+}

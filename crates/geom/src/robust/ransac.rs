@@ -25,6 +25,10 @@ pub struct RansacOptions {
     pub min_iterations: usize,
     /// Most iterations.
     pub max_iterations: usize,
+    /// Fewest inliers of a model worth finding (0: any). The iteration budget is then the one
+    /// that draws an all-inlier sample of such a model with `confidence`, so data without one
+    /// stop early instead of running `max_iterations`.
+    pub min_inliers: usize,
     /// Scoring rule.
     pub scoring: Scoring,
     /// Run local optimization (iterated refits on the inliers) whenever the best model improves.
@@ -40,6 +44,7 @@ impl Default for RansacOptions {
             confidence: 0.9999,
             min_iterations: 10,
             max_iterations: 10_000,
+            min_inliers: 0,
             scoring: Scoring::Msac,
             local_optimization: true,
             seed: 0,
@@ -142,7 +147,12 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
     let mut best: Option<(Score, usize, E::Model)> = None;
     let mut best_minimal: Option<Score> = None;
     let mut stats = RobustStats::default();
-    let mut needed = options.max_iterations;
+    // Iterations for the inlier ratio of the best model so far, or of the smallest model worth
+    // finding while that is larger.
+    let budget = |count: usize| {
+        required_iterations(count.max(options.min_inliers) as f64 / n as f64, s, options.confidence)
+    };
+    let mut needed = if options.min_inliers > 0 { budget(0) } else { options.max_iterations };
     while stats.iterations < needed.max(options.min_iterations).min(options.max_iterations) {
         stats.iterations += 1;
         draw_sample(&mut rng, n, s, &mut sample);
@@ -170,7 +180,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
                 }
             }
             if best.as_ref().is_none_or(|(b, _, _)| candidate.0 < *b) {
-                needed = required_iterations(candidate.1 as f64 / n as f64, s, options.confidence);
+                needed = budget(candidate.1);
                 best = Some(candidate);
             }
         }
