@@ -3,6 +3,7 @@
 # (pycolmap from PyPI) on the Middlebury temple and dino rings, same photos, same intrinsics
 # (PINHOLE, fixed), exhaustive matching, incremental mapping, 2 threads on both sides.
 # Scores both models with one evaluator (bench/sfm/evaluate.py) against the published cameras.
+# Wall time and CPU time (user + system of the whole process, /usr/bin/time) per run.
 # Writes bench/sfm/RESULTS.md. Usage: bench/sfm/run.sh (env: REPS=3 repetitions)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -39,32 +40,36 @@ for set in templeSparseRing/templeSR dinoSparseRing/dinoSR; do
     # Ours, then COLMAP, back to back.
     rm -rf "$OUT/ours_$name"
     start=$(date +%s.%N)
-    RAYON_NUM_THREADS=$THREADS "$BIN" --json reconstruct --images "$dir" --camera "$OUT/$name.camera.json" \
+    RAYON_NUM_THREADS=$THREADS /usr/bin/time -f "%U %S" -o "$OUT/cpu.txt" "$BIN" --json reconstruct --images "$dir" --camera "$OUT/$name.camera.json" \
       --out "$OUT/ours_$name" > "$OUT/ours_$name.json" 2> "$OUT/ours_$name.log" || true
     end=$(date +%s.%N)
-    "$PY" - "$OUT/ours_$name.json" "$start" "$end" "$name" "$rep" >> "$OUT/runs.jsonl" <<'PYEOF'
+    "$PY" - "$OUT/ours_$name.json" "$start" "$end" "$name" "$rep" "$OUT/cpu.txt" >> "$OUT/runs.jsonl" <<'PYEOF'
 import json, sys
-path, start, end, name, rep = sys.argv[1:]
+path, start, end, name, rep, cpu = sys.argv[1:]
 try:
     s = json.load(open(path))
     t = s["timings_s"]
     mapping = t["sfm"]
 except (ValueError, KeyError):
     mapping = None
-print(json.dumps({"tool": "ours", "set": name, "rep": int(rep), "total_s": float(end) - float(start), "mapping_s": mapping}))
+user, system = open(cpu).read().split()[-2:]
+print(json.dumps({"tool": "ours", "set": name, "rep": int(rep), "total_s": float(end) - float(start),
+                  "cpu_s": float(user) + float(system), "mapping_s": mapping}))
 PYEOF
     start=$(date +%s.%N)
-    "$PY" bench/sfm/colmap_photos.py "$dir" "$par" "$OUT/colmap_$name" "$THREADS" > "$OUT/colmap_$name.json" \
-      2> "$OUT/colmap_$name.log" || true
+    /usr/bin/time -f "%U %S" -o "$OUT/cpu.txt" "$PY" bench/sfm/colmap_photos.py "$dir" "$par" "$OUT/colmap_$name" \
+      "$THREADS" > "$OUT/colmap_$name.json" 2> "$OUT/colmap_$name.log" || true
     end=$(date +%s.%N)
-    "$PY" - "$OUT/colmap_$name.json" "$start" "$end" "$name" "$rep" >> "$OUT/runs.jsonl" <<'PYEOF'
+    "$PY" - "$OUT/colmap_$name.json" "$start" "$end" "$name" "$rep" "$OUT/cpu.txt" >> "$OUT/runs.jsonl" <<'PYEOF'
 import json, sys
-path, start, end, name, rep = sys.argv[1:]
+path, start, end, name, rep, cpu = sys.argv[1:]
 try:
     mapping = json.load(open(path))["mapping_s"]
 except (ValueError, KeyError):
     mapping = None
-print(json.dumps({"tool": "colmap", "set": name, "rep": int(rep), "total_s": float(end) - float(start), "mapping_s": mapping}))
+user, system = open(cpu).read().split()[-2:]
+print(json.dumps({"tool": "colmap", "set": name, "rep": int(rep), "total_s": float(end) - float(start),
+                  "cpu_s": float(user) + float(system), "mapping_s": mapping}))
 PYEOF
   done
   "$PY" bench/sfm/evaluate.py "$OUT/ours_$name/sparse" "$par" > "$OUT/eval_ours_$name.json"

@@ -26,8 +26,10 @@ def main():
     print("Both sides get the same 16 photos of a Middlebury ring and the published intrinsics as a fixed")
     print("PINHOLE camera; SIFT on the CPU, exhaustive matching (ratio 0.8, mutual check) with geometric")
     print("verification, incremental mapping, 2 threads. COLMAP runs its defaults otherwise (focal, principal")
-    print("point and distortion refinement off). Wall times are the fastest of")
-    print(f"{reps} back-to-back repetitions; \"mapping\" is the incremental mapping stage alone. One evaluator")
+    print("point and distortion refinement off). Wall and CPU times (user + system over all threads, from")
+    print(f"`/usr/bin/time`) are the fastest of {reps} back-to-back repetitions; \"mapping\" is the incremental")
+    print("mapping stage alone. The cores are shared with other jobs, so wall times vary with the load; the")
+    print("CPU times vary less. One evaluator")
     print("(`bench/sfm/evaluate.py`) scores both exported COLMAP text models against the published cameras:")
     print("rotation error and camera-centre error after a Sim(3) alignment of the registered centres (as a")
     print("fraction of the ring's diameter, about 1.2 m), reprojection RMSE over every observation.\n")
@@ -37,7 +39,8 @@ def main():
         for t in ("ours", "colmap"):
             mine = [r for r in runs if r["set"] == s and r["tool"] == t]
             best[t] = (min(r["total_s"] for r in mine),
-                       min((r["mapping_s"] for r in mine if r["mapping_s"] is not None), default=None))
+                       min((r["mapping_s"] for r in mine if r["mapping_s"] is not None), default=None),
+                       min((r["cpu_s"] for r in mine if r.get("cpu_s") is not None), default=None))
         o, c = ev["ours"], ev["colmap"]
         common = sorted(set(o["per_photo"]) & set(c["per_photo"]))
         def mean_on(e, key):
@@ -55,6 +58,7 @@ def main():
         print(f"| rotation error mean, ° ({len(common)} photos both registered) | {fmt(mean_on(o, 'rotation_deg'))} | {fmt(mean_on(c, 'rotation_deg'))} | {ratio(mean_on(o, 'rotation_deg'), mean_on(c, 'rotation_deg'))} |")
         print(f"| centre error mean, % of ring ({len(common)} photos both registered) | {fmt(pct(mean_on(o, 'centre_frac')))} | {fmt(pct(mean_on(c, 'centre_frac')))} | {ratio(mean_on(o, 'centre_frac'), mean_on(c, 'centre_frac'))} |")
         print(f"| wall time, whole run, s | {fmt(best['ours'][0], 2)} | {fmt(best['colmap'][0], 2)} | **{ratio(best['ours'][0], best['colmap'][0])}** |")
+        print(f"| CPU time (user + system), whole run, s | {fmt(best['ours'][2], 2)} | {fmt(best['colmap'][2], 2)} | **{ratio(best['ours'][2], best['colmap'][2])}** |")
         print(f"| wall time, mapping alone, s | {fmt(best['ours'][1], 2)} | {fmt(best['colmap'][1], 2)} | **{ratio(best['ours'][1], best['colmap'][1])}** |")
         print()
         names = sorted(set(o["per_photo"]) | set(c["per_photo"]) | set())
