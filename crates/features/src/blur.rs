@@ -107,7 +107,7 @@ pub(crate) fn blur_symmetric(img: &GrayF32Image, half: &[f32]) -> GrayF32Image {
     }
     let half = fitted(img, half);
     let r = half.len() - 1;
-    let mut out = Image::filled(w, h, 0.0f32);
+    let mut out = crate::spare::scratch(w, h);
     out.as_mut_slice()
         .par_chunks_mut(w)
         .enumerate()

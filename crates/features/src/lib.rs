@@ -18,6 +18,7 @@ mod orb;
 mod pairs;
 mod scale_space;
 mod sift;
+mod spare;
 mod verify;
 mod vocabulary;
 

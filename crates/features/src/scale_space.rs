@@ -2,7 +2,8 @@
 //! images with σ growing by `2^(1/layers)` per image, and their `layers + 2` differences.
 
 use crate::blur::{blur_symmetric, half_kernel};
-use markerless_image::{GrayF32Image, Image};
+use crate::spare;
+use markerless_image::GrayF32Image;
 use rayon::prelude::*;
 
 /// Blur the camera is assumed to have applied already, pixels.
@@ -21,12 +22,22 @@ pub(crate) struct Octave {
     pub to_input: f32,
 }
 
+impl Drop for Octave {
+    /// Hands the images back for the next octave or photo.
+    fn drop(&mut self) {
+        std::mem::take(&mut self.gauss)
+            .into_iter()
+            .chain(std::mem::take(&mut self.dog))
+            .for_each(spare::recycle);
+    }
+}
+
 /// Doubles the resolution by linear interpolation so that output pixel `2x` is input pixel `x`
 /// (exact halving maps coordinates back): `(2w − 1) × (2h − 1)` pixels.
 fn upsample2(img: &GrayF32Image) -> GrayF32Image {
     let (w, h) = img.size();
     let (uw, uh) = (2 * w - 1, 2 * h - 1);
-    let mut out = Image::filled(uw, uh, 0.0f32);
+    let mut out = spare::scratch(uw, uh);
     out.as_mut_slice().par_chunks_mut(uw).enumerate().for_each(|(y, dst)| {
         let (y0, odd_y) = (y / 2, y % 2 == 1);
         let r0 = img.row(y0);
@@ -43,7 +54,12 @@ fn upsample2(img: &GrayF32Image) -> GrayF32Image {
 /// Keeps every other pixel: output pixel `x` is input pixel `2x`.
 fn half_sample(img: &GrayF32Image) -> GrayF32Image {
     let (w, h) = img.size();
-    Image::from_fn(w.div_ceil(2), h.div_ceil(2), |x, y| img.get(2 * x, 2 * y))
+    let mut out = spare::scratch(w.div_ceil(2), h.div_ceil(2));
+    for (y, row) in out.rows_mut().enumerate() {
+        let src = img.row(2 * y);
+        row.iter_mut().enumerate().for_each(|(x, o)| *o = src[2 * x]);
+    }
+    out
 }
 
 /// Blurs by `sigma`, skipping negligible blurs (the kernel would be a delta).
@@ -89,7 +105,9 @@ impl ScaleSpace {
     ) -> impl Iterator<Item = Octave> + 'a {
         let (base, index) = if upsample { (upsample2(img), -1) } else { (img.clone(), 0) };
         let prior = if upsample { 2.0 * ASSUMED_BLUR } else { ASSUMED_BLUR };
-        let base = blur(&base, (self.sigma * self.sigma - prior * prior).max(0.0).sqrt());
+        let blurred = blur(&base, (self.sigma * self.sigma - prior * prior).max(0.0).sqrt());
+        spare::recycle(base);
+        let base = blurred;
         let first = self.fits(&base).then(|| self.octave(base, index));
         std::iter::successors(first, move |prev: &Octave| {
             let base = half_sample(&prev.gauss[self.layers - 1]);
@@ -120,7 +138,13 @@ impl ScaleSpace {
         let mut dog = Vec::with_capacity(n - 1);
         dog.push(first);
         for i in 0..n - 4 {
-            dog.push(difference_into(gauss[i + 1].clone(), &gauss[i]));
+            let (w, h) = gauss[i].size();
+            let mut d = spare::scratch(w, h);
+            d.as_mut_slice()
+                .iter_mut()
+                .zip(gauss[i + 1].as_slice().iter().zip(gauss[i].as_slice()))
+                .for_each(|(d, (&hi, &lo))| *d = hi - lo);
+            dog.push(d);
         }
         dog.push(second_last);
         dog.push(last);
@@ -143,6 +167,7 @@ fn reverse_difference_into(hi: &GrayF32Image, mut lo: GrayF32Image) -> GrayF32Im
 #[cfg(test)]
 mod tests {
     use super::*;
+    use markerless_image::Image;
 
     #[test]
     fn upsample_then_half_sample_is_identity() {
