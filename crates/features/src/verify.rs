@@ -49,6 +49,9 @@ pub struct VerifyParams {
     /// The relative pose is polished on the inliers within this tighter error, pixels: the
     /// verification threshold admits matches a few pixels off that bias the pose.
     pub pose_error_px: f64,
+    /// Polish the relative pose of general calibrated geometry (and report its triangulation
+    /// angle); callers that need only the classification and the inliers turn it off.
+    pub refine_pose: bool,
     /// Seed of the RANSAC samplers.
     pub seed: u64,
 }
@@ -63,6 +66,7 @@ impl Default for VerifyParams {
             min_e_f_inlier_ratio: 0.95,
             max_h_inlier_ratio: 0.8,
             pose_error_px: 1.0,
+            refine_pose: true,
             seed: 0,
         }
     }
@@ -81,7 +85,8 @@ pub struct TwoViewGeometry {
     pub essential: Option<Matrix3<f64>>,
     /// Homography on pixels, `x2 ~ H x1`, when one was found.
     pub homography: Option<Matrix3<f64>>,
-    /// `cam2_from_cam1` (unit translation; zero for pure rotation), calibrated only.
+    /// `cam2_from_cam1` (unit translation; zero for pure rotation), calibrated only; for general
+    /// and planar geometry only with [`VerifyParams::refine_pose`].
     pub cam2_from_cam1: Option<Se3>,
     /// Median angle between the two viewing rays of the inliers, radians (calibrated only).
     pub median_triangulation_angle: Option<f64>,
@@ -377,7 +382,11 @@ pub fn verify_calibrated(
     } else {
         TwoViewConfig::Uncalibrated
     };
-    if out.cam2_from_cam1.is_none() && e_wins && out.config != TwoViewConfig::Uncalibrated {
+    if params.refine_pose
+        && out.cam2_from_cam1.is_none()
+        && e_wins
+        && out.config != TwoViewConfig::Uncalibrated
+    {
         let ransac_pose = e.as_ref().expect("E won").model.pose;
         let threshold = params.pose_error_px / units.focal_px;
         let polished = polish_pose(ransac_pose, &b1, &b2, &inliers, threshold);

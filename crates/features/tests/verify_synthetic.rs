@@ -61,6 +61,11 @@ fn general_scene_with_baseline_is_calibrated_with_the_true_pose() {
     );
     assert!(t_err < 2.0, "translation direction off by {t_err}°");
     assert!(g.median_triangulation_angle.unwrap().to_degrees() > 3.0);
+    // Without the pose polish: the same classification and inliers, no pose.
+    let bare = VerifyParams { refine_pose: false, ..VerifyParams::default() };
+    let b = verify_calibrated(&camera, &camera, &x1, &x2, &bare).unwrap();
+    assert_eq!((b.config, &b.inliers), (g.config, &g.inliers));
+    assert!(b.cam2_from_cam1.is_none() && b.median_triangulation_angle.is_none());
     let u = verify_uncalibrated(&x1, &x2, 640, 480, &VerifyParams::default()).unwrap();
     assert_eq!(u.config, TwoViewConfig::Uncalibrated);
 }

@@ -30,7 +30,8 @@ pub struct PhotoSetOptions {
     pub sift: SiftParams,
     /// Descriptor matching (ratio 0.8 and mutual test by default).
     pub matching: MatchParams,
-    /// Two-view verification; its seed is replaced per pair from the mapper's.
+    /// Two-view verification (no relative-pose polish by default); its seed is replaced per
+    /// pair from the mapper's.
     pub verify: VerifyParams,
     /// Sets of at most this many photos match every pair.
     pub exhaustive_max: usize,
@@ -50,7 +51,8 @@ impl Default for PhotoSetOptions {
         Self {
             sift: SiftParams { contrast_threshold: 0.02, ..SiftParams::default() },
             matching: MatchParams::default(),
-            verify: VerifyParams::default(),
+            // The mapper estimates its own initial pose: the pairs' poses are not needed.
+            verify: VerifyParams { refine_pose: false, ..VerifyParams::default() },
             exhaustive_max: 50,
             sequential_overlap: 10,
             retrieval_top_k: 10,
