@@ -182,10 +182,13 @@ impl Scratch {
     /// window whose top-left sample is at `(x0, y0)` pixels.
     #[inline(always)]
     fn steepest_descent(&mut self, img: &GrayF32Image, x0: f32, y0: f32) -> (f32, f32) {
-        self.fused_steepest_descent(img, x0, y0).unwrap_or_else(|| {
-            sample_grid(img, (x0, y0), (self.n, self.n), &mut self.cur, self.stride);
-            self.sampled_steepest_descent()
-        })
+        match self.fused_steepest_descent(img, x0, y0) {
+            Some(sums) => sums,
+            None => {
+                sample_grid(img, (x0, y0), (self.n, self.n), &mut self.cur, self.stride);
+                self.sampled_steepest_descent()
+            }
+        }
     }
 
     /// [`Self::steepest_descent`] sampling and accumulating in one pass over full padded rows,
@@ -251,6 +254,10 @@ impl Scratch {
     }
 }
 
+/// Squared update length (level pixels²) that ends a level above level 0: a coarse estimate
+/// only seeds the next level, where 0.1 px doubles to 0.2 px, well inside its convergence basin.
+const COARSE_EPS_SQ: f32 = 0.01;
+
 /// Tracks one point from `prev` to `next`, starting the search at `guess` (level-0 pixels).
 /// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
 /// are formed implicitly, and the sums keep their lane order).
@@ -303,7 +310,7 @@ fn track_point(
             let (bx, by) = s.steepest_descent(img_j, q[0] - half, q[1] - half);
             let delta = [-(c * bx - b * by) * inv_det, -(a * by - b * bx) * inv_det];
             q = [q[0] + delta[0], q[1] + delta[1]];
-            if delta[0] * delta[0] + delta[1] * delta[1] < eps_sq {
+            if delta[0] * delta[0] + delta[1] * delta[1] < if level == 0 { eps_sq } else { COARSE_EPS_SQ } {
                 break;
             }
             if iteration > 0
