@@ -18,7 +18,7 @@ pub use extrinsics::{estimate_cam_from_imu, ExtrinsicsError, ImuToCamera, ImuToC
 pub use log::{ImuLog, ImuLogError, ImuSample, LogFormat};
 pub use preintegration::Preintegrated;
 pub use scale::{estimate_scale, MetricScale, ScaleError, ScaleMethod, ScaleOptions};
-pub use time_offset::{estimate_time_offset, TimeOffset, TimeOffsetError};
+pub use time_offset::{estimate_time_offset, refine_time_offset, TimeOffset, TimeOffsetError};
 
 use nalgebra::Isometry3;
 

@@ -3,9 +3,9 @@
 use nalgebra::Rotation3;
 
 use crate::{
-    align, estimate_cam_from_imu, estimate_time_offset, integrate_scale, AlignError, Alignment,
-    AlignmentConfig, BaselineError, ExtrinsicsError, ImuLog, ImuToCamera, RatioEstimate, TimeOffsetError,
-    TimedPose,
+    align, estimate_cam_from_imu, estimate_time_offset, integrate_scale, refine_time_offset, AlignError,
+    Alignment, AlignmentConfig, BaselineError, ExtrinsicsError, ImuLog, ImuToCamera, RatioEstimate,
+    TimeOffsetError, TimedPose,
 };
 
 /// How the metric scale is found.
@@ -75,19 +75,26 @@ pub enum ScaleError {
     Baseline(#[from] BaselineError),
 }
 
+/// How far the axis-aware refinement may move the turn-angle offset, s.
+const REFINE_WINDOW_S: f64 = 0.02;
+
 /// Runs the scale stage on reconstructed keyframe poses (video time, sorted) and the IMU log.
 pub fn estimate_scale(
     poses: &[TimedPose],
     log: &ImuLog,
     options: &ScaleOptions,
 ) -> Result<MetricScale, ScaleError> {
-    let time_offset_s = match options.time_offset_s {
+    let coarse_offset_s = match options.time_offset_s {
         Some(offset) => offset,
         None => estimate_time_offset(poses, log, None)?.offset_s,
     };
     let cam_from_imu = match options.imu_to_camera.fixed() {
         Some(r) => r,
-        None => estimate_cam_from_imu(poses, log, time_offset_s, 0.2)?,
+        None => estimate_cam_from_imu(poses, log, coarse_offset_s, 0.2)?,
+    };
+    let time_offset_s = match options.time_offset_s {
+        Some(offset) => offset,
+        None => refine_time_offset(poses, log, &cam_from_imu, coarse_offset_s, REFINE_WINDOW_S)?.offset_s,
     };
     match options.method {
         ScaleMethod::Integrate => {

@@ -6,6 +6,8 @@
 //! difference between the visual turn angle of each frame interval and the angle of the
 //! gyroscope integrated over the same interval shifted by the offset (`t_imu = t_video + offset`):
 //! a grid search over the admissible range, then golden-section refinement below a millisecond.
+//! Once the camera–IMU rotation is known, [`refine_time_offset`] sharpens it by comparing the
+//! whole rotation of each interval, axis included, with the gyroscope's, its bias solved for.
 
 use markerless_geom::lie::so3_log;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
@@ -102,9 +104,15 @@ pub fn estimate_time_offset(
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
     // Golden-section search within one grid step either side.
-    let f = |x: f64| cost(x).map_or(f64::INFINITY, |c| c.0);
+    let offset_s =
+        golden_section(|x| cost(x).map_or(f64::INFINITY, |c| c.0), best.0 - GRID_STEP, best.0 + GRID_STEP);
+    let (c, n) = cost(offset_s).unwrap_or((best.1, 0));
+    Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
+}
+
+/// Minimiser of `f` on `[a, b]` by golden-section search, to 10 µs (`f` unimodal there).
+fn golden_section(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
     let phi = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (best.0 - GRID_STEP, best.0 + GRID_STEP);
     let (mut c, mut d) = (b - phi * (b - a), a + phi * (b - a));
     let (mut fc, mut fd) = (f(c), f(d));
     while b - a > 1e-5 {
@@ -118,7 +126,73 @@ pub fn estimate_time_offset(
             fd = f(d);
         }
     }
-    let offset_s = 0.5 * (a + b);
+    0.5 * (a + b)
+}
+
+/// Grid step of [`refine_time_offset`]'s search, s.
+const FINE_STEP: f64 = 0.001;
+
+/// Refines `coarse_s` within `± half_window_s` with the camera–IMU rotation `cam_from_imu`
+/// known: each consecutive pose pair's body rotation (`R_cam_imuᵀ · (R₁R₀ᵀ)ᵀ · R_cam_imu`)
+/// is compared as a rotation vector with the gyroscope integrated over the shifted interval,
+/// after removing the constant gyroscope bias that fits best (first order, rad/s). The three
+/// axes carry more timing information than the turn angle alone. Fails like
+/// [`estimate_time_offset`] when too few intervals overlap the log.
+pub fn refine_time_offset(
+    poses: &[TimedPose],
+    log: &ImuLog,
+    cam_from_imu: &Rotation3<f64>,
+    coarse_s: f64,
+    half_window_s: f64,
+) -> Result<TimeOffset, TimeOffsetError> {
+    let needed = (poses.len() / 2).max(5);
+    let x = UnitQuaternion::from_rotation_matrix(cam_from_imu);
+    let body: Vec<(f64, f64, UnitQuaternion<f64>)> = poses
+        .windows(2)
+        .map(|w| {
+            let a = w[1].cam_from_world.rotation * w[0].cam_from_world.rotation.inverse();
+            (w[0].t, w[1].t, x.inverse() * a.inverse() * x)
+        })
+        .collect();
+    let cost = |offset: f64| -> Option<(f64, usize)> {
+        let residuals: Vec<(f64, Vector3<f64>)> = body
+            .iter()
+            .filter_map(|&(t0, t1, visual)| {
+                let pre = Preintegrated::between(
+                    log,
+                    t0 + offset,
+                    t1 + offset,
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                )?;
+                let gyro = UnitQuaternion::from_rotation_matrix(&pre.delta_r);
+                Some((t1 - t0, so3_log(&(gyro.inverse() * visual))))
+            })
+            .collect();
+        if residuals.len() < needed {
+            return None;
+        }
+        // r(b) ≈ r(0) + dt·b, so the best bias is −Σ dt·r / Σ dt².
+        let (sum_dr, sum_dd) =
+            residuals.iter().fold((Vector3::zeros(), 0.0), |(v, d), (dt, r)| (v + r * *dt, d + dt * dt));
+        let bias = -sum_dr / sum_dd.max(f64::MIN_POSITIVE);
+        let sum: f64 = residuals.iter().map(|(dt, r)| (r + bias * *dt).norm_squared()).sum();
+        Some((sum / residuals.len() as f64, residuals.len()))
+    };
+    let (min, max) = (coarse_s - half_window_s, coarse_s + half_window_s);
+    let steps = ((max - min) / FINE_STEP).ceil().max(0.0) as usize;
+    let best = (0..=steps)
+        .filter_map(|i| {
+            let offset = min + i as f64 * FINE_STEP;
+            cost(offset).map(|(c, _)| (offset, c))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
+    let offset_s = golden_section(
+        |x| cost(x).map_or(f64::INFINITY, |c| c.0),
+        (best.0 - FINE_STEP).max(min),
+        (best.0 + FINE_STEP).min(max),
+    );
     let (c, n) = cost(offset_s).unwrap_or((best.1, 0));
     Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
 }

@@ -1,6 +1,9 @@
 //! Time offset, scale and gravity recovered from simulated walks with known answers.
 
-use markerless_imu::{align, estimate_time_offset, AlignmentConfig, ImuLog, ImuSample, LogFormat, TimedPose};
+use markerless_imu::{
+    align, estimate_cam_from_imu, estimate_time_offset, refine_time_offset, AlignmentConfig, ImuLog,
+    ImuSample, LogFormat, TimedPose,
+};
 use markerless_sim::imu::{self as sim_imu, ImuModel};
 use markerless_sim::walk::Walk;
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -78,6 +81,19 @@ fn time_offset_is_found_to_two_milliseconds() {
         let found = estimate_time_offset(&case.poses, &case.log, None).unwrap();
         let err = (found.offset_s - case.offset).abs();
         assert!(err < 0.002, "seed {seed}: offset {} vs {} ({} ms)", found.offset_s, case.offset, err * 1e3);
+    }
+}
+
+#[test]
+fn the_offset_refined_with_the_camera_imu_rotation_is_found_to_half_a_millisecond() {
+    for seed in 1..=3 {
+        let case = simulate(seed, 12.0, 0.002, 2e-4);
+        let coarse = estimate_time_offset(&case.poses, &case.log, None).unwrap();
+        let cam_from_imu = estimate_cam_from_imu(&case.poses, &case.log, coarse.offset_s, 0.2).unwrap();
+        let fine = refine_time_offset(&case.poses, &case.log, &cam_from_imu, coarse.offset_s, 0.02).unwrap();
+        let (e_coarse, e_fine) = ((coarse.offset_s - case.offset) * 1e3, (fine.offset_s - case.offset) * 1e3);
+        eprintln!("seed {seed}: turn-angle offset error {e_coarse:+.3} ms, refined {e_fine:+.3} ms");
+        assert!(e_fine.abs() < 0.5, "seed {seed}: refined offset error {e_fine} ms");
     }
 }
 
