@@ -95,19 +95,25 @@ pub fn estimate_time_offset(
         }
         (n >= needed).then(|| (sum / n as f64, n))
     };
-    let steps = ((max - min) / GRID_STEP).ceil().max(0.0) as usize;
+    let offset_s = minimise(|x| cost(x).map(|c| c.0), min, max, GRID_STEP)
+        .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
+    let (c, n) =
+        cost(offset_s).ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
+    Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
+}
+
+/// The minimiser of `cost` on `[min, max]`: the best point of a grid of `step`, then
+/// golden-section search within one step either side; `None` when `cost` is undefined on the
+/// whole grid.
+fn minimise(cost: impl Fn(f64) -> Option<f64>, min: f64, max: f64, step: f64) -> Option<f64> {
+    let steps = ((max - min) / step).ceil().max(0.0) as usize;
     let best = (0..=steps)
         .filter_map(|i| {
-            let offset = min + i as f64 * GRID_STEP;
-            cost(offset).map(|(c, _)| (offset, c))
+            let x = min + i as f64 * step;
+            cost(x).map(|c| (x, c))
         })
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
-    // Golden-section search within one grid step either side.
-    let offset_s =
-        golden_section(|x| cost(x).map_or(f64::INFINITY, |c| c.0), best.0 - GRID_STEP, best.0 + GRID_STEP);
-    let (c, n) = cost(offset_s).unwrap_or((best.1, 0));
-    Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    Some(golden_section(|x| cost(x).unwrap_or(f64::INFINITY), best.0 - step, best.0 + step))
 }
 
 /// Minimiser of `f` on `[a, b]` by golden-section search, to 10 µs (`f` unimodal there).
@@ -180,19 +186,9 @@ pub fn refine_time_offset(
         Some((sum / residuals.len() as f64, residuals.len()))
     };
     let (min, max) = (coarse_s - half_window_s, coarse_s + half_window_s);
-    let steps = ((max - min) / FINE_STEP).ceil().max(0.0) as usize;
-    let best = (0..=steps)
-        .filter_map(|i| {
-            let offset = min + i as f64 * FINE_STEP;
-            cost(offset).map(|(c, _)| (offset, c))
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1))
+    let offset_s = minimise(|x| cost(x).map(|c| c.0), min, max, FINE_STEP)
         .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
-    let offset_s = golden_section(
-        |x| cost(x).map_or(f64::INFINITY, |c| c.0),
-        (best.0 - FINE_STEP).max(min),
-        (best.0 + FINE_STEP).min(max),
-    );
-    let (c, n) = cost(offset_s).unwrap_or((best.1, 0));
+    let (c, n) =
+        cost(offset_s).ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
     Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
 }
