@@ -5,7 +5,8 @@
 # exactly known warps of real images, and verified matches of Middlebury temple-ring neighbours
 # against the true cameras.
 # Writes bench/features/RESULTS.md. Usage: bench/features/run.sh
-# (env: REPS=3 repetitions, BENCH_TARGET_DIR=target/bench-native for the native build)
+# (env: REPS=3 repetitions). Our side is the ordinary release build (what `cargo build --release`
+# ships: baseline x86-64 with the hot kernels' AVX2 clones chosen at run time), as users run it.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=../shared/data
@@ -24,10 +25,8 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>
 fi
 PY="$VENV/bin/python"
 
-# Native code generation on our side, as OpenCV's wheel dispatches to the CPU's SIMD at run time.
-export CARGO_TARGET_DIR="${BENCH_TARGET_DIR:-target/bench-native}"
-RUSTFLAGS="-C target-cpu=native" cargo build --release -q -p markerless-features --example bench_features
-BIN="$CARGO_TARGET_DIR/release/examples/bench_features"
+cargo build --release -q -p markerless-features --example bench_features
+BIN="${CARGO_TARGET_DIR:-target}/release/examples/bench_features"
 CORES=$(nproc)
 
 # The largest photos of the shared data, resampled to the benchmark sizes, each with a known

@@ -101,7 +101,8 @@ def report(speed_file, accuracy_file, machine):
            "Frames: the first 41 frames of OpenCV's `vtest.avi`, grey, scaled with ffmpeg; decoding excluded. "
            "OpenCV " + cv2.__version__ + " (opencv-python-headless, `cv2.setNumThreads`); its Python binding "
            "only accepts images in calcOpticalFlowPyrLK, so it builds pyramids inside each call, while ours "
-           "builds each frame's pyramid once. Ours is built with `-C target-cpu=native`. "
+           "builds each frame's pyramid once. Ours is the ordinary release build, as shipped (baseline x86-64; "
+           "the tracker's AVX2 clone chosen at run time, as OpenCV dispatches its SIMD). "
            "`cpu ms` is process CPU time per frame (robust when other jobs share the machine), `wall ms` "
            "elapsed time; each the fastest of the repetitions.", "",
            "| size | threads | ours wall ms | OpenCV wall ms | ours cpu ms | OpenCV cpu ms | ratio (cpu, ours/OpenCV) "

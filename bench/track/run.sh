@@ -4,7 +4,8 @@
 # 4 pyramid levels = OpenCV maxLevel 3, forward-backward check <= 1 px), one thread on each side,
 # then all cores; plus endpoint error against exactly known warps of real images.
 # Writes bench/track/RESULTS.md. Usage: bench/track/run.sh
-# (env: REPS=3 repetitions, FRAMES=41, BENCH_TARGET_DIR=target/bench-native for the native build)
+# (env: REPS=3 repetitions, FRAMES=41). Our side is the ordinary release build (baseline x86-64,
+# the tracker's AVX2 clone chosen at run time), as users run it.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=../shared/data/opencv_samples
@@ -34,10 +35,8 @@ for size in 1920x1080 960x540; do
   fi
 done
 
-# Native code generation on our side, as OpenCV's wheel dispatches to the CPU's SIMD at run time.
-export CARGO_TARGET_DIR="${BENCH_TARGET_DIR:-target/bench-native}"
-RUSTFLAGS="-C target-cpu=native" cargo build --release -q -p markerless-track --example bench_klt
-BIN="$CARGO_TARGET_DIR/release/examples/bench_klt"
+cargo build --release -q -p markerless-track --example bench_klt
+BIN="${CARGO_TARGET_DIR:-target}/release/examples/bench_klt"
 CORES=$(nproc)
 
 : > "$OUT/speed.jsonl"
