@@ -44,31 +44,39 @@ pub(crate) fn blur_u8(img: &GrayImage, half: &[f32]) -> GrayImage {
     let mut out = Image::filled(w, h, 0u8);
     out.as_mut_slice().par_chunks_mut(w).enumerate().for_each_init(
         || (vec![0u16; w + 2 * r], vec![0u32; w]),
-        |(col, acc), (y, dst)| {
-            let mid = &mut col[r..r + w];
-            mid.iter_mut().zip(img.row(y)).for_each(|(m, &c)| *m = k[0] * u16::from(c));
-            for (i, &ki) in k.iter().enumerate().skip(1) {
-                let up = img.row(reflect(y as isize - i as isize, h));
-                let down = img.row(reflect((y + i) as isize, h));
-                for ((m, &p), &q) in mid.iter_mut().zip(up).zip(down) {
-                    *m += ki * (u16::from(p) + u16::from(q));
-                }
-            }
-            for i in 1..=r {
-                col[r - i] = col[r + reflect(-(i as isize), w)];
-                col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
-            }
-            acc.iter_mut().zip(&col[r..r + w]).for_each(|(a, &c)| *a = u32::from(k[0]) * u32::from(c));
-            for (i, &ki) in k.iter().enumerate().skip(1) {
-                let (p, q) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);
-                for ((a, &p), &q) in acc.iter_mut().zip(p).zip(q) {
-                    *a += u32::from(ki) * (u32::from(p) + u32::from(q));
-                }
-            }
-            dst.iter_mut().zip(acc.iter()).for_each(|(d, &a)| *d = ((a + (1 << 15)) >> 16) as u8);
-        },
+        |(col, acc), (y, dst)| blur_u8_row(img, &k, y, col, acc, dst),
     );
     out
+}
+
+/// Row `y` of [`blur_u8`] with integer taps `k` (right half, summing to 256 over both sides)
+/// into `dst`, with scratch `col` (`width + 2r` values) and `acc` (`width`). Compiled also for
+/// AVX2 and chosen at run time (integer arithmetic: same results).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+fn blur_u8_row(img: &GrayImage, k: &[u16], y: usize, col: &mut [u16], acc: &mut [u32], dst: &mut [u8]) {
+    let (w, h) = img.size();
+    let r = k.len() - 1;
+    let mid = &mut col[r..r + w];
+    mid.iter_mut().zip(img.row(y)).for_each(|(m, &c)| *m = k[0] * u16::from(c));
+    for (i, &ki) in k.iter().enumerate().skip(1) {
+        let up = img.row(reflect(y as isize - i as isize, h));
+        let down = img.row(reflect((y + i) as isize, h));
+        for ((m, &p), &q) in mid.iter_mut().zip(up).zip(down) {
+            *m += ki * (u16::from(p) + u16::from(q));
+        }
+    }
+    for i in 1..=r {
+        col[r - i] = col[r + reflect(-(i as isize), w)];
+        col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
+    }
+    acc.iter_mut().zip(&col[r..r + w]).for_each(|(a, &c)| *a = u32::from(k[0]) * u32::from(c));
+    for (i, &ki) in k.iter().enumerate().skip(1) {
+        let (p, q) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);
+        for ((a, &p), &q) in acc.iter_mut().zip(p).zip(q) {
+            *a += u32::from(ki) * (u32::from(p) + u32::from(q));
+        }
+    }
+    dst.iter_mut().zip(acc.iter()).for_each(|(d, &a)| *d = ((a + (1 << 15)) >> 16) as u8);
 }
 
 /// Blurred row `y` into `dst`: the vertical pass (pairs of rows symmetric about `y`) into the

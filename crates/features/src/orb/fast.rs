@@ -34,6 +34,7 @@ const LANES: usize = 32;
 /// minus `p`, a dark one by `p` minus its maximum; so the score is
 /// `max(max_arcs min(arc) − p, p − min_arcs max(arc))`, saturating at 0. Every step is a
 /// lane-wise byte operation on `[u8; N]`, so that it vectorises.
+#[inline(always)]
 fn score_block<const N: usize>(img: &GrayImage, x0: usize, y: usize, t: u8, out: &mut [u8; N]) {
     let lanes = |dx: isize, dy: isize| -> &[u8; N] {
         let start = (x0 as isize + dx) as usize;
@@ -46,8 +47,8 @@ fn score_block<const N: usize>(img: &GrayImage, x0: usize, y: usize, t: u8, out:
     let mut any = false;
     for i in 0..N {
         let (hi, lo) = (centre[i].saturating_add(t), centre[i].saturating_sub(t));
-        let b: [bool; 4] = std::array::from_fn(|k| compass[k][i] > hi);
-        let d: [bool; 4] = std::array::from_fn(|k| compass[k][i] < lo);
+        let b = [0, 1, 2, 3].map(|k| compass[k][i] > hi);
+        let d = [0, 1, 2, 3].map(|k| compass[k][i] < lo);
         let pair = |m: [bool; 4]| (m[0] & m[1]) | (m[1] & m[2]) | (m[2] & m[3]) | (m[3] & m[0]);
         any |= pair(b) | pair(d);
     }
@@ -55,7 +56,10 @@ fn score_block<const N: usize>(img: &GrayImage, x0: usize, y: usize, t: u8, out:
         *out = [0; N];
         return;
     }
-    let ring: [[u8; N]; 16] = std::array::from_fn(|k| *lanes(CIRCLE[k].0, CIRCLE[k].1));
+    let mut ring = [[0u8; N]; 16];
+    for (r, &(dx, dy)) in ring.iter_mut().zip(&CIRCLE) {
+        *r = *lanes(dx, dy);
+    }
     let max_min = arc_extreme(&ring, u8::min, u8::max, 0);
     let min_max = arc_extreme(&ring, u8::max, u8::min, 255);
     for i in 0..N {
@@ -67,19 +71,19 @@ fn score_block<const N: usize>(img: &GrayImage, x0: usize, y: usize, t: u8, out:
 /// Lane-wise, over the 16 cyclic arcs of [`ARC`] entries of `m`: `reduce` over the arcs of
 /// `combine` over each arc (min then max: the largest arc minimum; max then min: the smallest
 /// arc maximum), by sliding extrema with doubling spans (2, 4, 8, then 9).
+#[inline(always)]
 fn arc_extreme<const N: usize>(
     m: &[[u8; N]; 16],
     combine: impl Fn(u8, u8) -> u8 + Copy,
     reduce: impl Fn(u8, u8) -> u8,
     start: u8,
 ) -> [u8; N] {
-    let pair = |a: &[u8; N], b: &[u8; N]| -> [u8; N] { std::array::from_fn(|i| combine(a[i], b[i])) };
-    let m2: [[u8; N]; 16] = std::array::from_fn(|k| pair(&m[k], &m[(k + 1) % 16]));
-    let m4: [[u8; N]; 16] = std::array::from_fn(|k| pair(&m2[k], &m2[(k + 2) % 16]));
-    let m8: [[u8; N]; 16] = std::array::from_fn(|k| pair(&m4[k], &m4[(k + 4) % 16]));
+    let m2 = slide(m, 1, combine);
+    let m4 = slide(&m2, 2, combine);
+    let m8 = slide(&m4, 4, combine);
     let mut best = [start; N];
     for k in 0..16 {
-        let arc = pair(&m8[k], &m[(k + ARC - 1) % 16]);
+        let arc = lanewise(&m8[k], &m[(k + ARC - 1) % 16], combine);
         for i in 0..N {
             best[i] = reduce(best[i], arc[i]);
         }
@@ -87,8 +91,30 @@ fn arc_extreme<const N: usize>(
     best
 }
 
+/// `f` of `a` and `b`, lane by lane. (Helpers are functions with `#[inline(always)]` rather than
+/// closures or `std::array::from_fn`, which are not always inlined into the AVX2 clone.)
+#[inline(always)]
+fn lanewise<const N: usize>(a: &[u8; N], b: &[u8; N], f: impl Fn(u8, u8) -> u8) -> [u8; N] {
+    let mut out = [0u8; N];
+    for i in 0..N {
+        out[i] = f(a[i], b[i]);
+    }
+    out
+}
+
+/// Entry `k` is [`lanewise`] `f` of entries `k` and `k + d` (cyclic) of `m`.
+#[inline(always)]
+fn slide<const N: usize>(m: &[[u8; N]; 16], d: usize, f: impl Fn(u8, u8) -> u8 + Copy) -> [[u8; N]; 16] {
+    let mut out = [[0u8; N]; 16];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = lanewise(&m[k], &m[(k + d) % 16], f);
+    }
+    out
+}
+
 /// FAST scores of `n` pixels from `(x0, y)` into `out`: blocks of [`LANES`], the last one
 /// shifted left to end at the row's end (overlapping), single pixels when `n < LANES`.
+#[inline(always)]
 fn score_row(img: &GrayImage, x0: usize, y: usize, t: u8, out: &mut [u8]) {
     let n = out.len();
     if n < LANES {
@@ -111,6 +137,8 @@ fn score_row(img: &GrayImage, x0: usize, y: usize, t: u8, out: &mut [u8]) {
 /// FAST-9 corners of the 8-bit `img` with threshold `t` (intensity levels; a fractional part
 /// changes nothing on integer differences) at least `border` pixels (≥ 3) from every edge,
 /// after 3×3 non-maximum suppression of the score: `(x, y, score)` in row-major order.
+/// Compiled also for AVX2 + FMA and chosen at run time (byte arithmetic: same results).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usize, f32)> {
     let (w, h) = img.size();
     let border = border.max(4);
@@ -151,6 +179,7 @@ pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usiz
 /// non-zero, above its earlier neighbours (`up[·][i]`, `mid[0][i]`) and not below its later ones
 /// (`mid[2][i]`, `down[·][i]`), so that exactly one pixel of a tied plateau wins. The slices
 /// are the rows shifted by −1, 0, +1 pixels.
+#[inline(always)]
 fn suppress_row(up: [&[u8]; 3], mid: [&[u8]; 3], down: [&[u8]; 3], keep: &mut [u8]) {
     let n = keep.len();
     let (u0, u1, u2) = (&up[0][..n], &up[1][..n], &up[2][..n]);

@@ -114,6 +114,9 @@ fn axis_taps(n: usize, step: f32, len: usize) -> (Vec<u32>, Vec<f32>) {
 
 /// `src` resampled bilinearly to `w × h` and rounded: output pixel `(x, y)` reads
 /// `(x · step, y · step)`.
+/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
+/// are formed implicitly, and float sums keep their order).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn downscale(src: &GrayImage, step: f32, w: usize, h: usize) -> GrayImage {
     let (sw, sh) = src.size();
     let (x0s, axs) = axis_taps(w, step, sw);
@@ -161,18 +164,21 @@ fn pyramid(img: &GrayImage, p: &OrbParams) -> Vec<GrayImage> {
 
 /// `v` in [−0.5, 255.5) rounded to the nearest integer (ties to even): adding 1.5·2²³ leaves
 /// the rounded value in the low mantissa bits. Unlike a float-to-int cast, this vectorises.
-#[inline]
+#[inline(always)]
 fn round_u8(v: f32) -> u8 {
     ((v + 12_582_912.0).to_bits() & 0xff) as u8
 }
 
 /// `v` (|v| < 2²²) rounded to the nearest integer (ties to even), by the same trick.
-#[inline]
+#[inline(always)]
 fn round_i32(v: f32) -> i32 {
     (v + 12_582_912.0).to_bits() as i32 - 0x4b40_0000
 }
 
 /// `img` rounded to 8 bits (saturating), in a loop that vectorises.
+/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
+/// are formed implicitly, and float sums keep their order).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn to_u8(img: &GrayF32Image) -> GrayImage {
     let data = img.as_slice().iter().map(|&v| round_u8(v.clamp(0.0, 255.0))).collect();
     Image::from_vec(img.width(), img.height(), data).expect("same size")
@@ -180,6 +186,9 @@ fn to_u8(img: &GrayF32Image) -> GrayImage {
 
 /// Harris measure `det − k·tr²` of the structure tensor of 3×3 Sobel gradients summed over a
 /// 7×7 window around `(x, y)` (which must be 4 pixels inside the image).
+/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
+/// are formed implicitly, and float sums keep their order).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn harris(img: &GrayImage, x: usize, y: usize) -> f32 {
     let r = HARRIS_BLOCK / 2;
     let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
@@ -206,6 +215,9 @@ fn disc_spans(r: usize) -> Vec<usize> {
 
 /// Intensity-centroid orientation over the disc with row half-widths `spans` around `(x, y)`,
 /// radians. Integer moments, one contiguous slice per row.
+/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
+/// are formed implicitly, and float sums keep their order).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn centroid_angle(img: &GrayImage, x: usize, y: usize, spans: &[usize]) -> f32 {
     let (mut m10, mut m01) = (0i64, 0i64);
     let r = spans.len() - 1;
@@ -243,6 +255,7 @@ impl Points {
 /// Bilinear samples of `blurred` at `points` rotated by `angle` (radians) about `(x, y)` into
 /// `out`: corner offsets and weights first (a loop that vectorises), then the lookups. The
 /// rotated points must lie one pixel inside the level.
+#[inline(always)]
 fn steered_samples(blurred: &GrayImage, x: usize, y: usize, angle: f32, points: &Points, out: &mut [f32]) {
     let (s, c) = angle.sin_cos();
     let w = blurred.width() as i32;
@@ -270,6 +283,9 @@ fn steered_samples(blurred: &GrayImage, x: usize, y: usize, angle: f32, points: 
 }
 
 /// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
+/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
+/// are formed implicitly, and float sums keep their order).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn describe(blurred: &GrayImage, points: &Points, x: usize, y: usize, angle: f32) -> BinaryDescriptor {
     let mut v = [0f32; 512];
     steered_samples(blurred, x, y, angle, points, &mut v);
@@ -458,6 +474,126 @@ mod tests {
                 assert!((f32::from(out.get(x, y)) - want).abs() <= 0.5 + 1e-4, "({x}, {y})");
             }
         }
+    }
+
+    /// Random bytes, seeded.
+    fn noise(w: usize, h: usize, seed: u64) -> GrayImage {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        Image::from_fn(w, h, |_, _| rng.gen_range(0..=255u8))
+    }
+
+    // The kernels below run their AVX2 clones on an AVX2 machine; each is compared bit for bit
+    // with a scalar reference doing the same arithmetic pixel by pixel.
+
+    #[test]
+    fn downscale_and_rounding_are_the_pixelwise_reference() {
+        let src = noise(203, 77, 11);
+        let (w, h, step) = (169, 64, 1.2f32);
+        let out = downscale(&src, step, w, h);
+        let at = |x: usize, y: usize| f32::from(src.get(x.min(202), y.min(76)));
+        for y in 0..h {
+            let cy = (y as f32 * step).clamp(0.0, 76.0);
+            let (y0, ay) = (cy.floor() as usize, cy - cy.floor());
+            for x in 0..w {
+                let cx = (x as f32 * step).clamp(0.0, 202.0);
+                let (x0, ax) = (cx.floor() as usize, cx - cx.floor());
+                let col = |x: usize| at(x, y0) + ay * (at(x, y0 + 1) - at(x, y0));
+                let v = col(x0) + ax * (col(x0 + 1) - col(x0));
+                assert_eq!(out.get(x, y), v.round_ties_even() as u8, "({x}, {y})");
+            }
+        }
+        let f = Image::from_fn(67, 5, |x, y| (x as f32 - 5.0) * 4.3 + y as f32 * 0.5);
+        let want: Vec<u8> =
+            f.as_slice().iter().map(|v| v.clamp(0.0, 255.0).round_ties_even() as u8).collect();
+        assert_eq!(to_u8(&f).as_slice(), &want[..]);
+    }
+
+    #[test]
+    fn fixed_point_blur_is_the_pixelwise_reference() {
+        let img = noise(101, 37, 12);
+        let half = blur_kernel();
+        let mut k: Vec<u32> = half.iter().map(|&v| (v * 256.0).round() as u32).collect();
+        k[0] = 256 + k[0] - (k[0] + 2 * k[1..].iter().sum::<u32>());
+        let reflect = |i: isize, n: usize| -> usize {
+            let i = i.unsigned_abs();
+            if i >= n {
+                2 * (n - 1) - i
+            } else {
+                i
+            }
+        };
+        let got = crate::blur::blur_u8(&img, &half);
+        for y in 0..37 {
+            let col = |x: usize| -> u32 {
+                (-3..=3isize)
+                    .map(|i| k[i.unsigned_abs()] * u32::from(img.get(x, reflect(y as isize + i, 37))))
+                    .sum()
+            };
+            for x in 0..101 {
+                let acc: u32 =
+                    (-3..=3isize).map(|i| k[i.unsigned_abs()] * col(reflect(x as isize + i, 101))).sum();
+                assert_eq!(u32::from(got.get(x, y)), (acc + (1 << 15)) >> 16, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn descriptors_are_the_pointwise_reference_tests() {
+        let img = noise(80, 80, 13);
+        let points = Points::of_tests(&LEARNED_PATTERN.map(|t| t.map(f32::from)));
+        for angle in [0.0f32, 0.9, 2.5, 5.1] {
+            let (s, c) = angle.sin_cos();
+            let sample = |px: f32, py: f32| -> f32 {
+                let (u, v) = (c * px - s * py, s * px + c * py);
+                let (fu, fv) = (u.floor(), v.floor());
+                let (x, y) = ((40 + fu as i32) as usize, (41 + fv as i32) as usize);
+                let at = |dx: usize, dy: usize| f32::from(img.get(x + dx, y + dy));
+                let top = at(0, 0) + (u - fu) * (at(1, 0) - at(0, 0));
+                let bottom = at(0, 1) + (u - fu) * (at(1, 1) - at(0, 1));
+                top + (v - fv) * (bottom - top)
+            };
+            let mut want = [0u64; 4];
+            for k in 0..256 {
+                let (a, b) = (2 * k, 2 * k + 1);
+                let bit = sample(points.x[a], points.y[a]) < sample(points.x[b], points.y[b]);
+                want[k / 64] |= u64::from(bit) << (k % 64);
+            }
+            assert_eq!(describe(&img, &points, 40, 41, angle), want, "angle {angle}");
+        }
+    }
+
+    #[test]
+    fn harris_and_centroid_are_the_pixelwise_reference() {
+        let img = noise(60, 60, 14);
+        let v = |x: usize, y: usize| f32::from(img.get(x, y));
+        let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+        for y in 27..=33 {
+            for x in 27..=33 {
+                let gx = (v(x + 1, y - 1) - v(x - 1, y - 1))
+                    + 2.0 * (v(x + 1, y) - v(x - 1, y))
+                    + (v(x + 1, y + 1) - v(x - 1, y + 1));
+                let gy = (v(x - 1, y + 1) - v(x - 1, y - 1))
+                    + 2.0 * (v(x, y + 1) - v(x, y - 1))
+                    + (v(x + 1, y + 1) - v(x + 1, y - 1));
+                a += gx * gx;
+                b += gy * gy;
+                c += gx * gy;
+            }
+        }
+        assert_eq!(harris(&img, 30, 30).to_bits(), (a * b - c * c - HARRIS_K * (a + b) * (a + b)).to_bits());
+        let spans = disc_spans(15);
+        let (mut m10, mut m01) = (0i64, 0i64);
+        for dy in -15..=15i64 {
+            let span = spans[dy.unsigned_abs() as usize] as i64;
+            for dx in -span..=span {
+                let p = i64::from(img.get((30 + dx) as usize, (30 + dy) as usize));
+                m10 += dx * p;
+                m01 += dy * p;
+            }
+        }
+        let want = (m01 as f32).atan2(m10 as f32).rem_euclid(std::f32::consts::TAU);
+        assert_eq!(centroid_angle(&img, 30, 30, &spans).to_bits(), want.to_bits());
     }
 
     #[test]
