@@ -7,7 +7,8 @@
 //! - `sizes OUT IMAGE...`: resamples each image (centre crop to 16:9) to 1920×1080 and 960×540
 //!   and writes a known homography warp of each; one manifest line per size.
 //! - `profile ALGO REPS IMAGE`: runs only `sift` or `orb` REPS times on one image on the current
-//!   thread (for `perf stat` / `perf record`), printing the keypoint count.
+//!   thread (for `perf stat` / `perf record`), printing the keypoint count and a checksum of all
+//!   keypoints and descriptors (to compare builds bit for bit).
 //! - `accuracy MANIFEST [sift|orb]`: SIFT and ORB (or only the one named) repeatability and
 //!   match precision on every warp.
 //! - `ring PAR`: verified SIFT matches of ring neighbours (< 30° apart) against the true cameras.
@@ -130,19 +131,45 @@ fn speed(threads: usize, reps: usize, manifest: &Path) -> Res<()> {
 fn profile(algo: &str, reps: usize, image: &Path) -> Res<()> {
     let img = gray(image)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let n = pool.install(|| -> Res<usize> {
-        let mut n = 0;
+    let (n, words) = pool.install(|| -> Res<(usize, Vec<u64>)> {
+        let mut out = (0, Vec::new());
         for _ in 0..reps {
-            n = match algo {
-                "sift" => sift(&img, &SiftParams::default())?.keypoints.len(),
-                "orb" => orb(&img, &OrbParams::default())?.keypoints.len(),
+            out = match algo {
+                "sift" => {
+                    let f = sift(&img, &SiftParams::default())?;
+                    let d = f.descriptors.iter().map(|v| u64::from(v.to_bits()));
+                    (f.keypoints.len(), keypoint_words(&f.keypoints).chain(d).collect())
+                }
+                "orb" => {
+                    let f = orb(&img, &OrbParams::default())?;
+                    let d = f.descriptors.iter().flatten().copied();
+                    (f.keypoints.len(), keypoint_words(&f.keypoints).chain(d).collect())
+                }
                 _ => return Err(format!("profile: unknown algorithm {algo} (sift or orb)").into()),
             };
         }
-        Ok(n)
+        Ok(out)
     })?;
-    println!("{algo}: {n} keypoints");
+    println!("{algo}: {n} keypoints, checksum {:016x}", fnv1a(&words));
     Ok(())
+}
+
+/// Every field of every keypoint as raw bits.
+fn keypoint_words(kps: &[Keypoint]) -> impl Iterator<Item = u64> + '_ {
+    kps.iter().flat_map(|k| {
+        [k.x, k.y, k.size, k.angle, k.response]
+            .map(|v| u64::from(v.to_bits()))
+            .into_iter()
+            .chain([k.octave as u64])
+    })
+}
+
+/// 64-bit FNV-1a hash of `words` (little-endian bytes): equal outputs give equal checksums.
+fn fnv1a(words: &[u64]) -> u64 {
+    words
+        .iter()
+        .flat_map(|w| w.to_le_bytes())
+        .fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 /// The similarity warps measured: (name, rotation °, scale).

@@ -51,7 +51,7 @@ pub(crate) fn blur_u8(img: &GrayImage, half: &[f32]) -> GrayImage {
 
 /// Row `y` of [`blur_u8`] with integer taps `k` (right half, summing to 256 over both sides)
 /// into `dst`, with scratch `col` (`width + 2r` values) and `acc` (`width`). Compiled also for
-/// AVX2 and chosen at run time (integer arithmetic: same results).
+/// AVX-512 (F, BW, VL, DQ) and for AVX2, chosen at run time (integer arithmetic: same results).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn blur_u8_row(img: &GrayImage, k: &[u16], y: usize, col: &mut [u16], acc: &mut [u32], dst: &mut [u8]) {
     let (w, h) = img.size();

@@ -137,7 +137,8 @@ fn score_row(img: &GrayImage, x0: usize, y: usize, t: u8, out: &mut [u8]) {
 /// FAST-9 corners of the 8-bit `img` with threshold `t` (intensity levels; a fractional part
 /// changes nothing on integer differences) at least `border` pixels (≥ 3) from every edge,
 /// after 3×3 non-maximum suppression of the score: `(x, y, score)` in row-major order.
-/// Compiled also for AVX2 + FMA and chosen at run time (byte arithmetic: same results).
+/// Compiled also for AVX-512 (F, BW, VL, DQ) and for AVX2, chosen at run time (byte arithmetic:
+/// same results).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 pub(crate) fn detect(img: &GrayImage, t: f32, border: usize) -> Vec<(usize, usize, f32)> {
     let (w, h) = img.size();

@@ -114,8 +114,8 @@ fn axis_taps(n: usize, step: f32, len: usize) -> (Vec<u32>, Vec<f32>) {
 
 /// `src` resampled bilinearly to `w × h` and rounded: output pixel `(x, y)` reads
 /// `(x · step, y · step)`.
-/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
-/// are formed implicitly, and float sums keep their order).
+/// Compiled also for AVX-512 (F, BW, VL, DQ) and for AVX2 + FMA, chosen at run time (same
+/// results: no fused multiply-adds are formed implicitly, and float sums keep their order).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn downscale(src: &GrayImage, step: f32, w: usize, h: usize) -> GrayImage {
     let (sw, sh) = src.size();
@@ -176,8 +176,8 @@ fn round_i32(v: f32) -> i32 {
 }
 
 /// `img` rounded to 8 bits (saturating), in a loop that vectorises.
-/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
-/// are formed implicitly, and float sums keep their order).
+/// Compiled also for AVX-512 (F, BW, VL, DQ) and for AVX2 + FMA, chosen at run time (same
+/// results: no fused multiply-adds are formed implicitly, and float sums keep their order).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn to_u8(img: &GrayF32Image) -> GrayImage {
     let data = img.as_slice().iter().map(|&v| round_u8(v.clamp(0.0, 255.0))).collect();
@@ -186,8 +186,8 @@ fn to_u8(img: &GrayF32Image) -> GrayImage {
 
 /// Harris measure `det − k·tr²` of the structure tensor of 3×3 Sobel gradients summed over a
 /// 7×7 window around `(x, y)` (which must be 4 pixels inside the image).
-/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
-/// are formed implicitly, and float sums keep their order).
+/// Compiled also for AVX-512 (F, BW, VL, DQ) and for AVX2 + FMA, chosen at run time (same
+/// results: no fused multiply-adds are formed implicitly, and float sums keep their order).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn harris(img: &GrayImage, x: usize, y: usize) -> f32 {
     let r = HARRIS_BLOCK / 2;
@@ -215,8 +215,8 @@ fn disc_spans(r: usize) -> Vec<usize> {
 
 /// Intensity-centroid orientation over the disc with row half-widths `spans` around `(x, y)`,
 /// radians. Integer moments, one contiguous slice per row.
-/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
-/// are formed implicitly, and float sums keep their order).
+/// Compiled also for AVX-512 (F, BW, VL, DQ) and for AVX2 + FMA, chosen at run time (same
+/// results: no fused multiply-adds are formed implicitly, and float sums keep their order).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn centroid_angle(img: &GrayImage, x: usize, y: usize, spans: &[usize]) -> f32 {
     let (mut m10, mut m01) = (0i64, 0i64);
@@ -283,8 +283,8 @@ fn steered_samples(blurred: &GrayImage, x: usize, y: usize, angle: f32, points: 
 }
 
 /// Steered binary tests on the blurred level at `(x, y)` with orientation `angle`.
-/// Compiled also for AVX2 + FMA and chosen at run time (same results: no fused multiply-adds
-/// are formed implicitly, and float sums keep their order).
+/// Compiled also for AVX-512 (F, BW, VL, DQ) and for AVX2 + FMA, chosen at run time (same
+/// results: no fused multiply-adds are formed implicitly, and float sums keep their order).
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn describe(blurred: &GrayImage, points: &Points, x: usize, y: usize, angle: f32) -> BinaryDescriptor {
     let mut v = [0f32; 512];
