@@ -40,7 +40,7 @@ impl Default for MatchParams {
 }
 
 /// Number of differing bits of two 256-bit descriptors.
-#[inline]
+#[inline(always)]
 pub fn hamming(a: &BinaryDescriptor, b: &BinaryDescriptor) -> u32 {
     a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
 }
@@ -97,10 +97,21 @@ impl Metric for [BinaryDescriptor] {
     }
 
     fn distances(&self, rows: Range<usize>, train: &Self, out: &mut [f32]) {
-        for (q, row) in self[rows].iter().zip(out.chunks_exact_mut(train.len())) {
-            for (o, t) in row.iter_mut().zip(train) {
-                *o = hamming(q, t) as f32;
-            }
+        hamming_block(&self[rows], train, out);
+    }
+}
+
+/// Hamming distances of every `query` row to every `train` row, row-major into `out`.
+/// Compiled also for AVX-512 with its vector bit count and for AVX2 with `popcnt`, chosen at run
+/// time (the baseline x86-64 build counts bits without an instruction for it).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq+avx512vpopcntdq+popcnt",
+    "x86_64+avx2+popcnt"
+))]
+fn hamming_block(query: &[BinaryDescriptor], train: &[BinaryDescriptor], out: &mut [f32]) {
+    for (q, row) in query.iter().zip(out.chunks_exact_mut(train.len())) {
+        for (o, t) in row.iter_mut().zip(train) {
+            *o = hamming(q, t) as f32;
         }
     }
 }
@@ -292,6 +303,25 @@ mod tests {
         let m = match_binary(&q, &t, &MatchParams::default()).unwrap();
         assert_eq!(m.len(), 200);
         assert!(m.iter().all(|m| m.query == m.train));
+    }
+
+    #[test]
+    fn hamming_distances_count_the_differing_bits() {
+        // Runs the dispatched (AVX-512 or AVX2) clone on such machines; bits counted one by one.
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let mut set = |n: usize| -> Vec<BinaryDescriptor> {
+            (0..n).map(|_| std::array::from_fn(|_| rng.gen())).collect()
+        };
+        let (q, t) = (set(5), set(37));
+        let mut out = vec![0.0f32; 5 * 37];
+        hamming_block(&q, &t, &mut out);
+        for (i, a) in q.iter().enumerate() {
+            for (j, b) in t.iter().enumerate() {
+                let bits =
+                    (0..256).filter(|&k| (a[k / 64] >> (k % 64)) & 1 != (b[k / 64] >> (k % 64)) & 1).count();
+                assert_eq!(out[i * 37 + j], bits as f32, "({i}, {j})");
+            }
+        }
     }
 
     #[test]
