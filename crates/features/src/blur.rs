@@ -14,7 +14,7 @@ pub(crate) fn half_kernel(sigma: f32) -> Vec<f32> {
 }
 
 /// Reflect-101 index of `i` into `0..n` (`n` ≥ 2, `i` at most `n − 2` outside).
-#[inline]
+#[inline(always)]
 fn reflect(i: isize, n: usize) -> usize {
     let n = n as isize;
     let i = if i < 0 { -i } else { i };
@@ -81,6 +81,7 @@ fn blur_u8_row(img: &GrayImage, k: &[u16], y: usize, col: &mut [u16], acc: &mut 
 
 /// Blurred row `y` into `dst`: the vertical pass (pairs of rows symmetric about `y`) into the
 /// middle of `col` (scratch of `width + 2r` values), its ends reflected, then the horizontal pass.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn blur_row(img: &GrayF32Image, half: &[f32], y: usize, col: &mut [f32], dst: &mut [f32]) {
     let (w, h) = img.size();
     let r = half.len() - 1;

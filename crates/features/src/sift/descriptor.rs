@@ -19,6 +19,7 @@ const CLAMP: f32 = 0.2;
 
 /// Descriptor of a keypoint at `(x, y)` (octave pixels) of `img`, orientation `angle` and scale
 /// `sigma` (octave pixels), written into `out` (unit L2 norm; all zero on a flat patch).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 pub(crate) fn describe(
     img: &GrayF32Image,
     x: f32,
@@ -126,6 +127,7 @@ pub(crate) fn describe(
 /// keypoint-frame offsets `u = dx·cos + dy·sin`, `v = −dx·sin + dy·cos` (`cos`, `sin` already
 /// divided by the cell width) may satisfy `|u|, |v| < reach`, widened by a pixel against
 /// rounding; `None` when no column can. The exact test is still applied per sample.
+#[inline(always)]
 fn row_span(cos: f32, sin: f32, dy: f32, reach: f32, x: f32, cols: (isize, isize)) -> Option<(isize, isize)> {
     let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
     // u = cos·dx + sin·dy and v = −sin·dx + cos·dy, each inside (−reach, reach).
@@ -147,6 +149,7 @@ fn row_span(cos: f32, sin: f32, dy: f32, reach: f32, x: f32, cols: (isize, isize
 
 /// L2-normalises, clamps at [`CLAMP`], renormalises; RootSIFT then takes square roots of the
 /// L1-normalised vector (unit L2 norm again). Leaves an all-zero vector unchanged.
+#[inline(always)]
 fn normalise(d: &mut [f32], root: bool) {
     let norm = d.iter().map(|v| v * v).sum::<f32>().sqrt();
     if norm <= 0.0 {

@@ -38,6 +38,7 @@ pub(crate) struct ExtremaThresholds {
 
 /// Is `v` at `(x, y)` of DoG layer `l` strictly beyond `threshold` and no smaller (maxima) or no
 /// larger (minima) than its 26 neighbours?
+#[inline(always)]
 fn is_extremum(dog: &[markerless_image::GrayF32Image], l: usize, x: usize, y: usize, v: f32) -> bool {
     let max = v > 0.0;
     let beyond = |n: f32| if max { n > v } else { n < v };
@@ -54,6 +55,7 @@ fn is_extremum(dog: &[markerless_image::GrayF32Image], l: usize, x: usize, y: us
 }
 
 /// Gradient and Hessian of the DoG at integer `(x, y, l)` by central differences.
+#[inline(always)]
 fn derivatives(
     dog: &[markerless_image::GrayF32Image],
     l: usize,
@@ -79,6 +81,7 @@ fn derivatives(
 
 /// Moves a candidate to the quadratic fit's extremum (re-centring on the nearest sample while the
 /// offset exceeds half a sample) and applies the contrast and edge tests.
+#[inline(always)]
 fn refine(
     octave: &Octave,
     th: &ExtremaThresholds,
@@ -131,6 +134,7 @@ fn refine(
 }
 
 /// All refined extrema of DoG layer `l` (1..=layers) in row `y` of `octave`.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 pub(crate) fn extrema_in_row(octave: &Octave, th: &ExtremaThresholds, l: usize, y: usize) -> Vec<Extremum> {
     let dog = &octave.dog;
     let w = dog[l].width();
@@ -159,6 +163,7 @@ const CHUNK: usize = 64;
 /// Marks the pixels `x0 + i` of row `y` of `img` beyond `±pre` that are no smaller (positive)
 /// or no larger (negative) than their 8 neighbours in the same layer: a necessary condition
 /// for a scale-space extremum, tested in a loop over shifted rows that vectorises.
+#[inline(always)]
 fn in_layer_candidates(img: &GrayF32Image, x0: usize, y: usize, pre: f32, flags: &mut [bool]) {
     let n = flags.len();
     let (up, row, down) = (img.row(y - 1), img.row(y), img.row(y + 1));

@@ -17,6 +17,7 @@ const PEAK_RATIO: f32 = 0.8;
 
 /// Orientation histogram around `(x, y)` (octave pixels) of `img` at keypoint scale `sigma`
 /// (octave pixels), smoothed by a circular `[1 4 6 4 1]/16` filter.
+#[inline(always)]
 fn histogram(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> [f32; BINS] {
     let (w, h) = img.size();
     let win = WINDOW_FACTOR * sigma;
@@ -62,6 +63,7 @@ fn histogram(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> [f32; BINS] {
 
 /// Dominant orientations (radians in `[0, 2π)`, +x towards +y) at `(x, y)` of `img`, keypoint
 /// scale `sigma`, all in octave pixels. Empty on a flat neighbourhood.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 pub(crate) fn dominant_orientations(img: &GrayF32Image, x: f32, y: f32, sigma: f32) -> Vec<f32> {
     let hist = histogram(img, x, y, sigma);
     let max = hist.iter().copied().fold(0.0f32, f32::max);
