@@ -9,7 +9,6 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 use std::ops::Range;
-use wide::{f32x8, u32x8};
 
 /// A correspondence between query descriptor `query` and train descriptor `train`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -190,33 +189,34 @@ fn lesser(a: f32, b: f32) -> f32 {
 
 /// Scans query `query`'s keys `raw[j] + offset + col_offsets[j]`: its nearest and
 /// second-nearest train rows, and the column minima it improves (earlier queries win ties).
-/// Each of [`LANES`] SIMD lanes keeps its own minima (lane `l` sees the columns
-/// `j ≡ l (mod LANES)`; compares and selects only), merged at the end.
+/// Each of [`LANES`] lanes keeps its own minima (lane `l` sees the columns `j ≡ l (mod LANES)`;
+/// compares and selects only, which the compiler turns into vector instructions), merged at the
+/// end. Compiled also for AVX-512 and AVX2, chosen at run time.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn scan_row(raw: &[f32], offset: f32, col_offsets: &[f32], query: u32, columns: &mut ColumnBest) -> Nearest {
     let n = raw.len();
-    let lanes = |s: &[f32]| f32x8::new(s.try_into().expect("LANES values"));
-    let (offset_v, query_v) = (f32x8::splat(offset), u32x8::splat(query));
-    let (mut best, mut second) = (f32x8::splat(f32::INFINITY), f32x8::splat(f32::INFINITY));
-    let (mut index, mut column) = (u32x8::splat(0), u32x8::new(std::array::from_fn(|l| l as u32)));
+    let (mut best, mut second) = ([f32::INFINITY; LANES], [f32::INFINITY; LANES]);
+    let mut index = [0u32; LANES];
     let (keys, queries, col_offsets) = (&mut columns.key[..n], &mut columns.query[..n], &col_offsets[..n]);
-    for ((r, o), (k, q)) in raw
+    for (chunk, ((r, o), (k, q))) in raw
         .chunks_exact(LANES)
         .zip(col_offsets.chunks_exact(LANES))
         .zip(keys.chunks_exact_mut(LANES).zip(queries.chunks_exact_mut(LANES)))
+        .enumerate()
     {
-        let d = lanes(r) + offset_v + lanes(o);
-        let (old_key, old_query) = (lanes(k), u32x8::new((&*q).try_into().expect("LANES values")));
-        let better = d.simd_lt(old_key);
-        k.copy_from_slice(&d.fast_min(old_key).to_array());
-        q.copy_from_slice(&better.select(query_v, old_query).to_array());
-        // d < best: d is the new best and best the new second; else d may be the new second.
-        let nearer = d.simd_lt(best);
-        second = second.fast_min(d.fast_max(best));
-        index = nearer.select(column, index);
-        best = d.fast_min(best);
-        column += u32x8::splat(LANES as u32);
+        for l in 0..LANES {
+            let d = r[l] + offset + o[l];
+            let better = d < k[l];
+            k[l] = if better { d } else { k[l] };
+            q[l] = if better { query } else { q[l] };
+            // d < best: d is the new best and best the new second; else d may be the new second.
+            let nearer = d < best[l];
+            let above = if d > best[l] { d } else { best[l] };
+            second[l] = if second[l] < above { second[l] } else { above };
+            index[l] = if nearer { (chunk * LANES + l) as u32 } else { index[l] };
+            best[l] = if nearer { d } else { best[l] };
+        }
     }
-    let (mut best, mut second, mut index) = (best.to_array(), second.to_array(), index.to_array());
     // The tail, one column per lane.
     for (l, j) in (n - n % LANES..n).enumerate() {
         let d = raw[j] + offset + col_offsets[j];
