@@ -47,8 +47,9 @@ fn score_block<const N: usize>(img: &GrayImage, x0: usize, y: usize, t: u8, out:
     let mut any = false;
     for i in 0..N {
         let (hi, lo) = (centre[i].saturating_add(t), centre[i].saturating_sub(t));
-        let b = [0, 1, 2, 3].map(|k| compass[k][i] > hi);
-        let d = [0, 1, 2, 3].map(|k| compass[k][i] < lo);
+        // Written out: `[_; 4].map` is not always inlined into the SIMD clones.
+        let b = [compass[0][i] > hi, compass[1][i] > hi, compass[2][i] > hi, compass[3][i] > hi];
+        let d = [compass[0][i] < lo, compass[1][i] < lo, compass[2][i] < lo, compass[3][i] < lo];
         let pair = |m: [bool; 4]| (m[0] & m[1]) | (m[1] & m[2]) | (m[2] & m[3]) | (m[3] & m[0]);
         any |= pair(b) | pair(d);
     }
