@@ -220,7 +220,7 @@ def report(speed_path, acc_path, ring_path, search_path, machine):
     out = ["# Features benchmark: markerless vs OpenCV", "",
            f"Machine: {machine}. Reproduce: `bench/features/run.sh` (our side is the ordinary release",
            "build, as shipped: baseline x86-64, with AVX-512 / AVX2 clones of ORB's hot kernels chosen",
-           "at run time, as OpenCV dispatches its SIMD; SIFT has no such clones yet; installs",
+           "at run time, as OpenCV dispatches its SIMD, and so do SIFT's and the matchers'; installs",
            "`opencv-python-headless` in `bench/.venv`). OpenCV runs its",
            f"defaults (`{cv_name}`: `SIFT_create()`, `ORB_create()`, `BFMatcher`); ours runs its defaults",
            "(same parameters: 3 scales/octave, σ 1.6, contrast 0.04, edge 10, upsampling; ORB 500",
