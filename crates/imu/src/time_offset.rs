@@ -95,10 +95,9 @@ pub fn estimate_time_offset(
         }
         (n >= needed).then(|| (sum / n as f64, n))
     };
-    let offset_s = minimise(|x| cost(x).map(|c| c.0), min, max, GRID_STEP)
-        .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
-    let (c, n) =
-        cost(offset_s).ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
+    let no_overlap = || TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max };
+    let offset_s = minimise(|x| cost(x).map(|c| c.0), min, max, GRID_STEP).ok_or_else(no_overlap)?;
+    let (c, n) = cost(offset_s).ok_or_else(no_overlap)?;
     Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
 }
 
@@ -186,9 +185,8 @@ pub fn refine_time_offset(
         Some((sum / residuals.len() as f64, residuals.len()))
     };
     let (min, max) = (coarse_s - half_window_s, coarse_s + half_window_s);
-    let offset_s = minimise(|x| cost(x).map(|c| c.0), min, max, FINE_STEP)
-        .ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
-    let (c, n) =
-        cost(offset_s).ok_or(TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max })?;
+    let no_overlap = || TimeOffsetError::NoOverlap { frames: poses.len(), needed, min, max };
+    let offset_s = minimise(|x| cost(x).map(|c| c.0), min, max, FINE_STEP).ok_or_else(no_overlap)?;
+    let (c, n) = cost(offset_s).ok_or_else(no_overlap)?;
     Ok(TimeOffset { offset_s, rms_rad: c.sqrt(), intervals: n })
 }

@@ -4,7 +4,8 @@
 //! point, sampled bilinearly at its sub-pixel position on every pyramid level; its Scharr
 //! gradients and Gauss–Newton Hessian are computed once per level (inverse compositional), and
 //! only the patch of the next image is resampled per iteration. Levels run coarsest first; a
-//! level stops when the update is shorter than `epsilon` pixels, after `max_iterations`, or when
+//! level stops when the update is shorter than `epsilon` pixels (level 0; coarser levels, which
+//! only seed the next, at 0.1 level pixels if that is looser), after `max_iterations`, or when
 //! the update oscillates (then the last step is halved). Coordinates are pixels of level 0,
 //! pixel centres at integers. A point is lost when its level-0 window does not lie wholly
 //! inside both images (border pixels would bias it), when its template has too little texture,
@@ -22,7 +23,8 @@ pub struct LkParams {
     pub levels: usize,
     /// Iteration cap per level; default 30.
     pub max_iterations: u32,
-    /// A level converges when the update is shorter than this, pixels; default 0.01.
+    /// Level 0 converges when the update is shorter than this, pixels; coarser levels at the
+    /// looser of this and 0.1 level pixels. Default 0.01.
     pub epsilon: f32,
     /// Points whose template's mean minimum structure-tensor eigenvalue per window pixel,
     /// (intensity/pixel)², is below this are lost (texture-less); default 1e-3.
@@ -298,6 +300,7 @@ fn track_point(
             continue;
         }
         let inv_det = 1.0 / det;
+        let stop_sq = if level == 0 { eps_sq } else { eps_sq.max(COARSE_EPS_SQ) };
         let (wj, hj) = (img_j.width() as f32, img_j.height() as f32);
         let mut prev_delta = [0.0f32; 2];
         for iteration in 0..params.max_iterations {
@@ -310,7 +313,7 @@ fn track_point(
             let (bx, by) = s.steepest_descent(img_j, q[0] - half, q[1] - half);
             let delta = [-(c * bx - b * by) * inv_det, -(a * by - b * bx) * inv_det];
             q = [q[0] + delta[0], q[1] + delta[1]];
-            if delta[0] * delta[0] + delta[1] * delta[1] < if level == 0 { eps_sq } else { COARSE_EPS_SQ } {
+            if delta[0] * delta[0] + delta[1] * delta[1] < stop_sq {
                 break;
             }
             if iteration > 0
