@@ -110,3 +110,31 @@ fn blank_tiny_and_bad_images() {
     let bad = SiftParams { sigma: 0.1, ..SiftParams::default() };
     assert!(matches!(sift(&img, &bad), Err(FeatureError::BadParameter { name: "sigma", .. })));
 }
+
+#[test]
+fn a_weakly_textured_image_falls_back_to_the_lower_threshold() {
+    let Some(path) = data("opencv_samples/graf_homography/graf1.png") else { return };
+    let full = gray(&path);
+    let img = Image::from_fn(320, 240, |x, y| full.get(x + 200, y + 160));
+    // The same picture at a tenth of the contrast: few keypoints clear the normal threshold.
+    let faint = img.map(|v| 128.0 + 0.1 * (v - 128.0));
+    let at = |t: f32| SiftParams { contrast_threshold: t, ..SiftParams::default() };
+    let adaptive = |min_features| SiftParams { min_features, min_contrast_threshold: 0.01, ..at(0.04) };
+    let (strong, weak) = (sift(&img, &at(0.04)).unwrap(), sift(&faint, &at(0.04)).unwrap());
+    let floor = sift(&faint, &at(0.01)).unwrap();
+    eprintln!(
+        "{} keypoints; faint: {} at 0.04, {} at 0.01",
+        strong.keypoints.len(),
+        weak.keypoints.len(),
+        floor.keypoints.len()
+    );
+    assert!(weak.keypoints.len() < 100 && floor.keypoints.len() > 2 * weak.keypoints.len());
+    // Enough keypoints: exactly the normal search; too few: exactly the search at the floor.
+    assert_eq!(sift(&img, &adaptive(100)).unwrap(), strong);
+    assert_eq!(sift(&faint, &adaptive(100)).unwrap(), floor);
+    let bad = SiftParams { min_contrast_threshold: 0.05, ..adaptive(100) };
+    assert!(matches!(
+        sift(&img, &bad),
+        Err(FeatureError::BadParameter { name: "min_contrast_threshold", .. })
+    ));
+}

@@ -23,6 +23,15 @@ pub(crate) struct Extremum {
     pub layer_offset: f32,
     /// |D(x̂)|, 0–1 intensity units.
     pub contrast: f32,
+    /// |D| of the sample the search started from (the pre-threshold's test value).
+    pub sample: f32,
+}
+
+impl Extremum {
+    /// Whether the detector at contrast threshold `contrast` (same `layers`) finds it too.
+    pub fn passes(&self, contrast: f32, layers: usize) -> bool {
+        self.sample > 0.5 * contrast / layers as f32 && self.contrast * layers as f32 >= contrast
+    }
 }
 
 /// Thresholds of the detector.
@@ -90,6 +99,7 @@ fn refine(
     mut l: usize,
 ) -> Option<Extremum> {
     let dog = &octave.dog;
+    let sample = dog[l].get(x, y).abs();
     let (w, h) = dog[0].size();
     let mut step = 0;
     let (offset, g) = loop {
@@ -130,6 +140,7 @@ fn refine(
         layer: l,
         layer_offset: offset.z,
         contrast: contrast.abs(),
+        sample,
     })
 }
 

@@ -8,7 +8,7 @@ mod orientation;
 use crate::error::{check_finite, check_param};
 use crate::scale_space::{Octave, ScaleSpace};
 use crate::{FeatureError, Keypoint};
-use extrema::{extrema_in_row, ExtremaThresholds, BORDER};
+use extrema::{extrema_in_row, ExtremaThresholds, Extremum, BORDER};
 use markerless_image::GrayF32Image;
 use rayon::prelude::*;
 
@@ -30,6 +30,12 @@ pub struct SiftParams {
     pub edge_threshold: f32,
     /// Keep only this many keypoints of highest response (`None`: all).
     pub max_features: Option<usize>,
+    /// An image with fewer keypoint positions (extrema, each described once per dominant
+    /// orientation) than this at `contrast_threshold` gets `min_contrast_threshold` instead
+    /// (0: never): weakly textured images then still give enough features.
+    pub min_features: usize,
+    /// The contrast threshold of images with fewer than `min_features` keypoint positions.
+    pub min_contrast_threshold: f32,
     /// Map descriptors to RootSIFT (Arandjelović & Zisserman 2012) instead of plain SIFT.
     pub root_sift: bool,
 }
@@ -43,6 +49,8 @@ impl Default for SiftParams {
             contrast_threshold: 0.04,
             edge_threshold: 10.0,
             max_features: None,
+            min_features: 0,
+            min_contrast_threshold: 0.0,
             root_sift: true,
         }
     }
@@ -69,21 +77,27 @@ fn check(params: &SiftParams) -> Result<(), FeatureError> {
     check_param("layers", p.layers as f64, (1..=10).contains(&p.layers), "1 to 10 scales per octave")?;
     check_param("sigma", p.sigma as f64, p.sigma > 0.5, "above the assumed camera blur of 0.5 px")?;
     check_param("contrast_threshold", p.contrast_threshold as f64, p.contrast_threshold >= 0.0, ">= 0")?;
+    let floor = p.min_contrast_threshold;
+    let ok = (0.0..=p.contrast_threshold).contains(&floor);
+    check_param("min_contrast_threshold", floor as f64, ok, "between 0 and contrast_threshold")?;
     check_param("edge_threshold", p.edge_threshold as f64, p.edge_threshold >= 1.0, ">= 1")
 }
 
-/// Keypoints and descriptors of one octave.
-fn octave_features(octave: &Octave, params: &SiftParams) -> Vec<(Keypoint, [f32; SIFT_DIM])> {
-    let th = ExtremaThresholds {
-        contrast: params.contrast_threshold,
-        edge: params.edge_threshold,
-        layers: params.layers,
-    };
+/// Extrema of one octave whose contrast reaches `contrast`.
+fn octave_extrema(octave: &Octave, params: &SiftParams, contrast: f32) -> Vec<Extremum> {
+    let th = ExtremaThresholds { contrast, edge: params.edge_threshold, layers: params.layers };
     let h = octave.dog[0].height();
     let rows: Vec<(usize, usize)> =
         (1..=params.layers).flat_map(|l| (BORDER..h - BORDER).map(move |y| (l, y))).collect();
-    let extrema: Vec<_> =
-        rows.par_iter().flat_map_iter(|&(l, y)| extrema_in_row(octave, &th, l, y)).collect();
+    rows.par_iter().flat_map_iter(|&(l, y)| extrema_in_row(octave, &th, l, y)).collect()
+}
+
+/// Keypoints and descriptors of the extrema `extrema` of `octave` (one per dominant orientation).
+fn describe_extrema(
+    octave: &Octave,
+    extrema: &[Extremum],
+    params: &SiftParams,
+) -> Vec<(Keypoint, [f32; SIFT_DIM])> {
     extrema
         .par_iter()
         .flat_map_iter(|e| {
@@ -106,6 +120,41 @@ fn octave_features(octave: &Octave, params: &SiftParams) -> Vec<(Keypoint, [f32;
         .collect()
 }
 
+/// Keypoints and descriptors of every octave of `unit` (0–1 intensities): one octave at a
+/// time, or, when `params.min_features` may lower the threshold, extrema at the lower
+/// threshold over the whole pyramid kept (4/3 of the largest octave), of which those the
+/// normal threshold finds are kept if there are enough: exactly what a single search at the
+/// chosen threshold finds.
+fn features(
+    space: &ScaleSpace,
+    unit: &GrayF32Image,
+    params: &SiftParams,
+) -> Vec<(Keypoint, [f32; SIFT_DIM])> {
+    let (threshold, floor) = (params.contrast_threshold, params.min_contrast_threshold);
+    let octaves = space.octaves(unit, params.upsample);
+    if params.min_features == 0 || floor >= threshold {
+        return octaves
+            .flat_map(|o| {
+                let extrema = octave_extrema(&o, params, threshold);
+                describe_extrema(&o, &extrema, params)
+            })
+            .collect();
+    }
+    let octaves: Vec<Octave> = octaves.collect();
+    let candidates: Vec<Vec<Extremum>> = octaves.iter().map(|o| octave_extrema(o, params, floor)).collect();
+    let layers = params.layers;
+    let strong = candidates.iter().flatten().filter(|e| e.passes(threshold, layers)).count();
+    let t = if strong < params.min_features { floor } else { threshold };
+    octaves
+        .iter()
+        .zip(candidates)
+        .flat_map(|(o, mut e)| {
+            e.retain(|e| e.passes(t, layers));
+            describe_extrema(o, &e, params)
+        })
+        .collect()
+}
+
 /// Detects SIFT keypoints in `img` (grey, 0–255) and describes them. Images too small for one
 /// octave and featureless images give no features; non-finite pixels are an error.
 pub fn sift(img: &GrayF32Image, params: &SiftParams) -> Result<SiftFeatures, FeatureError> {
@@ -117,8 +166,7 @@ pub fn sift(img: &GrayF32Image, params: &SiftParams) -> Result<SiftFeatures, Fea
     }
     let unit = img.map(|v| v / 255.0);
     let space = ScaleSpace::new(params.layers, params.sigma, min_side);
-    let mut found: Vec<(Keypoint, [f32; SIFT_DIM])> =
-        space.octaves(&unit, params.upsample).flat_map(|o| octave_features(&o, params)).collect();
+    let mut found = features(&space, &unit, params);
     if let Some(max) = params.max_features {
         if found.len() > max {
             let mut order: Vec<usize> = (0..found.len()).collect();

@@ -16,7 +16,7 @@ use nalgebra::Vector2;
 use serde::Serialize;
 
 pub use extract::{extract, PhotoFeatures};
-pub use graph::{build_tracks, GraphTracks, PairMatches};
+pub use graph::{build_tracks, same_position, GraphTracks, PairMatches};
 pub use matching::{match_pairs, select_pairs};
 
 use crate::mapper::{map_photos, MapError, MapReport, MapperOptions, PhotoTracks};
@@ -26,13 +26,16 @@ use crate::scene::Scene;
 #[derive(Clone, Debug, PartialEq)]
 pub struct PhotoSetOptions {
     /// Detector and descriptor: RootSIFT, contrast threshold 0.02 (COLMAP's peak threshold
-    /// 0.02 / 3 scales, half OpenCV's default: wide baselines need the weaker features too).
+    /// 0.02 / 3 scales, half OpenCV's default: wide baselines need the weaker features too),
+    /// lowered down to 0.005 for a photo with fewer than 500 keypoint positions (a weakly
+    /// textured object: its few strong corners alone rarely chain through three photos).
     pub sift: SiftParams,
     /// Descriptor matching (ratio 0.8 and mutual test by default).
     pub matching: MatchParams,
     /// Two-view verification (no relative-pose polish by default); its seed is replaced per
     /// pair from the mapper's.
     pub verify: VerifyParams,
+
     /// Sets of at most this many photos match every pair.
     pub exhaustive_max: usize,
     /// Larger sets match each photo with this many successors by file name …
@@ -49,7 +52,12 @@ pub struct PhotoSetOptions {
 impl Default for PhotoSetOptions {
     fn default() -> Self {
         Self {
-            sift: SiftParams { contrast_threshold: 0.02, ..SiftParams::default() },
+            sift: SiftParams {
+                contrast_threshold: 0.02,
+                min_features: 500,
+                min_contrast_threshold: 0.005,
+                ..SiftParams::default()
+            },
             matching: MatchParams::default(),
             // The mapper estimates its own initial pose: the pairs' poses are not needed.
             verify: VerifyParams { refine_pose: false, ..VerifyParams::default() },
@@ -227,8 +235,11 @@ pub fn reconstruct(
     let matching = clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
-    let keypoints: Vec<usize> = photos.iter().map(|p| p.sift.keypoints.len()).collect();
-    let graph = build_tracks(&keypoints, &verified);
+    let point_of: Vec<Vec<u32>> = photos
+        .iter()
+        .map(|p| same_position(&p.sift.keypoints.iter().map(|k| (k.x, k.y)).collect::<Vec<_>>()))
+        .collect();
+    let graph = build_tracks(&point_of, &verified);
     let input = photo_tracks(&photos, &graph);
     let tracks = clock.elapsed().as_secs_f64();
 
@@ -237,7 +248,7 @@ pub fn reconstruct(
     let mapping = clock.elapsed().as_secs_f64();
     let report = PhotoSetReport {
         images: input.names,
-        keypoints: keypoints.iter().sum(),
+        keypoints: point_of.iter().map(Vec::len).sum(),
         pairs_matched: pairs.len(),
         pairs_verified: verified.len(),
         tracks: graph.tracks.len(),
