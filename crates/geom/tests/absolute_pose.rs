@@ -1,5 +1,5 @@
-//! P3P, EPnP and pose refinement against known poses, with noise, planar scenes, fisheye
-//! bearings and degenerate input.
+//! P3P, EPnP and pose refinement (on points, and on points with the rays of a posed camera)
+//! against known poses, with noise, planar scenes, fisheye bearings and degenerate input.
 
 mod common;
 
@@ -162,4 +162,78 @@ fn epnp_rejects_degenerate_input() {
     let line: Vec<_> = (0..5).map(|i| Vector3::x() * i as f64).collect();
     assert!(matches!(epnp(&b, &line), Err(GeomError::Degenerate { .. })));
     assert!(matches!(epnp(&b[..3], &line[..3]), Err(GeomError::TooFewPoints { .. })));
+}
+
+/// What a camera sees of landmarks and of the rays of a second, posed camera.
+struct RaysProblem {
+    points: Vec<Vector3<f64>>,
+    point_bearings: Vec<Vector3<f64>>,
+    rays: Vec<Ray>,
+    ray_bearings: Vec<Vector3<f64>>,
+}
+
+/// A camera at `pose` with `n_points` landmarks and `n_rays` rays of a second camera 25° around
+/// the origin (points in a 3 m ball), bearing noise `sigma` (rad) on both cameras.
+fn rays_problem(r: &mut ChaCha8Rng, pose: &Se3, n_points: usize, n_rays: usize, sigma: f64) -> RaysProblem {
+    // The world turned by 25° about the origin and the camera's vertical: the second camera
+    // also looks at the origin, 2.6 m to the side.
+    let up = nalgebra::Unit::new_normalize(pose.rotation.inverse() * Vector3::y());
+    let other = *pose * Se3::new(nalgebra::UnitQuaternion::from_axis_angle(&up, -0.44), Vector3::zeros());
+    let noisy = |r: &mut ChaCha8Rng, v: Vector3<f64>| (v.normalize() + gauss3(r) * sigma).normalize();
+    let points = ball_points(r, n_points, 3.0);
+    let point_bearings = points.iter().map(|x| noisy(r, pose.act(x))).collect();
+    let unseen = ball_points(r, n_rays, 3.0);
+    let rays = unseen.iter().map(|x| Ray::of_bearing(&other, &noisy(r, other.act(x)))).collect();
+    let ray_bearings = unseen.iter().map(|x| noisy(r, pose.act(x))).collect();
+    RaysProblem { points, point_bearings, rays, ray_bearings }
+}
+
+#[test]
+fn rays_of_a_posed_camera_hold_a_pose_that_few_points_leave_loose() {
+    let mut r = rng(44);
+    // Exact data: the residuals vanish at the truth, and refinement returns to it from afar.
+    let pose = looking_at_origin(&mut r, 6.0);
+    let RaysProblem { points, point_bearings: pb, rays, ray_bearings: rb } =
+        rays_problem(&mut r, &pose, 4, 40, 0.0);
+    assert!(rb.iter().zip(&rays).all(|(b, ray)| ray_residual(&pose, b, ray).unwrap().abs() < 1e-12));
+    let start = Se3::exp(&nalgebra::Vector6::new(0.01, -0.02, 0.01, 0.05, 0.0, -0.03)) * pose;
+    let refined = refine_pose_with_rays(&start, &pb, &points, &rb, &rays, 0.05, 50).unwrap();
+    let (rot, pos) = pose_error(&refined, &pose);
+    assert!(rot < 1e-9 && pos < 1e-8, "{rot} {pos}");
+    // A ray that meets the bearing only behind the camera has no residual.
+    let behind = Ray { origin: rays[0].origin, direction: -rays[0].direction };
+    assert!(ray_residual(&pose, &rb[0], &behind).is_none());
+
+    // Noisy: four points alone leave the pose loose; forty rays pin it down, and wrong rays
+    // (a quarter of them) beyond the truncation do not pull.
+    let (mut loose, mut held) = (Vec::new(), Vec::new());
+    for _ in 0..20 {
+        let pose = looking_at_origin(&mut r, 6.0);
+        let RaysProblem { points, point_bearings: pb, rays, ray_bearings: mut rb } =
+            rays_problem(&mut r, &pose, 4, 40, 1e-3);
+        for b in rb.iter_mut().step_by(4) {
+            *b = (*b + gauss3(&mut r) * 0.05).normalize();
+        }
+        // Within the truncation of the truth, as a P3P pose the rays agree with is.
+        let start =
+            Se3::exp(&nalgebra::Vector6::from_iterator((0..6).map(|_| uniform(&mut r, -0.002, 0.002))))
+                * pose;
+        let alone = refine_pose(&start, &pb, &points, 20).unwrap();
+        let both = refine_pose_with_rays(&start, &pb, &points, &rb, &rays, 0.005, 20).unwrap();
+        loose.push(pose_error(&alone, &pose).0);
+        held.push(pose_error(&both, &pose).0);
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    eprintln!("rotation error: points alone {:.4} rad, with rays {:.4} rad", mean(&loose), mean(&held));
+    // Measured: 0.0070 rad alone, 0.0032 rad with the rays.
+    assert!(mean(&held) < 0.6 * mean(&loose));
+    assert!(mean(&held) < 5e-3);
+    assert!(matches!(
+        refine_pose_with_rays(&start, &pb[..1], &points[..1], &rb[..1], &rays[..1], 0.01, 5),
+        Err(GeomError::TooFewPoints { .. })
+    ));
+    assert!(matches!(
+        refine_pose_with_rays(&start, &pb, &points, &rb, &rays, 0.0, 5),
+        Err(GeomError::InvalidParameter { name: "threshold", .. })
+    ));
 }

@@ -1,16 +1,17 @@
-//! The photo-set pipeline on the real Middlebury temple ring (16 photos of 640×480, published
-//! K, R, t per photo): every photo registered, and each pose against the published one after a
-//! Sim(3) alignment of the camera centres (rotation error in degrees, centre error as a
-//! fraction of the ring's diameter).
+//! The photo-set pipeline on the real Middlebury temple and dino rings (16 photos of 640×480
+//! each, published K, R, t per photo): every photo registered, and each pose against the
+//! published one after a Sim(3) alignment of the camera centres (rotation error in degrees,
+//! centre error as a fraction of the ring's diameter).
 
 use std::path::{Path, PathBuf};
 
 use markerless_geom::{rotation_distance, umeyama, Camera, Se3};
-use markerless_sfm::photoset::{list_photos, reconstruct, PhotoSetError, PhotoSetOptions};
+use markerless_sfm::photoset::{list_photos, reconstruct, PhotoSetError, PhotoSetOptions, PhotoSetReport};
 use markerless_sfm::{MapError, Scene};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 const TEMPLE: &str = "../../../shared/data/middlebury_mview/templeSparseRing";
+const DINO: &str = "../../../shared/data/middlebury_mview/dinoSparseRing";
 
 /// The camera and the published `cam_from_world` of each photo of `*_par.txt`, by file name.
 fn ground_truth(par: &Path) -> (Camera, Vec<(String, Se3)>) {
@@ -33,8 +34,11 @@ fn ground_truth(par: &Path) -> (Camera, Vec<(String, Se3)>) {
     (camera.unwrap(), poses)
 }
 
-/// Per registered photo `(name, rotation error °, centre error / ring diameter)`.
-fn pose_errors(scene: &Scene, truth: &[(String, Se3)]) -> Vec<(String, f64, f64)> {
+/// Per registered photo: name, rotation error (°), centre error (fraction of the ring diameter).
+type PoseErrors = Vec<(String, f64, f64)>;
+
+/// The [`PoseErrors`] of the registered photos of `scene`.
+fn pose_errors(scene: &Scene, truth: &[(String, Se3)]) -> PoseErrors {
     let pose_of = |name: &str| truth.iter().find(|(n, _)| n == name).map(|(_, p)| *p).unwrap();
     let reg: Vec<_> = scene.frames.iter().filter(|f| f.registered).collect();
     let est: Vec<Vector3<f64>> = reg.iter().map(|f| f.cam_from_world.centre()).collect();
@@ -53,14 +57,16 @@ fn pose_errors(scene: &Scene, truth: &[(String, Se3)]) -> Vec<(String, f64, f64)
         .collect()
 }
 
-#[test]
-fn temple_ring_registers_every_photo_close_to_the_published_poses() {
-    let dir = Path::new(TEMPLE);
+/// Reconstructs the ring in `dir` (published cameras in `par`) with the default options;
+/// prints what happened and returns the report and each registered photo's errors, or `None`
+/// when the shared data is absent.
+fn reconstruct_ring(dir: &str, par: &str) -> Option<(PhotoSetReport, PoseErrors)> {
+    let dir = Path::new(dir);
     if !dir.exists() {
-        eprintln!("skipping: {TEMPLE} not found (shared/data is not present)");
-        return;
+        eprintln!("skipping: {} not found (shared/data is not present)", dir.display());
+        return None;
     }
-    let (camera, truth) = ground_truth(&dir.join("templeSR_par.txt"));
+    let (camera, truth) = ground_truth(&dir.join(par));
     let photos = list_photos(dir).unwrap();
     assert_eq!(photos.len(), 16);
     let (scene, report) = reconstruct(&photos, &camera, &PhotoSetOptions::default()).unwrap();
@@ -80,7 +86,6 @@ fn temple_ring_registers_every_photo_close_to_the_published_poses() {
     for f in &report.map.failures {
         eprintln!("not registered: {} ({})", report.images[f.frame as usize], f.reason);
     }
-    assert_eq!(report.map.registered, 16, "failures: {:?}", report.map.failures);
     let errors = pose_errors(&scene, &truth);
     for (name, rot, centre) in &errors {
         eprintln!(
@@ -88,13 +93,38 @@ fn temple_ring_registers_every_photo_close_to_the_published_poses() {
             100.0 * centre
         );
     }
-    let worst_rot = errors.iter().map(|e| e.1).fold(0.0, f64::max);
-    let worst_centre = errors.iter().map(|e| e.2).fold(0.0, f64::max);
-    // Measured: worst 0.52°, 0.31 % (templeSR0013, across the ring's widest gap).
+    Some((report, errors))
+}
+
+/// Worst rotation error (°) and centre error (fraction of the ring) of `errors`.
+fn worst(errors: &PoseErrors) -> (f64, f64) {
+    errors.iter().fold((0.0, 0.0), |(r, c), e| (e.1.max(r), e.2.max(c)))
+}
+
+#[test]
+fn temple_ring_registers_every_photo_close_to_the_published_poses() {
+    let Some((report, errors)) = reconstruct_ring(TEMPLE, "templeSR_par.txt") else { return };
+    assert_eq!(report.map.registered, 16, "failures: {:?}", report.map.failures);
+    let (worst_rot, worst_centre) = worst(&errors);
+    // Measured: worst 0.47°, 0.42 %.
     assert!(worst_rot < 1.0, "worst rotation error {worst_rot:.3}°");
     assert!(worst_centre < 0.01, "worst centre error {:.3}% of the ring diameter", 100.0 * worst_centre);
     assert!(report.map.reprojection_rmse_px < 1.0);
     assert!(report.map.mean_track_length > 2.3, "mean track length {}", report.map.mean_track_length);
+}
+
+/// The textureless dino falls apart into two groups of photos joined only through photos 5/6
+/// and 13, which share few three-view tracks with either side: its photos need the lower
+/// SIFT threshold, registration on rays, and the merge of a second model.
+#[test]
+fn dino_ring_registers_every_photo_close_to_the_published_poses() {
+    let Some((report, errors)) = reconstruct_ring(DINO, "dinoSR_par.txt") else { return };
+    assert_eq!(report.map.registered, 16, "failures: {:?}", report.map.failures);
+    let (worst_rot, worst_centre) = worst(&errors);
+    // Measured: worst 0.93°, 0.76 % (dinoSR0005, next to the weakest link).
+    assert!(worst_rot < 1.5, "worst rotation error {worst_rot:.3}°");
+    assert!(worst_centre < 0.012, "worst centre error {:.3}% of the ring diameter", 100.0 * worst_centre);
+    assert!(report.map.reprojection_rmse_px < 1.0);
 }
 
 fn camera_640x480() -> Camera {

@@ -102,15 +102,18 @@ fn units(map: &Map) -> ImageUnits {
     ImageUnits { focal_px: 0.5 * (fx + fy), width_px: w, height_px: h }
 }
 
-/// The initial pair for `order`: [`sequential_pair`] or [`best_connected_pair`].
+/// The initial pair for `order`: [`sequential_pair`] or [`best_connected_pair`], of views not
+/// `taken` (an empty slice: none is).
 pub(super) fn find_initial_pair(
     map: &Map,
     order: RegistrationOrder,
     opts: &MapperOptions,
+    taken: &[bool],
 ) -> Result<InitialPair, Vec<String>> {
+    let free = |v: usize| !taken.get(v).copied().unwrap_or(false);
     match order {
-        RegistrationOrder::Sequential => sequential_pair(map, opts),
-        RegistrationOrder::NextBestView => best_connected_pair(map, opts),
+        RegistrationOrder::Sequential => sequential_pair(map, opts, free),
+        RegistrationOrder::NextBestView => best_connected_pair(map, opts, free),
     }
 }
 
@@ -119,12 +122,18 @@ const MAX_UNORDERED_TRIALS: usize = 50;
 
 /// For unordered photos: view pairs by decreasing number of shared tracks (ties to the lower
 /// indices); the first that passes every check wins. On failure, the reasons per tried pair.
-fn best_connected_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, Vec<String>> {
+fn best_connected_pair(
+    map: &Map,
+    opts: &MapperOptions,
+    free: impl Fn(usize) -> bool,
+) -> Result<InitialPair, Vec<String>> {
     let mut shared = std::collections::HashMap::<(u32, u32), usize>::new();
     for obs in &map.track_obs {
         for (i, &(a, _)) in obs.iter().enumerate() {
-            for &(b, _) in &obs[i + 1..] {
-                *shared.entry((a, b)).or_default() += 1;
+            for &(b, _) in obs[i + 1..].iter().filter(|_| free(a as usize)) {
+                if free(b as usize) {
+                    *shared.entry((a, b)).or_default() += 1;
+                }
             }
         }
     }
@@ -148,13 +157,17 @@ fn best_connected_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, V
 /// For video: for each first view in video order, the next `initial_search` views are tried
 /// and the best-scoring pair is kept; the earliest first view with a valid pair wins. On
 /// failure, the reasons per tried pair.
-fn sequential_pair(map: &Map, opts: &MapperOptions) -> Result<InitialPair, Vec<String>> {
+fn sequential_pair(
+    map: &Map,
+    opts: &MapperOptions,
+    free: impl Fn(usize) -> bool,
+) -> Result<InitialPair, Vec<String>> {
     let units = units(map);
     let n = map.views.len();
     let mut reasons = Vec::new();
-    for a in 0..n.saturating_sub(1) {
+    for a in (0..n.saturating_sub(1)).filter(|&a| free(a)) {
         let mut best: Option<(InitialPair, f64)> = None;
-        for b in a + 1..n.min(a + 1 + opts.initial_search) {
+        for b in (a + 1..n.min(a + 1 + opts.initial_search)).filter(|&b| free(b)) {
             match evaluate(map, a, b, opts, units) {
                 Ok((pair, score)) if best.as_ref().is_none_or(|(_, s)| score > *s) => {
                     best = Some((pair, score))

@@ -1,5 +1,6 @@
 //! Incremental mapper for video tracks and photo sets: initial pair, registration of views by
-//! P3P + RANSAC with refinement in a sequential or next-best-view order, triangulation of new
+//! P3P + RANSAC with refinement (or on landmarks and rays of registered views together) in a
+//! sequential or next-best-view order, triangulation of new
 //! tracks with angle/reprojection/depth checks, local bundle adjustment around each new view,
 //! periodic and final global adjustment, loop closure when keyframe images are given
 //! ([`loops`]), outlier filtering and re-triangulation, then sanity checks of the result.
@@ -7,13 +8,15 @@
 mod bundle;
 mod init;
 mod loops;
+mod model;
 mod order;
 mod photos;
+mod register;
 mod state;
 
 use std::time::Instant;
 
-use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
+use markerless_geom::robust::ImageUnits;
 use markerless_geom::Camera;
 use markerless_image::GrayImage;
 use markerless_track::Tracks;
@@ -22,8 +25,10 @@ use serde::Serialize;
 
 use crate::scene::Scene;
 pub use loops::{LoopOptions, LoopPair, LoopReport};
+use model::{triangulate_view, Model};
 pub use order::RegistrationOrder;
 pub use photos::{map_photos, PhotoTracks};
+use register::register;
 use state::Map;
 
 /// Mapper settings (pixels, degrees).
@@ -47,6 +52,10 @@ pub struct MapperOptions {
     pub initial_search: usize,
     /// Fewest P3P inliers to register a keyframe.
     pub min_registration_inliers: usize,
+    /// A keyframe that P3P cannot register is registered on its landmarks and the rays of its
+    /// other tracks in registered views together when at least this many landmarks, and
+    /// `min_registration_inliers` landmarks and rays in all, agree (0: never).
+    pub min_points_with_rays: usize,
     /// Keyframes adjusted by each local bundle adjustment (the newest ones).
     pub local_window: usize,
     /// A global bundle adjustment runs after this many registrations.
@@ -76,6 +85,7 @@ impl Default for MapperOptions {
             max_homography_ratio: 0.9,
             initial_search: 8,
             min_registration_inliers: 20,
+            min_points_with_rays: 0,
             local_window: 6,
             global_every: 10,
             ba_max_iterations: 20,
@@ -83,6 +93,16 @@ impl Default for MapperOptions {
             max_rmse_px: 1.5,
             loops: LoopOptions::default(),
             register_non_keyframes: false,
+        }
+    }
+}
+
+impl MapperOptions {
+    /// Fewest landmarks a view must see to be worth an attempt at registering it.
+    fn min_visible(&self) -> usize {
+        match self.min_points_with_rays {
+            0 => self.min_registration_inliers,
+            n => self.min_registration_inliers.min(n.max(3)),
         }
     }
 }
@@ -157,55 +177,6 @@ fn summarize(reasons: &[String]) -> String {
     format!("{}{tail}", head.join("; "))
 }
 
-/// Registers view `v` against the landmarks by P3P + RANSAC (with LM refit of the inliers).
-fn register(map: &mut Map, v: usize, opts: &MapperOptions, units: ImageUnits) -> Result<(), String> {
-    let (mut bearings, mut points) = (Vec::new(), Vec::new());
-    for o in &map.views[v].obs {
-        if let Some(l) = map.track_landmark[o.track as usize] {
-            let lm = &map.landmarks[l as usize];
-            if lm.alive {
-                bearings.push(o.bearing);
-                points.push(lm.xyz);
-            }
-        }
-    }
-    if points.len() < opts.min_registration_inliers {
-        return Err(format!(
-            "only {} of its tracks have 3D points (need {}): the tracks broke (fast motion, blur, textureless view or a cut)",
-            points.len(),
-            opts.min_registration_inliers
-        ));
-    }
-    let est = AbsolutePoseEstimator::new(&bearings, &points, units).map_err(|e| e.to_string())?;
-    let options = RansacOptions {
-        threshold: opts.max_error_px,
-        seed: opts.seed ^ v as u64,
-        ..RansacOptions::default()
-    };
-    let result = ransac(&est, &options).map_err(|e| format!("P3P RANSAC: {e}"))?;
-    if result.inliers.len() < opts.min_registration_inliers {
-        return Err(format!(
-            "{} P3P inliers of {} (need {})",
-            result.inliers.len(),
-            points.len(),
-            opts.min_registration_inliers
-        ));
-    }
-    map.views[v].pose = Some(result.model);
-    Ok(())
-}
-
-/// Triangulates every track seen in view `v` that has no landmark yet.
-fn triangulate_view(map: &mut Map, v: usize, opts: &MapperOptions) -> usize {
-    let tracks: Vec<u32> = map.views[v]
-        .obs
-        .iter()
-        .filter(|o| map.track_landmark[o.track as usize].is_none())
-        .map(|o| o.track)
-        .collect();
-    tracks.into_iter().filter(|&t| map.triangulate_track(t, opts)).count()
-}
-
 /// Builds a model from the keyframes of `tracks` seen by `camera`, registered in video order;
 /// with `keyframe_images` (the grey image of each of `tracks.keyframes`, in order) it also
 /// closes loops.
@@ -231,7 +202,7 @@ struct Video<'a> {
 /// Builds a model from the views of `map`, registered in `order`; `start` is when the caller
 /// began (the report's wall time counts from it).
 fn map_views(
-    mut map: Map,
+    map: Map,
     order: RegistrationOrder,
     video: Option<Video<'_>>,
     opts: &MapperOptions,
@@ -240,48 +211,35 @@ fn map_views(
     if map.views.len() < 2 {
         return Err(MapError::TooFewKeyframes(map.views.len()));
     }
-    let pair = init::find_initial_pair(&map, order, opts).map_err(MapError::NoInitialPair)?;
-    let (first, second) = (pair.first, pair.second);
-    map.views[first].pose = Some(markerless_geom::Se3::identity());
-    map.views[second].pose = Some(pair.relative);
-    triangulate_view(&mut map, second, opts);
-    let gauge = (first, second);
-    let mut bundles = 0;
-    let min_angle = opts.min_triangulation_angle_deg.to_radians();
-    bundle::adjust(&mut map, &[first, second], gauge, opts)?;
-    bundles += 1;
-    map.filter_outliers(opts.max_error_px, min_angle);
-
     let (fx, fy) = map.camera.focal();
     let units = ImageUnits {
         focal_px: 0.5 * (fx + fy),
         width_px: map.camera.width() as f64,
         height_px: map.camera.height() as f64,
     };
-    let mut scheduler = order::Scheduler::new(order, &map, first, second);
-    let mut recent: Vec<usize> = vec![first, second];
-    let mut step = 0;
-    while let Some(v) = scheduler.next(&map, opts) {
-        step += 1;
-        if let Err(reason) = register(&mut map, v, opts, units) {
-            scheduler.failed(&map, v, reason);
-            continue;
-        }
-        scheduler.registered(v);
-        map.extend_landmarks(v as u32, opts.max_error_px);
-        triangulate_view(&mut map, v, opts);
-        recent.push(v);
-        let window = order::local_window(order, &map, &recent, v, opts);
-        bundle::adjust(&mut map, &window, gauge, opts)?;
-        bundles += 1;
-        map.filter_outliers(opts.max_error_px, min_angle);
-        if step % opts.global_every == 0 {
-            let all: Vec<usize> = map.registered().collect();
-            bundle::adjust(&mut map, &all, gauge, opts)?;
-            bundles += 1;
-            map.filter_outliers(opts.max_error_px, min_angle);
+    // Unordered photos may fall apart into groups linked only by weak views: another model is
+    // grown from the views left and merged in when it shares a registered view.
+    let blank = (order == RegistrationOrder::NextBestView).then(|| map.clone());
+    let mut model = Model::start(map, order, opts, &[])?;
+    let mut scheduler = model.grow(order, opts, units)?;
+    if let Some(blank) = blank {
+        loop {
+            let taken: Vec<bool> = model.map.views.iter().map(|v| v.pose.is_some()).collect();
+            if taken.iter().filter(|&&t| !t).count() < 2 {
+                break;
+            }
+            let Ok(mut other) = Model::start(blank.clone(), order, opts, &taken) else { break };
+            other.grow(order, opts, units)?;
+            if !model.merge(&other, opts)? {
+                break;
+            }
+            scheduler = model.grow(order, opts, units)?;
         }
     }
+    let (first, second) = (model.pair.first, model.pair.second);
+    let gauge = (first, second);
+    let min_angle = opts.min_triangulation_angle_deg.to_radians();
+    let Model { mut map, pair, mut bundles } = model;
     let mut loop_closure = LoopReport::default();
     if let Some(images) = video.as_ref().and_then(|v| v.keyframe_images) {
         loop_closure = loops::close_loops(&mut map, images, &opts.loops, opts.max_error_px, opts.seed)

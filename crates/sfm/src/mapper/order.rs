@@ -65,7 +65,7 @@ impl Scheduler {
                 });
                 let scored = candidates.filter_map(|v| {
                     let (visible, score) = visibility_score(map, v);
-                    (visible >= opts.min_registration_inliers).then_some((score, v))
+                    (visible >= opts.min_visible()).then_some((score, v))
                 });
                 // Highest score, ties to the lower index.
                 scored.max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1)))?.1
@@ -103,7 +103,7 @@ impl Scheduler {
                     format!(
                         "it sees only {} triangulated points (need {}): too little overlap with the registered photos",
                         visibility_score(map, v).0,
-                        opts.min_registration_inliers
+                        opts.min_visible()
                     )
                 });
                 RegistrationFailure { frame: map.views[v].frame, reason }

@@ -51,6 +51,7 @@ pub(super) struct Landmark {
 }
 
 /// Views, landmarks and the track → observations lookup.
+#[derive(Clone)]
 pub(super) struct Map {
     pub camera: Camera,
     pub views: Vec<View>,

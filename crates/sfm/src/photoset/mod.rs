@@ -45,7 +45,8 @@ pub struct PhotoSetOptions {
     /// The incremental mapper. Defaults as COLMAP's: 4 px errors accepted (its triangulation
     /// and filtering threshold; wide-baseline SIFT positions are noisier than KLT tracks) and
     /// an initial pair seeing its points under 16° or more (a narrow baseline leaves rotation
-    /// and translation confused and the first points' depths poor).
+    /// and translation confused and the first points' depths poor); a photo seeing 5 to 19
+    /// landmarks may register on them and its two-view tracks' rays together (20 in all).
     pub mapper: MapperOptions,
 }
 
@@ -67,6 +68,7 @@ impl Default for PhotoSetOptions {
             mapper: MapperOptions {
                 max_error_px: 4.0,
                 min_initial_angle_deg: 16.0,
+                min_points_with_rays: 5,
                 ..MapperOptions::default()
             },
         }
