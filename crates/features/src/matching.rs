@@ -49,7 +49,7 @@ pub fn hamming(a: &BinaryDescriptor, b: &BinaryDescriptor) -> u32 {
 const BLOCK: usize = 64;
 
 /// Independent running minima per row scan: the scan vectorises across them.
-const LANES: usize = 8;
+const LANES: usize = 16;
 
 /// A descriptor set that can list, for a block of its rows, keys to every row of another: any
 /// increasing function of the distance, `raw(i, j) + row_offset(i) + column_offset(j)`.
@@ -187,61 +187,53 @@ fn lesser(a: f32, b: f32) -> f32 {
     }
 }
 
-/// Scans query `query`'s keys `raw[j] + offset + col_offsets[j]`: its nearest and
-/// second-nearest train rows, and the column minima it improves (earlier queries win ties).
-/// Each of [`LANES`] lanes keeps its own minima (lane `l` sees the columns `j ≡ l (mod LANES)`;
-/// compares and selects only, which the compiler turns into vector instructions), merged at the
-/// end. Compiled also for AVX-512 and AVX2, chosen at run time.
+/// Scans query `query`'s keys `raw[j] + offset + col_offsets[j]` (written back into `raw`):
+/// the column minima they improve (earlier queries win ties), then its nearest and
+/// second-nearest keys with [`LANES`] independent running minima (lane `l` sees the columns
+/// `j ≡ l (mod LANES)`), then the first column holding the nearest. Each pass is compares and
+/// selects over plain slices, which the compiler turns into vector instructions. Compiled also
+/// for AVX-512 and AVX2, chosen at run time.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
-fn scan_row(raw: &[f32], offset: f32, col_offsets: &[f32], query: u32, columns: &mut ColumnBest) -> Nearest {
+fn scan_row(raw: &mut [f32], offset: f32, col_offsets: &[f32], query: u32, columns: &mut ColumnBest) -> Nearest {
     let n = raw.len();
-    let (mut best, mut second) = ([f32::INFINITY; LANES], [f32::INFINITY; LANES]);
-    let mut index = [0u32; LANES];
     let (keys, queries, col_offsets) = (&mut columns.key[..n], &mut columns.query[..n], &col_offsets[..n]);
-    for (chunk, ((r, o), (k, q))) in raw
-        .chunks_exact(LANES)
-        .zip(col_offsets.chunks_exact(LANES))
-        .zip(keys.chunks_exact_mut(LANES).zip(queries.chunks_exact_mut(LANES)))
-        .enumerate()
-    {
+    for (((d, &o), k), q) in raw.iter_mut().zip(col_offsets).zip(keys.iter_mut()).zip(queries.iter_mut()) {
+        *d += offset + o;
+        let better = *d < *k;
+        *k = if better { *d } else { *k };
+        *q = if better { query } else { *q };
+    }
+    let (mut best, mut second) = ([f32::INFINITY; LANES], [f32::INFINITY; LANES]);
+    let chunks = raw.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    // d below best: d is the new best and best the new second; else d may be the new second.
+    for chunk in chunks {
+        let chunk: &[f32; LANES] = chunk.try_into().expect("exact chunk");
         for l in 0..LANES {
-            let d = r[l] + offset + o[l];
-            let better = d < k[l];
-            k[l] = if better { d } else { k[l] };
-            q[l] = if better { query } else { q[l] };
-            // d < best: d is the new best and best the new second; else d may be the new second.
-            let nearer = d < best[l];
-            let above = if d > best[l] { d } else { best[l] };
-            second[l] = if second[l] < above { second[l] } else { above };
-            index[l] = if nearer { (chunk * LANES + l) as u32 } else { index[l] };
-            best[l] = if nearer { d } else { best[l] };
+            let d = chunk[l];
+            second[l] = lesser(second[l], if d > best[l] { d } else { best[l] });
+            best[l] = lesser(best[l], d);
         }
     }
-    // The tail, one column per lane.
-    for (l, j) in (n - n % LANES..n).enumerate() {
-        let d = raw[j] + offset + col_offsets[j];
-        if d < keys[j] {
-            (keys[j], queries[j]) = (d, query);
-        }
-        if d < best[l] {
-            (second[l], best[l], index[l]) = (best[l], d, j as u32);
-        } else {
-            second[l] = lesser(second[l], d);
-        }
+    for (l, &d) in tail.iter().enumerate() {
+        second[l] = lesser(second[l], if d > best[l] { d } else { best[l] });
+        best[l] = lesser(best[l], d);
     }
-    // The lane with the smallest key (lowest index on ties) wins; the runner-up is the smallest
-    // of every other key kept.
+    // The first lane with the smallest key wins; the runner-up is the smallest of every other
+    // key kept (a tie in another lane makes it equal to the best).
     let mut win = 0;
     for lane in 1..LANES {
-        if best[lane] < best[win] || (best[lane] == best[win] && index[lane] < index[win]) {
+        if best[lane] < best[win] {
             win = lane;
         }
     }
     let mut runner_up = second[win];
     for lane in (0..LANES).filter(|&l| l != win) {
-        runner_up = lesser(runner_up, lesser(best[lane], second[lane]));
+        runner_up = lesser(runner_up, best[lane]);
     }
-    Nearest { best: best[win], index: index[win] as usize, second: runner_up }
+    // Column j sits in lane j mod LANES (the tail continues the lanes).
+    let index = (win..n).step_by(LANES).find(|&j| raw[j] == best[win]).unwrap_or(0);
+    Nearest { best: best[win], index, second: runner_up }
 }
 
 fn match_sets<M: Metric + ?Sized>(query: &M, train: &M, params: &MatchParams) -> Vec<Match> {
@@ -264,7 +256,7 @@ fn match_sets<M: Metric + ?Sized>(query: &M, train: &M, params: &MatchParams) ->
             |(mut rows, mut columns, mut buf): (Vec<Nearest>, ColumnBest, Vec<f32>), b| {
                 let block = b * BLOCK..((b + 1) * BLOCK).min(nq);
                 query.raw_keys(block.clone(), train, &mut buf);
-                for (i, raw) in block.zip(buf.chunks_exact(nt)) {
+                for (i, raw) in block.zip(buf.chunks_exact_mut(nt)) {
                     let offset = query.offsets().map_or(0.0, |o| o[i]);
                     rows.push(scan_row(raw, offset, col_offsets, i as u32, &mut columns));
                 }
