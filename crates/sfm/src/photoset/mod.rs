@@ -46,7 +46,9 @@ pub struct PhotoSetOptions {
     /// and filtering threshold; wide-baseline SIFT positions are noisier than KLT tracks) and
     /// an initial pair seeing its points under 16° or more (a narrow baseline leaves rotation
     /// and translation confused and the first points' depths poor); a photo seeing 5 to 19
-    /// landmarks may register on them and its two-view tracks' rays together (20 in all).
+    /// landmarks may register on them and its two-view tracks' rays together (20 in all);
+    /// adjustments stop after 10 iterations (measured on the Middlebury rings: 20 or 40 give
+    /// the same poses to 0.01°, at 1.5–2.5× the mapping time).
     pub mapper: MapperOptions,
 }
 
@@ -69,6 +71,7 @@ impl Default for PhotoSetOptions {
                 max_error_px: 4.0,
                 min_initial_angle_deg: 16.0,
                 min_points_with_rays: 5,
+                ba_max_iterations: 10,
                 ..MapperOptions::default()
             },
         }
