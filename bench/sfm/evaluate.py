@@ -2,9 +2,11 @@
 its published cameras (*_par.txt, x_cam = R X + t): photos registered, per-photo rotation error
 (degrees) and camera-centre error after a Sim(3) alignment of the centres (fraction of the ring's
 diameter, the largest distance between two published centres), and the reprojection RMSE over
-every observation (pixels, PINHOLE/SIMPLE_PINHOLE cameras). Prints one JSON object.
+every observation (pixels, PINHOLE/SIMPLE_PINHOLE cameras). With a second model (the peer's),
+also the per-photo errors of the photos both registered after an alignment on those photos alone
+(`common`), so that both tools are scored on the same photos the same way. Prints one JSON object.
 
-Usage: evaluate.py MODEL_DIR PAR
+Usage: evaluate.py MODEL_DIR PAR [PEER_MODEL_DIR]
 """
 import json
 import sys
@@ -76,6 +78,24 @@ def umeyama(src, dst):
     return s, r, md - s * r @ ms
 
 
+def photo_errors(images, truth, names, diameter):
+    """Per photo of `names`: rotation and centre error after a Sim(3) alignment of their centres."""
+    per_photo = {}
+    if len(names) < 3:
+        return per_photo
+    est = np.array([-images[n][0].T @ images[n][1] for n in names])
+    gt = np.array([-truth[n][0].T @ truth[n][1] for n in names])
+    s, ra, ta = umeyama(est, gt)
+    for n, c_est, c_gt in zip(names, est, gt):
+        # World_est = (R_a^T (X_gt - t_a)) / s, so R_gt ≈ R_est R_aᵀ.
+        r_aligned = images[n][0] @ ra.T
+        cos = (np.trace(r_aligned @ truth[n][0].T) - 1) / 2
+        rot = float(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+        centre = float(np.linalg.norm(s * ra @ c_est + ta - c_gt) / diameter)
+        per_photo[n] = {"rotation_deg": rot, "centre_frac": centre}
+    return per_photo
+
+
 def main():
     model, par = Path(sys.argv[1]), Path(sys.argv[2])
     truth = read_par(par)
@@ -83,18 +103,12 @@ def main():
     names = sorted(n for n in images if n in truth)
     centres_gt_all = np.array([-r.T @ t for r, t in truth.values()])
     diameter = max(np.linalg.norm(a - b) for a in centres_gt_all for b in centres_gt_all)
-    per_photo = {}
-    if len(names) >= 3:
-        est = np.array([-images[n][0].T @ images[n][1] for n in names])
-        gt = np.array([-truth[n][0].T @ truth[n][1] for n in names])
-        s, ra, ta = umeyama(est, gt)
-        for n, c_est, c_gt in zip(names, est, gt):
-            # World_est = (R_a^T (X_gt - t_a)) / s, so R_gt ≈ R_est R_aᵀ.
-            r_aligned = images[n][0] @ ra.T
-            cos = (np.trace(r_aligned @ truth[n][0].T) - 1) / 2
-            rot = float(np.degrees(np.arccos(np.clip(cos, -1, 1))))
-            centre = float(np.linalg.norm(s * ra @ c_est + ta - c_gt) / diameter)
-            per_photo[n] = {"rotation_deg": rot, "centre_frac": centre}
+    per_photo = photo_errors(images, truth, names, diameter)
+    common = {}
+    if len(sys.argv) > 3:
+        peer = Path(sys.argv[3])
+        peer_images = read_model(peer)[1] if (peer / "cameras.txt").exists() else {}
+        common = photo_errors(images, truth, [n for n in names if n in peer_images], diameter)
     sq, n_obs = 0.0, 0
     for r, t, cam, obs in images.values():
         fx, fy, cx, cy = cams[cam]
@@ -114,6 +128,7 @@ def main():
         "centre_frac_mean": float(np.mean(cens)) if cens else None,
         "centre_frac_max": float(np.max(cens)) if cens else None,
         "per_photo": per_photo,
+        "common": common,
     }))
 
 

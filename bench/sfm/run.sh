@@ -72,8 +72,8 @@ print(json.dumps({"tool": "colmap", "set": name, "rep": int(rep), "total_s": flo
                   "cpu_s": float(user) + float(system), "mapping_s": mapping}))
 PYEOF
   done
-  "$PY" bench/sfm/evaluate.py "$OUT/ours_$name/sparse" "$par" > "$OUT/eval_ours_$name.json"
-  "$PY" bench/sfm/evaluate.py "$OUT/colmap_$name/sparse" "$par" > "$OUT/eval_colmap_$name.json"
+  "$PY" bench/sfm/evaluate.py "$OUT/ours_$name/sparse" "$par" "$OUT/colmap_$name/sparse" > "$OUT/eval_ours_$name.json"
+  "$PY" bench/sfm/evaluate.py "$OUT/colmap_$name/sparse" "$par" "$OUT/ours_$name/sparse" > "$OUT/eval_colmap_$name.json"
 done
 
 "$PY" bench/sfm/table.py "$OUT" "$("$PY" -c 'import pycolmap; print(pycolmap.__version__)')" \

@@ -32,7 +32,9 @@ def main():
     print("CPU times vary less. One evaluator")
     print("(`bench/sfm/evaluate.py`) scores both exported COLMAP text models against the published cameras:")
     print("rotation error and camera-centre error after a Sim(3) alignment of the registered centres (as a")
-    print("fraction of the ring's diameter, about 1.2 m), reprojection RMSE over every observation.\n")
+    print("fraction of the ring's diameter, about 1.2 m), reprojection RMSE over every observation. The")
+    print("\"both registered\" rows score each tool on the photos both registered, aligned on those alone")
+    print("(a model of more photos is otherwise aligned over all of them, its weakest included).\n")
     for s in sets:
         ev = {t: json.loads((out / f"eval_{t}_{s}.json").read_text()) for t in ("ours", "colmap")}
         best = {}
@@ -42,9 +44,9 @@ def main():
                        min((r["mapping_s"] for r in mine if r["mapping_s"] is not None), default=None),
                        min((r["cpu_s"] for r in mine if r.get("cpu_s") is not None), default=None))
         o, c = ev["ours"], ev["colmap"]
-        common = sorted(set(o["per_photo"]) & set(c["per_photo"]))
+        common = sorted(set(o["common"]) & set(c["common"]))
         def mean_on(e, key):
-            return sum(e["per_photo"][n][key] for n in common) / len(common) if common else None
+            return sum(e["common"][n][key] for n in common) / len(common) if common else None
         pct = lambda v: None if v is None else 100 * v
         print(f"## {s}\n")
         print("| metric | ours | COLMAP | ours / COLMAP |")
@@ -55,8 +57,8 @@ def main():
         print(f"| reprojection RMSE, px | {fmt(o['rmse_px'])} | {fmt(c['rmse_px'])} | {ratio(o['rmse_px'], c['rmse_px'])} |")
         print(f"| rotation error mean / max, ° (own registered photos) | {fmt(o['rotation_deg_mean'])} / {fmt(o['rotation_deg_max'])} | {fmt(c['rotation_deg_mean'])} / {fmt(c['rotation_deg_max'])} | {ratio(o['rotation_deg_mean'], c['rotation_deg_mean'])} |")
         print(f"| centre error mean / max, % of ring (own registered photos) | {fmt(pct(o['centre_frac_mean']))} / {fmt(pct(o['centre_frac_max']))} | {fmt(pct(c['centre_frac_mean']))} / {fmt(pct(c['centre_frac_max']))} | {ratio(o['centre_frac_mean'], c['centre_frac_mean'])} |")
-        print(f"| rotation error mean, ° ({len(common)} photos both registered) | {fmt(mean_on(o, 'rotation_deg'))} | {fmt(mean_on(c, 'rotation_deg'))} | {ratio(mean_on(o, 'rotation_deg'), mean_on(c, 'rotation_deg'))} |")
-        print(f"| centre error mean, % of ring ({len(common)} photos both registered) | {fmt(pct(mean_on(o, 'centre_frac')))} | {fmt(pct(mean_on(c, 'centre_frac')))} | {ratio(mean_on(o, 'centre_frac'), mean_on(c, 'centre_frac'))} |")
+        print(f"| rotation error mean, ° ({len(common)} photos both registered, aligned on them) | {fmt(mean_on(o, 'rotation_deg'))} | {fmt(mean_on(c, 'rotation_deg'))} | {ratio(mean_on(o, 'rotation_deg'), mean_on(c, 'rotation_deg'))} |")
+        print(f"| centre error mean, % of ring ({len(common)} photos both registered, aligned on them) | {fmt(pct(mean_on(o, 'centre_frac')))} | {fmt(pct(mean_on(c, 'centre_frac')))} | {ratio(mean_on(o, 'centre_frac'), mean_on(c, 'centre_frac'))} |")
         print(f"| wall time, whole run, s | {fmt(best['ours'][0], 2)} | {fmt(best['colmap'][0], 2)} | **{ratio(best['ours'][0], best['colmap'][0])}** |")
         print(f"| CPU time (user + system), whole run, s | {fmt(best['ours'][2], 2)} | {fmt(best['colmap'][2], 2)} | **{ratio(best['ours'][2], best['colmap'][2])}** |")
         print(f"| wall time, mapping alone, s | {fmt(best['ours'][1], 2)} | {fmt(best['colmap'][1], 2)} | **{ratio(best['ours'][1], best['colmap'][1])}** |")
