@@ -53,6 +53,8 @@ pub(crate) fn describe(
     let n = (x_hi - x_lo + 1) as usize;
     let (mut gx, mut gy, mut ori, mut mag) =
         (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut base, mut fo) = (vec![0i32; n], vec![0.0f32; n]);
+    let mut weights = [vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]];
     // Samples land in the histogram while |u|, |v| < CELLS/2 + 1/2 cell widths.
     let reach = CELLS as f32 / 2.0 + 0.5;
     for py in y_lo..=y_hi {
@@ -77,36 +79,49 @@ pub(crate) fn describe(
         for (((m, &p), &q), &cw) in mag.iter_mut().zip(gx.iter()).zip(gy.iter()).zip(&col_weight[i0..i1]) {
             *m = (p * p + q * q).sqrt() * row_weight * cw;
         }
-        for (k, (&o, &m)) in ori.iter().zip(mag.iter()).enumerate() {
+        // Histogram bin and trilinear weights of each sample, vectorised; `base` −1 outside.
+        let (base, fo) = (&mut base[i0..i1], &mut fo[i0..i1]);
+        let [w00, w01, w10, w11] = &mut weights;
+        let (w00, w01, w10, w11) = (&mut w00[i0..i1], &mut w01[i0..i1], &mut w10[i0..i1], &mut w11[i0..i1]);
+        for k in 0..ori.len() {
             let dx = (px0 + k) as f32 - x;
             // Offsets in the keypoint frame, in cell widths.
             let u = dx * cos_t + dy * sin_t;
             let v = -dx * sin_t + dy * cos_t;
             let (cbin, rbin) = (u + half, v + half);
-            if !(rbin > -1.0 && rbin < CELLS as f32 && cbin > -1.0 && cbin < CELLS as f32) {
-                continue;
-            }
+            let inside = rbin > -1.0 && rbin < CELLS as f32 && cbin > -1.0 && cbin < CELLS as f32;
             // Orientation relative to the keypoint, wrapped into [0, 2π) without a division.
-            let mut rel = o - angle;
-            if rel < 0.0 {
-                rel += TAU;
-            }
-            if rel < 0.0 {
-                rel += TAU;
-            }
+            let mut rel = ori[k] - angle;
+            rel = if rel < 0.0 { rel + TAU } else { rel };
+            rel = if rel < 0.0 { rel + TAU } else { rel };
             let obin = (rel * (ORI_BINS as f32 / TAU)).min(ORI_BINS as f32 - 1e-3);
-            // rbin, cbin > −1 here, so truncation after +1 is the floor (clamped: `3.9999999 + 1`
+            // rbin, cbin > −1 inside, so truncation after +1 is the floor (clamped: `3.9999999 + 1`
             // rounds to 5 in f32).
-            let (r0, c0, o0) =
-                (((rbin + 1.0) as usize).min(CELLS), ((cbin + 1.0) as usize).min(CELLS), obin as usize);
-            let (fr, fc, fo) = (rbin + 1.0 - r0 as f32, cbin + 1.0 - c0 as f32, obin - o0 as f32);
-            for (dr, wr) in [(0, 1.0 - fr), (1, fr)] {
-                for (dc, wc) in [(0, 1.0 - fc), (1, fc)] {
-                    let base = ((r0 + dr) * HIST_SIDE + c0 + dc) * HIST_ORI + o0;
-                    let m = m * wr * wc;
-                    hist[base] += m * (1.0 - fo);
-                    hist[base + 1] += m * fo;
-                }
+            let (r0, c0, o0) = (
+                ((rbin + 1.0) as i32).clamp(0, CELLS as i32),
+                ((cbin + 1.0) as i32).clamp(0, CELLS as i32),
+                obin as i32,
+            );
+            let (fr, fc) = (rbin + 1.0 - r0 as f32, cbin + 1.0 - c0 as f32);
+            fo[k] = obin - o0 as f32;
+            base[k] = if inside { (r0 * HIST_SIDE as i32 + c0) * HIST_ORI as i32 + o0 } else { -1 };
+            let m = mag[k];
+            w00[k] = m * (1.0 - fr) * (1.0 - fc);
+            w01[k] = m * (1.0 - fr) * fc;
+            w10[k] = m * fr * (1.0 - fc);
+            w11[k] = m * fr * fc;
+        }
+        for k in (0..ori.len()).filter(|&k| base[k] >= 0) {
+            let b = base[k] as usize;
+            let (a, f) = (1.0 - fo[k], fo[k]);
+            for (offset, w) in [
+                (0, w00[k]),
+                (HIST_ORI, w01[k]),
+                (HIST_SIDE * HIST_ORI, w10[k]),
+                ((HIST_SIDE + 1) * HIST_ORI, w11[k]),
+            ] {
+                hist[b + offset] += w * a;
+                hist[b + offset + 1] += w * f;
             }
         }
     }
