@@ -194,7 +194,13 @@ fn lesser(a: f32, b: f32) -> f32 {
 /// selects over plain slices, which the compiler turns into vector instructions. Compiled also
 /// for AVX-512 and AVX2, chosen at run time.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512vl+avx512dq", "x86_64+avx2+fma"))]
-fn scan_row(raw: &mut [f32], offset: f32, col_offsets: &[f32], query: u32, columns: &mut ColumnBest) -> Nearest {
+fn scan_row(
+    raw: &mut [f32],
+    offset: f32,
+    col_offsets: &[f32],
+    query: u32,
+    columns: &mut ColumnBest,
+) -> Nearest {
     let n = raw.len();
     let (keys, queries, col_offsets) = (&mut columns.key[..n], &mut columns.query[..n], &col_offsets[..n]);
     for (((d, &o), k), q) in raw.iter_mut().zip(col_offsets).zip(keys.iter_mut()).zip(queries.iter_mut()) {

@@ -68,3 +68,50 @@ fn malformed_photo_tracks_are_refused() {
         Err(MapError::InvalidTracks(_))
     ));
 }
+
+/// Frame index of a photo named `frameKKKK.png`.
+fn frame_of(name: &str) -> u32 {
+    name.trim_start_matches("frame").trim_end_matches(".png").parse().unwrap()
+}
+
+#[test]
+fn a_set_that_falls_apart_at_one_photo_is_merged_back() {
+    let (mut photos, camera, truth) = shuffled_photos(&Setup::default(), 5);
+    // Cut every track that runs from before the middle keyframe to after it into a part before
+    // and a part after (both keeping the middle photo), except `KEEP` of them: the photos after
+    // the middle then see at most `KEEP` points of the photos before it.
+    const KEEP: usize = 10;
+    let frames: Vec<u32> = photos.names.iter().map(|n| frame_of(n)).collect();
+    let mut sorted = frames.clone();
+    sorted.sort_unstable();
+    let bridge = sorted[sorted.len() / 2];
+    let (mut tracks, mut colours, mut kept) = (Vec::new(), Vec::new(), 0);
+    for (track, colour) in photos.tracks.iter().zip(&photos.colours) {
+        let frame = |o: &(u32, Vector2<f64>)| frames[o.0 as usize];
+        let crosses = track.iter().any(|o| frame(o) < bridge) && track.iter().any(|o| frame(o) > bridge);
+        if !crosses || (kept < KEEP && track.iter().any(|o| frame(o) == bridge)) {
+            kept += usize::from(crosses);
+            tracks.push(track.clone());
+            colours.push(*colour);
+            continue;
+        }
+        for side in [|f: u32, b: u32| f <= b, |f: u32, b: u32| f >= b] {
+            let part: Vec<_> = track.iter().filter(|o| side(frame(o), bridge)).copied().collect();
+            if part.len() >= 2 {
+                tracks.push(part);
+                colours.push(*colour);
+            }
+        }
+    }
+    assert_eq!(kept, KEEP);
+    (photos.tracks, photos.colours) = (tracks, colours);
+    // Without registration on rays, only a second model reaches the photos after the middle.
+    let opts = MapperOptions { min_points_with_rays: 0, ..MapperOptions::default() };
+    let (scene, report) = map_photos(&photos, &camera, &opts).unwrap();
+    let (centre, rotation) = pose_errors(&scene, &truth);
+    eprintln!("{report:?}\ncentre error {centre:.5} of trajectory, rotation error {rotation:.4}°");
+    assert_eq!(report.merged_models, 1);
+    assert_eq!(report.registered, photos.names.len(), "failures: {:?}", report.failures);
+    assert!(centre <= 0.002, "centre error {centre}");
+    assert!(rotation <= 0.1, "rotation error {rotation}°");
+}

@@ -139,6 +139,9 @@ pub struct MapReport {
     pub reprojection_rmse_px: f64,
     /// Bundle adjustments run (local and global).
     pub bundle_adjustments: usize,
+    /// Further models grown from the views the first could not register and merged into it
+    /// (photo sets whose views fall apart into groups joined by few tracks).
+    pub merged_models: usize,
     /// Loops closed.
     pub loop_closure: LoopReport,
     /// Wall time, seconds.
@@ -222,6 +225,7 @@ fn map_views(
     let blank = (order == RegistrationOrder::NextBestView).then(|| map.clone());
     let mut model = Model::start(map, order, opts, &[])?;
     let mut scheduler = model.grow(order, opts, units)?;
+    let mut merged_models = 0;
     if let Some(blank) = blank {
         loop {
             let taken: Vec<bool> = model.map.views.iter().map(|v| v.pose.is_some()).collect();
@@ -233,6 +237,7 @@ fn map_views(
             if !model.merge(&other, opts)? {
                 break;
             }
+            merged_models += 1;
             scheduler = model.grow(order, opts, units)?;
         }
     }
@@ -293,6 +298,7 @@ fn map_views(
         mean_track_length: scene.mean_track_length(),
         reprojection_rmse_px: stats.rmse_px,
         bundle_adjustments: bundles,
+        merged_models,
         loop_closure,
         seconds: start.elapsed().as_secs_f64(),
     };

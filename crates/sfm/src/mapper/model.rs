@@ -101,7 +101,8 @@ impl Model {
             return Ok(false);
         }
         let Some(sim) = similarity(&other.map, &self.map, &common) else { return Ok(false) };
-        let mut merged = Model { map: self.map.clone(), pair: self.pair.clone(), bundles: self.bundles };
+        let bundles = self.bundles + other.bundles;
+        let mut merged = Model { map: self.map.clone(), pair: self.pair.clone(), bundles };
         for &v in &added {
             let pose = other.map.views[v].pose.expect("registered in the other model");
             merged.map.views[v].pose = Some(sim.transform_pose(&pose));
