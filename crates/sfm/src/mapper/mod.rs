@@ -241,38 +241,30 @@ fn map_views(
             scheduler = model.grow(order, opts, units)?;
         }
     }
-    let (first, second) = (model.pair.first, model.pair.second);
-    let gauge = (first, second);
-    let min_angle = opts.min_triangulation_angle_deg.to_radians();
-    let Model { mut map, pair, mut bundles } = model;
     let mut loop_closure = LoopReport::default();
     if let Some(images) = video.as_ref().and_then(|v| v.keyframe_images) {
-        loop_closure = loops::close_loops(&mut map, images, &opts.loops, opts.max_error_px, opts.seed)
+        loop_closure = loops::close_loops(&mut model.map, images, &opts.loops, opts.max_error_px, opts.seed)
             .map_err(MapError::LoopImages)?;
         if !loop_closure.pairs.is_empty() {
             // The loop observations disagree with the drifted model by pixels: let the
             // adjustment converge before any filtering.
-            let all: Vec<usize> = map.registered().collect();
+            let all: Vec<usize> = model.map.registered().collect();
             let long = MapperOptions { ba_max_iterations: 3 * opts.ba_max_iterations, ..opts.clone() };
-            bundle::adjust(&mut map, &all, gauge, &long)?;
-            bundles += 1;
+            let gauge = model.gauge();
+            bundle::adjust(&mut model.map, &all, gauge, &long)?;
+            model.bundles += 1;
         }
     }
     // Final polish: global adjustment, re-triangulation of tracks broken by filtering, again.
     for _ in 0..2 {
-        let all: Vec<usize> = map.registered().collect();
-        bundle::adjust(&mut map, &all, gauge, opts)?;
-        bundles += 1;
-        map.filter_outliers(opts.max_error_px, min_angle);
-        for v in map.registered().collect::<Vec<_>>() {
-            map.extend_landmarks(v as u32, opts.max_error_px);
-            triangulate_view(&mut map, v, opts);
+        model.adjust_all(opts)?;
+        for v in model.map.registered().collect::<Vec<_>>() {
+            model.map.extend_landmarks(v as u32, opts.max_error_px);
+            triangulate_view(&mut model.map, v, opts);
         }
     }
-    let all: Vec<usize> = map.registered().collect();
-    bundle::adjust(&mut map, &all, gauge, opts)?;
-    bundles += 1;
-    map.filter_outliers(opts.max_error_px, min_angle);
+    model.adjust_all(opts)?;
+    let Model { mut map, pair, bundles } = model;
 
     let failures = scheduler.into_failures(&map, opts);
     let keyframes = map.views.len();
@@ -291,7 +283,7 @@ fn map_views(
         keyframes,
         registered,
         non_keyframes_registered,
-        initial_pair: [map.views[first].frame, map.views[second].frame],
+        initial_pair: [map.views[pair.first].frame, map.views[pair.second].frame],
         initial_angle_deg: pair.median_angle.to_degrees(),
         failures,
         points: scene.points.len(),

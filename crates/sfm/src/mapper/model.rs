@@ -38,9 +38,15 @@ impl Model {
         Ok(model)
     }
 
+    /// The views holding the gauge: the initial pair.
+    pub fn gauge(&self) -> (usize, usize) {
+        (self.pair.first, self.pair.second)
+    }
+
     /// Bundle adjustment of the registered views among `views`, then outlier filtering.
     pub fn adjust(&mut self, views: &[usize], opts: &MapperOptions) -> Result<(), MapError> {
-        bundle::adjust(&mut self.map, views, (self.pair.first, self.pair.second), opts)?;
+        let gauge = self.gauge();
+        bundle::adjust(&mut self.map, views, gauge, opts)?;
         self.bundles += 1;
         self.map.filter_outliers(opts.max_error_px, opts.min_triangulation_angle_deg.to_radians());
         Ok(())
@@ -60,7 +66,7 @@ impl Model {
         opts: &MapperOptions,
         units: ImageUnits,
     ) -> Result<Scheduler, MapError> {
-        let (first, second) = (self.pair.first, self.pair.second);
+        let (first, second) = self.gauge();
         let mut scheduler = Scheduler::new(order, &self.map, first, second);
         let mut recent: Vec<usize> = vec![first, second];
         let mut step = 0;

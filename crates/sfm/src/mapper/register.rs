@@ -104,17 +104,22 @@ fn with_rays(
         ));
     }
     let threshold = opts.max_error_px / units.focal_px;
-    let agree = |pose: &Se3| {
-        let on_point = |(b, x): (&Vector3<f64>, &Vector3<f64>)| {
+    let frames: Vec<[Vector3<f64>; 3]> = bearings
+        .iter()
+        .map(|b| {
             let (e1, e2) = tangent_basis(b);
-            tangent_residual(&pose.act(x), &b.normalize(), &e1, &e2)
-                .is_some_and(|(r, _)| r.norm() <= threshold)
+            [b.normalize(), e1, e2]
+        })
+        .collect();
+    let agree = |pose: &Se3| {
+        let on_point = |([b, e1, e2], x): (&[Vector3<f64>; 3], &Vector3<f64>)| {
+            tangent_residual(&pose.act(x), b, e1, e2).is_some_and(|(r, _)| r.norm() <= threshold)
         };
         let on_ray = |(b, ray): (&Vector3<f64>, &Ray)| {
             ray_residual(pose, b, ray).is_some_and(|r| r.abs() <= threshold)
         };
         (
-            bearings.iter().zip(points).filter(|&c| on_point(c)).count(),
+            frames.iter().zip(points).filter(|&c| on_point(c)).count(),
             ray_bearings.iter().zip(&rays).filter(|&c| on_ray(c)).count(),
         )
     };
