@@ -16,6 +16,12 @@ pub fn tangent_basis(b: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     (e1, n.cross(&e1))
 }
 
+/// `[b̂, e1, e2]`: the unit bearing and its [`tangent_basis`], what [`tangent_residual`] takes.
+pub fn tangent_frame(b: &Vector3<f64>) -> [Vector3<f64>; 3] {
+    let (e1, e2) = tangent_basis(b);
+    [b.normalize(), e1, e2]
+}
+
 /// Tangent-plane residual of camera-frame point `p` against unit bearing `b` with tangent basis
 /// `(e1, e2)`: the gnomonic coordinates `(e1·p, e2·p)/(b·p)` (≈ normalized-image error, radians
 /// for small errors), and its Jacobian w.r.t. `p`; `None` when `p` is not in front of `b`.

@@ -1,5 +1,5 @@
 //! Small dense linear-algebra helpers for the solvers: null spaces of short wide systems,
-//! least-squares null vectors and Hartley normalization.
+//! least-squares null vectors, Hartley normalization and Levenberg–Marquardt damping.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector2};
 
@@ -105,4 +105,41 @@ pub(crate) fn hartley_normalize(points: &[Vector2<f64>]) -> Option<(Matrix3<f64>
     let s = std::f64::consts::SQRT_2 / dist;
     let t = Matrix3::new(s, 0.0, -s * mean.x, 0.0, s, -s * mean.y, 0.0, 0.0, 1.0);
     Some((t, points.iter().map(|p| (p - mean) * s).collect()))
+}
+
+/// Levenberg–Marquardt damping of a small dense least-squares problem: steps solve
+/// `(H + λ·diag(H)) δ = −g`; λ shrinks tenfold after an accepted step and grows tenfold after a
+/// rejected one, and the search gives up once λ passes 1e8.
+pub(crate) struct Damping {
+    lambda: f64,
+}
+
+impl Damping {
+    pub(crate) fn new() -> Self {
+        Self { lambda: 1e-4 }
+    }
+
+    /// The damped Gauss–Newton step of normal equations `h`, `g`; `None` if singular.
+    pub(crate) fn step<const N: usize>(
+        &self,
+        h: &SMatrix<f64, N, N>,
+        g: &SVector<f64, N>,
+    ) -> Option<SVector<f64, N>> {
+        let mut damped = *h;
+        for i in 0..N {
+            damped[(i, i)] += self.lambda * h[(i, i)].max(1e-12);
+        }
+        damped.cholesky().map(|c| c.solve(&-g))
+    }
+
+    /// The step was taken.
+    pub(crate) fn accepted(&mut self) {
+        self.lambda = (self.lambda * 0.1).max(1e-10);
+    }
+
+    /// The step was refused; false once the search should stop.
+    pub(crate) fn rejected(&mut self) -> bool {
+        self.lambda *= 10.0;
+        self.lambda <= 1e8
+    }
 }

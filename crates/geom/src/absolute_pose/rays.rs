@@ -3,9 +3,10 @@
 //! is still held by its matches to registered cameras, each of which puts the bearing on the
 //! image of a ray (its epipolar line).
 
-use crate::bearing::{tangent_basis, tangent_residual};
+use crate::bearing::{tangent_frame, tangent_residual};
 use crate::error::{check_finite, check_pairs};
 use crate::lie::Se3;
+use crate::linalg::Damping;
 use crate::GeomError;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
@@ -76,13 +77,7 @@ pub fn refine_pose_with_rays(
         });
     }
     let tau2 = threshold * threshold;
-    let frames: Vec<[Vector3<f64>; 3]> = point_bearings
-        .iter()
-        .map(|b| {
-            let (e1, e2) = tangent_basis(b);
-            [b.normalize(), e1, e2]
-        })
-        .collect();
+    let frames: Vec<[Vector3<f64>; 3]> = point_bearings.iter().map(tangent_frame).collect();
     let unit_rays: Vec<Vector3<f64>> = ray_bearings.iter().map(|b| b.normalize()).collect();
     // Every residual, `None` where undefined.
     let residuals = |pose: &Se3| -> Vec<Option<f64>> {
@@ -97,7 +92,7 @@ pub fn refine_pose_with_rays(
     let mut current = *pose;
     let mut r = residuals(&current);
     let mut current_cost = cost(&r);
-    let mut lambda = 1e-4;
+    let mut damping = Damping::new();
     const H: f64 = 1e-7;
     for _ in 0..max_iterations {
         // Normal equations of the residuals inside the truncation.
@@ -117,26 +112,19 @@ pub fn refine_pose_with_rays(
             h += j * j.transpose();
             g += j * ri;
         }
-        let mut damped = h;
-        for i in 0..6 {
-            damped[(i, i)] += lambda * h[(i, i)].max(1e-12);
-        }
-        let Some(step) = damped.cholesky().map(|c| c.solve(&-g)) else { break };
+        let Some(step) = damping.step(&h, &g) else { break };
         let candidate = Se3::exp(&step) * current;
         let rc = residuals(&candidate);
         let c = cost(&rc);
         if c < current_cost {
             let converged = (current_cost - c) <= 1e-14 * current_cost || step.norm() < 1e-12;
             (current, r, current_cost) = (candidate, rc, c);
-            lambda = (lambda * 0.1).max(1e-10);
+            damping.accepted();
             if converged {
                 break;
             }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e8 {
-                break;
-            }
+        } else if !damping.rejected() {
+            break;
         }
     }
     Ok(current)

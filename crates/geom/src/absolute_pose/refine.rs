@@ -1,8 +1,9 @@
 //! Levenberg–Marquardt refinement of a `cam_from_world` pose on bearing residuals.
 
-use crate::bearing::{tangent_basis, tangent_residual};
+use crate::bearing::{tangent_frame, tangent_residual};
 use crate::error::{check_finite, check_pairs};
 use crate::lie::{hat, Se3};
+use crate::linalg::Damping;
 use crate::GeomError;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
@@ -18,13 +19,7 @@ pub fn refine_pose(
     const METHOD: &str = "refine_pose";
     check_pairs(METHOD, bearings.len(), points.len(), 3)?;
     check_finite(METHOD, bearings.iter().chain(points))?;
-    let frames: Vec<[Vector3<f64>; 3]> = bearings
-        .iter()
-        .map(|b| {
-            let (e1, e2) = tangent_basis(b);
-            [b.normalize(), e1, e2]
-        })
-        .collect();
+    let frames: Vec<[Vector3<f64>; 3]> = bearings.iter().map(tangent_frame).collect();
     // Cost, and normal equations when requested; `None` if a point falls behind the camera.
     let evaluate = |pose: &Se3, normal: bool| -> Option<(f64, Matrix6<f64>, Vector6<f64>)> {
         let mut h = Matrix6::zeros();
@@ -48,30 +43,22 @@ pub fn refine_pose(
         return Err(GeomError::PointAtInfinity { method: METHOD });
     };
     let mut current = *pose;
-    let mut lambda = 1e-4;
+    let mut damping = Damping::new();
     for _ in 0..max_iterations {
-        let mut damped = h;
-        for i in 0..6 {
-            damped[(i, i)] += lambda * h[(i, i)].max(1e-12);
-        }
-        let Some(step) = damped.cholesky().map(|c| c.solve(&-g)) else { break };
+        let Some(step) = damping.step(&h, &g) else { break };
         let candidate = Se3::exp(&step) * current;
         match evaluate(&candidate, false) {
             Some((c, _, _)) if c < cost => {
                 let converged = (cost - c) <= 1e-14 * cost || step.norm() < 1e-12;
                 current = candidate;
                 (cost, h, g) = evaluate(&current, true).expect("just evaluated");
-                lambda = (lambda * 0.1).max(1e-10);
+                damping.accepted();
                 if converged {
                     break;
                 }
             }
-            _ => {
-                lambda *= 10.0;
-                if lambda > 1e8 {
-                    break;
-                }
-            }
+            _ if !damping.rejected() => break,
+            _ => {}
         }
     }
     Ok(current)

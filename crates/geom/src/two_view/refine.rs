@@ -4,6 +4,7 @@
 use crate::bearing::tangent_basis;
 use crate::error::{check_finite, check_pairs};
 use crate::lie::{hat, so3_exp, Se3};
+use crate::linalg::Damping;
 use crate::GeomError;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -78,7 +79,7 @@ fn levenberg_marquardt(
     };
     let mut current = Se3::new(pose.rotation, pose.translation.normalize());
     let mut current_cost = cost(&current);
-    let mut lambda = 1e-4;
+    let mut damping = Damping::new();
     for _ in 0..max_iterations {
         // Exact Jacobian of r = c/d w.r.t. [ω (left rotation), two tangent directions of t].
         let e = essential(&current);
@@ -119,11 +120,7 @@ fn levenberg_marquardt(
             h += j * j.transpose();
             g += j * r;
         }
-        let mut damped = h;
-        for i in 0..5 {
-            damped[(i, i)] += lambda * h[(i, i)].max(1e-12);
-        }
-        let Some(step) = damped.cholesky().map(|c| c.solve(&-g)) else { break };
+        let Some(step) = damping.step(&h, &g) else { break };
         let rotation = so3_exp(&Vector3::new(step[0], step[1], step[2])) * current.rotation;
         let translation = (t + t1 * step[3] + t2 * step[4]).normalize();
         let candidate = Se3::new(rotation, translation);
@@ -131,15 +128,12 @@ fn levenberg_marquardt(
         if candidate_cost < current_cost {
             let converged = current_cost - candidate_cost <= 1e-12 * current_cost || step.norm() < 1e-12;
             (current, current_cost) = (candidate, candidate_cost);
-            lambda = (lambda * 0.1).max(1e-10);
+            damping.accepted();
             if converged {
                 break;
             }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e8 {
-                break;
-            }
+        } else if !damping.rejected() {
+            break;
         }
     }
     Ok(current)

@@ -5,7 +5,7 @@
 //! position).
 
 use markerless_geom::absolute_pose::{p3p, ray_residual, refine_pose_with_rays, Ray};
-use markerless_geom::bearing::{tangent_basis, tangent_residual};
+use markerless_geom::bearing::{tangent_frame, tangent_residual};
 use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
 use markerless_geom::Se3;
 use nalgebra::Vector3;
@@ -104,13 +104,7 @@ fn with_rays(
         ));
     }
     let threshold = opts.max_error_px / units.focal_px;
-    let frames: Vec<[Vector3<f64>; 3]> = bearings
-        .iter()
-        .map(|b| {
-            let (e1, e2) = tangent_basis(b);
-            [b.normalize(), e1, e2]
-        })
-        .collect();
+    let frames: Vec<[Vector3<f64>; 3]> = bearings.iter().map(tangent_frame).collect();
     let agree = |pose: &Se3| {
         let on_point = |([b, e1, e2], x): (&[Vector3<f64>; 3], &Vector3<f64>)| {
             tangent_residual(&pose.act(x), b, e1, e2).is_some_and(|(r, _)| r.norm() <= threshold)
