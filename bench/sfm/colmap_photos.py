@@ -1,8 +1,10 @@
-"""COLMAP (pycolmap) on a Middlebury ring: SIFT extraction, exhaustive matching with geometric
-verification and incremental mapping, with the published intrinsics as a fixed PINHOLE camera.
-Writes the model as COLMAP text to OUT/sparse and prints one JSON line with the stage times.
+"""COLMAP (pycolmap) on a folder of images: SIFT extraction, exhaustive or sequential matching
+(COLMAP's default overlap of 10 with quadratic overlap; no vocabulary-tree loop detection) with
+geometric verification and incremental mapping, with known intrinsics as a fixed PINHOLE camera.
+Writes the largest model as COLMAP text to OUT/sparse and prints one JSON line with the stage
+times.
 
-Usage: colmap_photos.py IMAGES PAR OUT THREADS
+Usage: colmap_photos.py IMAGES FX,FY,CX,CY OUT THREADS exhaustive|sequential
 """
 import json
 import shutil
@@ -14,9 +16,10 @@ import pycolmap
 
 
 def main():
-    images, par, out, threads = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), int(sys.argv[4])
-    first = par.read_text().split("\n")[1].split()
-    fx, cx, fy, cy = float(first[1]), float(first[3]), float(first[5]), float(first[6])
+    images, intrinsics, out, threads, pairing = (Path(sys.argv[1]), sys.argv[2], Path(sys.argv[3]),
+                                                 int(sys.argv[4]), sys.argv[5])
+    if pairing not in ("exhaustive", "sequential"):
+        sys.exit(f"matching must be exhaustive or sequential, not {pairing}")
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
@@ -25,7 +28,7 @@ def main():
 
     reader = pycolmap.ImageReaderOptions()
     reader.camera_model = "PINHOLE"
-    reader.camera_params = f"{fx},{fy},{cx},{cy}"
+    reader.camera_params = intrinsics
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.num_threads = threads
     matching = pycolmap.FeatureMatchingOptions()
@@ -41,7 +44,10 @@ def main():
     pycolmap.extract_features(db, images, image_names=names, camera_mode=pycolmap.CameraMode.SINGLE,
                               reader_options=reader, extraction_options=extraction, device=pycolmap.Device.cpu)
     t1 = time.perf_counter()
-    pycolmap.match_exhaustive(db, matching_options=matching, device=pycolmap.Device.cpu)
+    if pairing == "exhaustive":
+        pycolmap.match_exhaustive(db, matching_options=matching, device=pycolmap.Device.cpu)
+    else:
+        pycolmap.match_sequential(db, matching_options=matching, device=pycolmap.Device.cpu)
     t2 = time.perf_counter()
     models = pycolmap.incremental_mapping(db, images, out, options=mapping)
     t3 = time.perf_counter()

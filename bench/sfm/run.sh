@@ -36,6 +36,7 @@ for set in templeSparseRing/templeSR dinoSparseRing/dinoSR; do
   # camera.json from the published K (identical for every photo of a ring).
   awk 'NR==2 {printf "{\"model\": \"pinhole\", \"width\": 640, \"height\": 480, \"fx\": %s, \"fy\": %s, \"cx\": %s, \"cy\": %s}\n", $2, $6, $4, $7}' \
     "$par" > "$OUT/$name.camera.json"
+  intrinsics=$(awk 'NR==2 {printf "%s,%s,%s,%s", $2, $6, $4, $7}' "$par")
   for rep in $(seq "$REPS"); do
     # Ours, then COLMAP, back to back.
     rm -rf "$OUT/ours_$name"
@@ -57,8 +58,8 @@ print(json.dumps({"tool": "ours", "set": name, "rep": int(rep), "total_s": float
                   "cpu_s": float(user) + float(system), "mapping_s": mapping}))
 PYEOF
     start=$(date +%s.%N)
-    /usr/bin/time -f "%U %S" -o "$OUT/cpu.txt" "$PY" bench/sfm/colmap_photos.py "$dir" "$par" "$OUT/colmap_$name" \
-      "$THREADS" > "$OUT/colmap_$name.json" 2> "$OUT/colmap_$name.log" || true
+    /usr/bin/time -f "%U %S" -o "$OUT/cpu.txt" "$PY" bench/sfm/colmap_photos.py "$dir" "$intrinsics" "$OUT/colmap_$name" \
+      "$THREADS" exhaustive > "$OUT/colmap_$name.json" 2> "$OUT/colmap_$name.log" || true
     end=$(date +%s.%N)
     "$PY" - "$OUT/colmap_$name.json" "$start" "$end" "$name" "$rep" "$OUT/cpu.txt" >> "$OUT/runs.jsonl" <<'PYEOF'
 import json, sys
