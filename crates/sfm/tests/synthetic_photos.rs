@@ -74,13 +74,11 @@ fn frame_of(name: &str) -> u32 {
     name.trim_start_matches("frame").trim_end_matches(".png").parse().unwrap()
 }
 
-#[test]
-fn a_set_that_falls_apart_at_one_photo_is_merged_back() {
+/// The shuffled keyframes with every track that runs from before the middle keyframe to after
+/// it cut into a part before and a part after (both keeping the middle photo), except `keep` of
+/// them: the photos after the middle then see at most `keep` points of the photos before it.
+fn cut_at_the_middle(keep: usize) -> (PhotoTracks, markerless_geom::Camera, Vec<Se3>) {
     let (mut photos, camera, truth) = shuffled_photos(&Setup::default(), 5);
-    // Cut every track that runs from before the middle keyframe to after it into a part before
-    // and a part after (both keeping the middle photo), except `KEEP` of them: the photos after
-    // the middle then see at most `KEEP` points of the photos before it.
-    const KEEP: usize = 10;
     let frames: Vec<u32> = photos.names.iter().map(|n| frame_of(n)).collect();
     let mut sorted = frames.clone();
     sorted.sort_unstable();
@@ -89,7 +87,7 @@ fn a_set_that_falls_apart_at_one_photo_is_merged_back() {
     for (track, colour) in photos.tracks.iter().zip(&photos.colours) {
         let frame = |o: &(u32, Vector2<f64>)| frames[o.0 as usize];
         let crosses = track.iter().any(|o| frame(o) < bridge) && track.iter().any(|o| frame(o) > bridge);
-        if !crosses || (kept < KEEP && track.iter().any(|o| frame(o) == bridge)) {
+        if !crosses || (kept < keep && track.iter().any(|o| frame(o) == bridge)) {
             kept += usize::from(crosses);
             tracks.push(track.clone());
             colours.push(*colour);
@@ -103,8 +101,14 @@ fn a_set_that_falls_apart_at_one_photo_is_merged_back() {
             }
         }
     }
-    assert_eq!(kept, KEEP);
+    assert_eq!(kept, keep);
     (photos.tracks, photos.colours) = (tracks, colours);
+    (photos, camera, truth)
+}
+
+#[test]
+fn a_set_that_falls_apart_at_one_photo_is_merged_back() {
+    let (photos, camera, truth) = cut_at_the_middle(10);
     // Without registration on rays, only a second model reaches the photos after the middle.
     let opts = MapperOptions { min_points_with_rays: 0, ..MapperOptions::default() };
     let (scene, report) = map_photos(&photos, &camera, &opts).unwrap();
@@ -114,4 +118,23 @@ fn a_set_that_falls_apart_at_one_photo_is_merged_back() {
     assert_eq!(report.registered, photos.names.len(), "failures: {:?}", report.failures);
     assert!(centre <= 0.002, "centre error {centre}");
     assert!(rotation <= 0.1, "rotation error {rotation}°");
+}
+
+#[test]
+fn a_second_group_sharing_no_points_is_reported_not_forced_in() {
+    let (photos, camera, truth) = cut_at_the_middle(0);
+    let opts = MapperOptions { min_points_with_rays: 0, ..MapperOptions::default() };
+    let (scene, report) = map_photos(&photos, &camera, &opts).unwrap();
+    let (centre, rotation) = pose_errors(&scene, &truth);
+    eprintln!(
+        "{} of {} registered, centre error {centre:.5}, rotation error {rotation:.4}°",
+        report.registered,
+        photos.names.len()
+    );
+    assert_eq!(report.merged_models, 0);
+    assert!(report.registered >= 10 && report.registered < photos.names.len());
+    assert_eq!(report.registered + report.failures.len(), photos.names.len());
+    assert!(report.failures.iter().all(|f| f.reason.contains("second group")), "{:?}", report.failures);
+    // What was registered is still right.
+    assert!(centre <= 0.002 && rotation <= 0.1, "centre {centre}, rotation {rotation}°");
 }

@@ -226,6 +226,8 @@ fn map_views(
     let mut model = Model::start(map, order, opts, &[])?;
     let mut scheduler = model.grow(order, opts, units)?;
     let mut merged_models = 0;
+    // Views a further model registered but could not bring into this one.
+    let mut apart: Vec<usize> = Vec::new();
     if let Some(blank) = blank {
         loop {
             let taken: Vec<bool> = model.map.views.iter().map(|v| v.pose.is_some()).collect();
@@ -235,6 +237,7 @@ fn map_views(
             let Ok(mut other) = Model::start(blank.clone(), order, opts, &taken) else { break };
             other.grow(order, opts, units)?;
             if !model.merge(&other, opts)? {
+                apart = other.map.registered().filter(|&v| !taken[v]).collect();
                 break;
             }
             merged_models += 1;
@@ -266,7 +269,16 @@ fn map_views(
     model.adjust_all(opts)?;
     let Model { mut map, pair, bundles } = model;
 
-    let failures = scheduler.into_failures(&map, opts);
+    let mut failures = scheduler.into_failures(&map, opts);
+    if !apart.is_empty() {
+        let group = format!(
+            "it belongs to a second group of {} photos that shares no registered photo and too few points with this model (reconstruct that group on its own, or add photos between the two)",
+            apart.len()
+        );
+        for f in failures.iter_mut().filter(|f| apart.iter().any(|&v| map.views[v].frame == f.frame)) {
+            f.reason = format!("{group}; {}", f.reason);
+        }
+    }
     let keyframes = map.views.len();
     let registered = map.registered().count();
     let non_keyframes_registered = match &video {
