@@ -237,3 +237,32 @@ fn rays_of_a_posed_camera_hold_a_pose_that_few_points_leave_loose() {
         Err(GeomError::InvalidParameter { name: "threshold", .. })
     ));
 }
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn vec3() -> impl Strategy<Value = Vector3<f64>> {
+        (-1e3f64..1e3, -1e3f64..1e3, -1e3f64..1e3).prop_map(|(x, y, z)| Vector3::new(x, y, z))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, rng_seed: proptest::test_runner::RngSeed::Fixed(7), ..ProptestConfig::default() })]
+        /// Any finite input, degenerate included (zero bearings, rays through the camera,
+        /// coincident points), gives a finite pose or an error, never a panic.
+        #[test]
+        fn refinement_on_rays_never_panics(
+            points in proptest::collection::vec((vec3(), vec3()), 0..6),
+            rays in proptest::collection::vec((vec3(), vec3(), vec3()), 0..8),
+            threshold in 1e-6f64..1.0,
+        ) {
+            let (pb, xs): (Vec<_>, Vec<_>) = points.into_iter().unzip();
+            let (rb, rs): (Vec<_>, Vec<_>) =
+                rays.into_iter().map(|(b, o, d)| (b, Ray { origin: o, direction: d })).unzip();
+            if let Ok(pose) = refine_pose_with_rays(&Se3::identity(), &pb, &xs, &rb, &rs, threshold, 5) {
+                prop_assert!(pose.translation.iter().all(|v| v.is_finite()));
+                prop_assert!(pose.rotation.coords.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}
