@@ -19,7 +19,7 @@ pub mod summary;
 pub use io::ModelFileError;
 pub use mapper::{
     map_photos, map_tracks, LoopOptions, LoopPair, LoopReport, MapError, MapReport, MapperOptions,
-    PhotoTracks, RegistrationFailure, RegistrationOrder,
+    PhotoTracks, RefineIntrinsics, RegistrationFailure, RegistrationOrder,
 };
 pub use scene::{Frame, Keypoint, Point3D, ReprojectionStats, Scene, SceneError, TrackElement};
 pub use summary::SceneSummary;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use markerless_geom::{rotation_distance, umeyama, Camera, Se3};
 use markerless_sfm::photoset::{list_photos, reconstruct, PhotoSetError, PhotoSetOptions, PhotoSetReport};
-use markerless_sfm::{MapError, Scene};
+use markerless_sfm::{MapError, RefineIntrinsics, Scene};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 const TEMPLE: &str = "../../../shared/data/middlebury_mview/templeSparseRing";
@@ -61,6 +61,16 @@ fn pose_errors(scene: &Scene, truth: &[(String, Se3)]) -> PoseErrors {
 /// prints what happened and returns the report and each registered photo's errors, or `None`
 /// when the shared data is absent.
 fn reconstruct_ring(dir: &str, par: &str) -> Option<(PhotoSetReport, PoseErrors)> {
+    reconstruct_ring_with(dir, par, |camera| camera.clone(), &PhotoSetOptions::default())
+}
+
+/// [`reconstruct_ring`] with the camera `given` makes of the published one, and `opts`.
+fn reconstruct_ring_with(
+    dir: &str,
+    par: &str,
+    given: impl Fn(&Camera) -> Camera,
+    opts: &PhotoSetOptions,
+) -> Option<(PhotoSetReport, PoseErrors)> {
     let dir = Path::new(dir);
     if !dir.exists() {
         eprintln!("skipping: {} not found (shared/data is not present)", dir.display());
@@ -69,7 +79,7 @@ fn reconstruct_ring(dir: &str, par: &str) -> Option<(PhotoSetReport, PoseErrors)
     let (camera, truth) = ground_truth(&dir.join(par));
     let photos = list_photos(dir).unwrap();
     assert_eq!(photos.len(), 16);
-    let (scene, report) = reconstruct(&photos, &camera, &PhotoSetOptions::default()).unwrap();
+    let (scene, report) = reconstruct(&photos, &given(&camera), opts).unwrap();
     eprintln!(
         "{} keypoints, {}/{} pairs verified, {} tracks ({} ambiguous), {} points, mean track {:.2}, RMSE {:.3} px, {:?}",
         report.keypoints,
@@ -177,4 +187,24 @@ fn bad_photo_sets_are_clear_errors_naming_the_file() {
     let photos = list_photos(apart.path()).unwrap();
     let err = reconstruct(&photos, &camera_640x480(), &PhotoSetOptions::default()).unwrap_err();
     assert!(matches!(err, PhotoSetError::Map(MapError::NoInitialPair(_))), "{err}");
+}
+
+#[test]
+fn temple_ring_refines_a_focal_length_3_percent_off() {
+    let wrong = |c: &Camera| {
+        let ((fx, fy), (cx, cy)) = (c.focal(), c.principal_point());
+        Camera::pinhole(c.width(), c.height(), 1.03 * fx, 1.03 * fy, cx, cy).unwrap()
+    };
+    let mut opts = PhotoSetOptions::default();
+    opts.mapper.refine_intrinsics = RefineIntrinsics { focal: true, ..RefineIntrinsics::default() };
+    let Some((report, errors)) = reconstruct_ring_with(TEMPLE, "templeSR_par.txt", wrong, &opts) else {
+        return;
+    };
+    let fx = report.map.intrinsics[0];
+    eprintln!("refined fx {fx:.2} (published 1520.40)");
+    assert_eq!(report.map.registered, 16);
+    // Measured: 1526.28 px (+0.39 %), worst rotation 0.47°, worst centre 0.42 %.
+    assert!((fx / 1520.4 - 1.0).abs() < 0.01, "fx {fx}");
+    let (worst_rot, worst_centre) = worst(&errors);
+    assert!(worst_rot < 1.0 && worst_centre < 0.01, "{worst_rot}°, {worst_centre}");
 }

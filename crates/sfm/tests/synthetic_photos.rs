@@ -5,7 +5,7 @@ mod common;
 
 use common::{make, pose_errors, Setup};
 use markerless_geom::Se3;
-use markerless_sfm::{map_photos, MapError, MapperOptions, PhotoTracks};
+use markerless_sfm::{map_photos, MapError, MapperOptions, PhotoTracks, RefineIntrinsics};
 use nalgebra::Vector2;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -137,4 +137,35 @@ fn a_second_group_sharing_no_points_is_reported_not_forced_in() {
     assert!(report.failures.iter().all(|f| f.reason.contains("second group")), "{:?}", report.failures);
     // What was registered is still right.
     assert!(centre <= 0.002 && rotation <= 0.1, "centre {centre}, rotation {rotation}°");
+}
+
+#[test]
+fn a_wrong_focal_length_is_refined_on_request() {
+    let (photos, camera, truth) = shuffled_photos(&Setup::default(), 2);
+    let (fx, fy) = camera.focal();
+    let (cx, cy) = camera.principal_point();
+    let wrong =
+        markerless_geom::Camera::pinhole(camera.width(), camera.height(), 1.04 * fx, 1.04 * fy, cx, cy)
+            .unwrap();
+    let fixed = map_photos(&photos, &wrong, &MapperOptions::default()).unwrap().1;
+    let refine = RefineIntrinsics { focal: true, ..RefineIntrinsics::default() };
+    let opts = MapperOptions { refine_intrinsics: refine, ..MapperOptions::default() };
+    let (scene, report) = map_photos(&photos, &wrong, &opts).unwrap();
+    let (centre, rotation) = pose_errors(&scene, &truth);
+    let k = &report.intrinsics;
+    eprintln!(
+        "fx {:.2} (truth {fx:.2}), fy {:.2}; RMSE {:.3} px (fixed: {:.3}); centre {centre:.5}, rotation {rotation:.4}°",
+        k[0], k[1], report.reprojection_rmse_px, fixed.reprojection_rmse_px
+    );
+    assert!((k[0] / fx - 1.0).abs() < 0.005 && (k[1] / fy - 1.0).abs() < 0.005, "{k:?}");
+    assert_eq!((k[2], k[3]), (cx, cy), "the principal point stays");
+    assert_eq!(scene.cameras[0].focal(), (k[0], k[1]));
+    assert!(report.reprojection_rmse_px < fixed.reprojection_rmse_px);
+    assert!(centre <= 0.002 && rotation <= 0.1, "centre {centre}, rotation {rotation}°");
+    // Fisheye intrinsics are not refined here: a clear error instead.
+    let fisheye =
+        markerless_geom::Camera::fisheye_equidistant(camera.width(), camera.height(), fx, fy, cx, cy)
+            .unwrap();
+    let err = map_photos(&photos, &fisheye, &opts).unwrap_err();
+    assert!(matches!(&err, MapError::Options(m) if m.contains("pinhole")), "{err}");
 }

@@ -9,7 +9,8 @@ use anyhow::Context;
 use markerless_geom::Camera;
 use markerless_sfm::photoset::{self, PhotoSetOptions};
 use markerless_sfm::{
-    colmap, map_tracks, LoopReport, MapReport, MapperOptions, RegistrationFailure, Scene, SceneSummary,
+    colmap, map_tracks, LoopReport, MapReport, MapperOptions, RefineIntrinsics, RegistrationFailure, Scene,
+    SceneSummary,
 };
 use serde::Serialize;
 
@@ -44,6 +45,34 @@ pub struct Args {
     /// Also register every frame that is not a keyframe (P3P against the finished model; video).
     #[arg(long, conflicts_with = "images")]
     all_frames: bool,
+    /// Intrinsics the global bundle adjustments refine, comma-separated (pinhole cameras; fixed
+    /// by default): the refined values are in the model's cameras.txt and the summary.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    refine_intrinsics: Vec<Intrinsic>,
+}
+
+/// A group of intrinsics `--refine-intrinsics` can free.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Intrinsic {
+    /// `fx` and `fy` by one scale (the pixel aspect ratio stays as calibrated).
+    Focal,
+    /// `cx`, `cy`.
+    PrincipalPoint,
+    /// `k1, k2, p1, p2, k3`.
+    Distortion,
+}
+
+impl Args {
+    /// The mapper options of these arguments on top of `base`.
+    fn mapper(&self, base: MapperOptions) -> MapperOptions {
+        let has = |i| self.refine_intrinsics.contains(&i);
+        let refine_intrinsics = RefineIntrinsics {
+            focal: has(Intrinsic::Focal),
+            principal_point: has(Intrinsic::PrincipalPoint),
+            distortion: has(Intrinsic::Distortion),
+        };
+        MapperOptions { seed: self.seed, register_non_keyframes: self.all_frames, refine_intrinsics, ..base }
+    }
 }
 
 /// Wall time per stage, seconds (tracking for a video; features, matching and tracks for photos).
@@ -71,6 +100,10 @@ struct Summary {
     reprojection_rmse_px: f64,
     failures: Vec<RegistrationFailure>,
     loop_closure: LoopReport,
+    /// Photo groups merged in after the first model (photos).
+    merged_models: usize,
+    /// `[fx, fy, cx, cy, distortion…]` after mapping (refined with `--refine-intrinsics`).
+    intrinsics: Vec<f64>,
     timings_s: Timings,
     sparse: PathBuf,
 }
@@ -95,11 +128,7 @@ fn from_video(args: &Args, video: &Path, camera: &Camera, out: &Output) -> anyho
 
     let bar = out.progress(0, "mapping keyframes");
     let start = Instant::now();
-    let options = MapperOptions {
-        seed: args.seed,
-        register_non_keyframes: args.all_frames,
-        ..MapperOptions::default()
-    };
+    let options = args.mapper(MapperOptions::default());
     let mapped = map_tracks(&tracks, camera, Some(&keyframe_images), &options);
     bar.finish_and_clear();
     let (scene, report) = mapped.with_context(|| format!("{}: mapping failed", video.display()))?;
@@ -118,7 +147,7 @@ fn from_photos(args: &Args, dir: &Path, camera: &Camera, out: &Output) -> anyhow
     let photos = photoset::list_photos(dir)?;
     let bar = out.progress(0, &format!("matching and mapping {} photos", photos.len()));
     let options = PhotoSetOptions {
-        mapper: MapperOptions { seed: args.seed, ..PhotoSetOptions::default().mapper },
+        mapper: args.mapper(PhotoSetOptions::default().mapper),
         ..PhotoSetOptions::default()
     };
     let result = photoset::reconstruct(&photos, camera, &options);
@@ -171,6 +200,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         reprojection_rmse_px: report.reprojection_rmse_px,
         failures: report.failures,
         loop_closure: report.loop_closure,
+        merged_models: report.merged_models,
+        intrinsics: report.intrinsics,
         timings_s: timings,
         sparse,
     };
@@ -198,6 +229,16 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     );
     if args.all_frames {
         human.push_str(&format!("; {} other frames registered", summary.non_keyframes_registered));
+    }
+    if !args.refine_intrinsics.is_empty() {
+        let k = &summary.intrinsics;
+        human.push_str(&format!(
+            "; refined fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2} px",
+            k[0], k[1], k[2], k[3]
+        ));
+        if k.len() > 4 {
+            human.push_str(&format!(", distortion {:?}", &k[4..]));
+        }
     }
     for f in &summary.failures {
         match names.as_ref().and_then(|n| n.get(f.frame as usize)) {

@@ -1,14 +1,72 @@
 //! Bundle adjustment of the map with `markerless-optim`: bearing residuals scaled to pixels
-//! under a Huber loss, a chosen set of variable views, and the gauge held by the first view of
-//! the initial pair (constant) and the largest translation component of the second (scale).
+//! under a Huber loss (pixel residuals of the pinhole model when its intrinsics are refined),
+//! a chosen set of variable views, and the gauge held by the first view of the initial pair
+//! (constant) and the largest translation component of the second (scale).
 
 use markerless_geom::{so3_exp, so3_log, Se3};
-use markerless_optim::residuals::BearingReprojection;
+use markerless_optim::residuals::{BearingReprojection, PinholeReprojection, Residual};
 use markerless_optim::{solve, BlockId, Loss, OptimError, Problem, SolverOptions};
 use nalgebra::Vector3;
 
 use super::state::Map;
 use super::MapperOptions;
+
+/// Pixel reprojection error of a pinhole camera whose focal lengths share one scale: blocks
+/// pose `[ω, t]`, intrinsics `[s, cx, cy, k1, k2, p1, p2, k3]` with `fx = s·fx₀`, `fy = s·fy₀`
+/// (the pixel aspect ratio stays as calibrated: a ring of photos pins the focal length down
+/// far better than two independent ones), world point. Wraps the optimiser's
+/// [`PinholeReprojection`].
+struct ScaledFocalReprojection {
+    inner: PinholeReprojection,
+    focal: [f64; 2],
+}
+
+const SCALED_SIZES: [usize; 3] = [6, 8, 3];
+
+impl ScaledFocalReprojection {
+    /// The intrinsics block of `camera` (scale 1).
+    fn block(camera: &markerless_geom::Camera) -> Vec<f64> {
+        let p = camera.params();
+        std::iter::once(1.0).chain(p[2..].iter().copied()).collect()
+    }
+
+    /// `[fx, fy, cx, cy, k1, k2, p1, p2, k3]` of block values `q` for base focal lengths `focal`.
+    fn intrinsics(q: &[f64], focal: [f64; 2]) -> [f64; 9] {
+        [q[0] * focal[0], q[0] * focal[1], q[1], q[2], q[3], q[4], q[5], q[6], q[7]]
+    }
+}
+
+impl Residual for ScaledFocalReprojection {
+    fn dim(&self) -> usize {
+        2
+    }
+
+    fn block_sizes(&self) -> &[usize] {
+        &SCALED_SIZES
+    }
+
+    fn evaluate(
+        &self,
+        params: &[&[f64]],
+        residual: &mut [f64],
+        jacobians: Option<&mut [&mut [f64]]>,
+    ) -> bool {
+        let k = Self::intrinsics(params[1], self.focal);
+        let inner = [params[0], k.as_slice(), params[2]];
+        let Some(jacobians) = jacobians else { return self.inner.evaluate(&inner, residual, None) };
+        let [j_pose, j_q, j_point] = jacobians else { return false };
+        let mut j_k = [0.0; 18];
+        if !self.inner.evaluate(&inner, residual, Some(&mut [&mut **j_pose, &mut j_k, &mut **j_point])) {
+            return false;
+        }
+        for row in 0..2 {
+            let jk = &j_k[row * 9..row * 9 + 9];
+            j_q[row * 8] = jk[0] * self.focal[0] + jk[1] * self.focal[1];
+            j_q[row * 8 + 1..row * 8 + 8].copy_from_slice(&jk[2..9]);
+        }
+        true
+    }
+}
 
 fn pose_values(p: &Se3) -> [f64; 6] {
     let w = so3_log(&p.rotation);
@@ -21,13 +79,16 @@ fn pose_from(v: &[f64]) -> Se3 {
 
 /// Adjusts the views in `variable` (registered ones) and every live landmark they observe;
 /// other registered views observing those landmarks are held constant. `gauge` is the
-/// initial pair `(first, second)`. Returns the solver's final cost, or `None` when there was
-/// nothing to adjust.
+/// initial pair `(first, second)`. With `intrinsics`, the camera's intrinsics that
+/// [`MapperOptions::refine_intrinsics`] names are refined too (one block shared by every view;
+/// a pinhole camera) and the observations' bearings follow. Returns the solver's final cost, or
+/// `None` when there was nothing to adjust.
 pub(super) fn adjust(
     map: &mut Map,
     variable: &[usize],
     gauge: (usize, usize),
     opts: &MapperOptions,
+    intrinsics: bool,
 ) -> Result<Option<f64>, OptimError> {
     let mut is_variable = vec![false; map.views.len()];
     variable.iter().filter(|&&v| map.views[v].pose.is_some()).for_each(|&v| is_variable[v] = true);
@@ -53,6 +114,21 @@ pub(super) fn adjust(
         0.5 * (fx + fy)
     };
     let loss = Loss::Huber(opts.huber_px);
+    let refine = opts.refine_intrinsics;
+    let focal0 = [map.camera.focal().0, map.camera.focal().1];
+    let intrinsics_block = if intrinsics && refine.any() {
+        let b = problem.add_camera_block(&ScaledFocalReprojection::block(&map.camera))?;
+        let held: Vec<usize> =
+            [(0..1, refine.focal), (1..3, refine.principal_point), (3..8, refine.distortion)]
+                .into_iter()
+                .filter(|(_, free)| !free)
+                .flat_map(|(range, _)| range)
+                .collect();
+        problem.set_constant_components(b, &held)?;
+        Some(b)
+    } else {
+        None
+    };
     let mut point_blocks = Vec::with_capacity(landmarks.len());
     for &l in &landmarks {
         let lm = &map.landmarks[l];
@@ -74,8 +150,25 @@ pub(super) fn adjust(
                     b
                 }
             };
-            let b = map.views[v as usize].obs[o as usize].bearing;
-            problem.add_residual(BearingReprojection::new([b.x, b.y, b.z], focal)?, &[vb, pb], loss)?;
+            let ob = &map.views[v as usize].obs[o as usize];
+            match intrinsics_block {
+                Some(kb) => {
+                    let inner = PinholeReprojection::new([ob.px.x, ob.px.y])?;
+                    problem.add_residual(
+                        ScaledFocalReprojection { inner, focal: focal0 },
+                        &[vb, kb, pb],
+                        loss,
+                    )?
+                }
+                None => {
+                    let b = ob.bearing;
+                    problem.add_residual(
+                        BearingReprojection::new([b.x, b.y, b.z], focal)?,
+                        &[vb, pb],
+                        loss,
+                    )?
+                }
+            };
         }
     }
     let options = SolverOptions {
@@ -93,6 +186,14 @@ pub(super) fn adjust(
     for (&l, &pb) in landmarks.iter().zip(&point_blocks) {
         let x = problem.values(pb)?;
         map.landmarks[l].xyz = Vector3::new(x[0], x[1], x[2]);
+    }
+    if let Some(kb) = intrinsics_block {
+        // The solver keeps the focal lengths positive only by the data; refuse a camera that
+        // fails its own checks and keep the previous one.
+        let k = ScaledFocalReprojection::intrinsics(problem.values(kb)?, focal0);
+        if let Ok(camera) = map.camera.with_params(&k) {
+            map.set_camera(camera);
+        }
     }
     Ok(Some(summary.final_cost))
 }

@@ -17,7 +17,7 @@ mod state;
 use std::time::Instant;
 
 use markerless_geom::robust::ImageUnits;
-use markerless_geom::Camera;
+use markerless_geom::{Camera, CameraModel};
 use markerless_image::GrayImage;
 use markerless_track::Tracks;
 use nalgebra::Vector3;
@@ -71,6 +71,27 @@ pub struct MapperOptions {
     /// After mapping, also register every other frame by P3P against the model (its poses are
     /// not adjusted and do not move the keyframes).
     pub register_non_keyframes: bool,
+    /// Intrinsics the global adjustments refine (pinhole cameras; none by default).
+    pub refine_intrinsics: RefineIntrinsics,
+}
+
+/// Which intrinsics of a pinhole camera the global bundle adjustments refine, shared by every
+/// view (local adjustments hold them).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RefineIntrinsics {
+    /// `fx` and `fy` by one scale (their ratio, the pixel aspect, stays as given).
+    pub focal: bool,
+    /// `cx`, `cy`.
+    pub principal_point: bool,
+    /// `k1, k2, p1, p2, k3`.
+    pub distortion: bool,
+}
+
+impl RefineIntrinsics {
+    /// Whether anything is refined.
+    pub fn any(&self) -> bool {
+        self.focal || self.principal_point || self.distortion
+    }
 }
 
 impl Default for MapperOptions {
@@ -93,6 +114,7 @@ impl Default for MapperOptions {
             max_rmse_px: 1.5,
             loops: LoopOptions::default(),
             register_non_keyframes: false,
+            refine_intrinsics: RefineIntrinsics::default(),
         }
     }
 }
@@ -139,6 +161,9 @@ pub struct MapReport {
     pub reprojection_rmse_px: f64,
     /// Bundle adjustments run (local and global).
     pub bundle_adjustments: usize,
+    /// The camera's intrinsics `[fx, fy, cx, cy, distortion…]` (pixels) after mapping: as
+    /// given, or refined with [`MapperOptions::refine_intrinsics`].
+    pub intrinsics: Vec<f64>,
     /// Further models grown from the views the first could not register and merged into it
     /// (photo sets whose views fall apart into groups joined by few tracks).
     pub merged_models: usize,
@@ -171,6 +196,9 @@ pub enum MapError {
     /// The final model failed a sanity check.
     #[error("the reconstruction failed its sanity check: {0}")]
     Insane(String),
+    /// The options do not fit the input.
+    #[error("options: {0}")]
+    Options(String),
 }
 
 fn summarize(reasons: &[String]) -> String {
@@ -214,6 +242,12 @@ fn map_views(
     if map.views.len() < 2 {
         return Err(MapError::TooFewKeyframes(map.views.len()));
     }
+    if opts.refine_intrinsics.any() && !matches!(map.camera.model(), CameraModel::Pinhole { .. }) {
+        return Err(MapError::Options(format!(
+            "refining intrinsics needs a pinhole camera, this one is {}: calibrate it with `markerless calibrate` and keep its intrinsics fixed",
+            map.camera.model().name()
+        )));
+    }
     let (fx, fy) = map.camera.focal();
     let units = ImageUnits {
         focal_px: 0.5 * (fx + fy),
@@ -254,7 +288,7 @@ fn map_views(
             let all: Vec<usize> = model.map.registered().collect();
             let long = MapperOptions { ba_max_iterations: 3 * opts.ba_max_iterations, ..opts.clone() };
             let gauge = model.gauge();
-            bundle::adjust(&mut model.map, &all, gauge, &long)?;
+            bundle::adjust(&mut model.map, &all, gauge, &long, true)?;
             model.bundles += 1;
         }
     }
@@ -302,6 +336,7 @@ fn map_views(
         mean_track_length: scene.mean_track_length(),
         reprojection_rmse_px: stats.rmse_px,
         bundle_adjustments: bundles,
+        intrinsics: map.camera.params(),
         merged_models,
         loop_closure,
         seconds: start.elapsed().as_secs_f64(),

@@ -34,7 +34,7 @@ impl Model {
         map.views[pair.second].pose = Some(pair.relative);
         triangulate_view(&mut map, pair.second, opts);
         let mut model = Model { map, pair, bundles: 0 };
-        model.adjust(&[model.pair.first, model.pair.second], opts)?;
+        model.adjust(&[model.pair.first, model.pair.second], opts, false)?;
         Ok(model)
     }
 
@@ -43,19 +43,25 @@ impl Model {
         (self.pair.first, self.pair.second)
     }
 
-    /// Bundle adjustment of the registered views among `views`, then outlier filtering.
-    pub fn adjust(&mut self, views: &[usize], opts: &MapperOptions) -> Result<(), MapError> {
+    /// Bundle adjustment of the registered views among `views` (and of the intrinsics
+    /// [`MapperOptions::refine_intrinsics`] names, with `intrinsics`), then outlier filtering.
+    pub fn adjust(
+        &mut self,
+        views: &[usize],
+        opts: &MapperOptions,
+        intrinsics: bool,
+    ) -> Result<(), MapError> {
         let gauge = self.gauge();
-        bundle::adjust(&mut self.map, views, gauge, opts)?;
+        bundle::adjust(&mut self.map, views, gauge, opts, intrinsics)?;
         self.bundles += 1;
         self.map.filter_outliers(opts.max_error_px, opts.min_triangulation_angle_deg.to_radians());
         Ok(())
     }
 
-    /// Adjusts every registered view.
+    /// Adjusts every registered view, and the intrinsics to refine.
     pub fn adjust_all(&mut self, opts: &MapperOptions) -> Result<(), MapError> {
         let all: Vec<usize> = self.map.registered().collect();
-        self.adjust(&all, opts)
+        self.adjust(&all, opts, true)
     }
 
     /// Registers views in `order` until none is left to try; returns the scheduler, which
@@ -81,7 +87,7 @@ impl Model {
             triangulate_view(&mut self.map, v, opts);
             recent.push(v);
             let window = local_window(order, &self.map, &recent, v, opts);
-            self.adjust(&window, opts)?;
+            self.adjust(&window, opts, false)?;
             if step % opts.global_every == 0 {
                 self.adjust_all(opts)?;
             }

@@ -147,6 +147,17 @@ impl Map {
         v
     }
 
+    /// Replaces the camera (refined intrinsics) and unprojects every observation again; an
+    /// observation the new camera cannot unproject keeps its bearing.
+    pub fn set_camera(&mut self, camera: Camera) {
+        for o in self.views.iter_mut().flat_map(|v| v.obs.iter_mut()) {
+            if let Some(b) = camera.unproject(&o.px) {
+                o.bearing = b;
+            }
+        }
+        self.camera = camera;
+    }
+
     /// Observation index of `track` in view `v`, if seen there.
     pub fn obs_in(&self, track: u32, v: u32) -> Option<u32> {
         let list = &self.track_obs[track as usize];
