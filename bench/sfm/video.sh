@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Structure from motion on video: `markerless reconstruct --video` (KLT tracks, keyframes, the
-# sequential mapper with loop closure) against COLMAP (pycolmap from PyPI: SIFT, sequential
+# Structure from motion on video: `markerless reconstruct --video --all-frames` (KLT tracks,
+# keyframes, the sequential mapper with loop closure, then every other frame by P3P) against COLMAP (pycolmap from PyPI: SIFT, sequential
 # matching, incremental mapping) on the simulated walk around a pile, with the simulator's exact
 # intrinsics (fixed PINHOLE) on both sides, 2 threads. COLMAP gets every STEP-th frame of the same
 # video as PNG (all 600 would take it several times longer; the PNG extraction is not counted).
@@ -48,16 +48,17 @@ for rep in $(seq "$REPS"); do
   rm -rf "$OUT/ours"
   start=$(date +%s.%N)
   RAYON_NUM_THREADS=$THREADS /usr/bin/time -f "%U %S" -o "$OUT/cpu.txt" "$BIN" --json reconstruct --video "$REC/video.mp4" \
-    --camera "$REC/camera.json" --out "$OUT/ours" > "$OUT/ours.json" 2> "$OUT/ours.log"
+    --camera "$REC/camera.json" --out "$OUT/ours" --all-frames > "$OUT/ours.json" 2> "$OUT/ours.log"
   end=$(date +%s.%N)
-  "$PY" - "$OUT/ours.json" "$start" "$end" "$OUT/cpu.txt" ours >> "$OUT/runs.jsonl" <<'PYEOF'
+  "$PY" - "$OUT/ours.json" "$start" "$end" "$OUT/cpu.txt" "$REC/frames.csv" >> "$OUT/runs.jsonl" <<'PYEOF'
 import json, sys
-path, start, end, cpu, tool = sys.argv[1:]
+path, start, end, cpu, frames = sys.argv[1:]
 s = json.load(open(path))
 user, system = open(cpu).read().split()[-2:]
-print(json.dumps({"tool": tool, "total_s": float(end) - float(start), "cpu_s": float(user) + float(system),
-                  "mapping_s": s["timings_s"]["sfm"], "registered": s["registered_frames"],
-                  "input": s["keyframes"], "rmse_px": s["reprojection_rmse_px"]}))
+print(json.dumps({"tool": "ours", "total_s": float(end) - float(start), "cpu_s": float(user) + float(system),
+                  "mapping_s": s["timings_s"]["sfm"], "keyframes": s["keyframes"],
+                  "registered": s["registered_frames"] + s["non_keyframes_registered"],
+                  "input": len(open(frames).read().splitlines()) - 1, "rmse_px": s["reprojection_rmse_px"]}))
 PYEOF
   start=$(date +%s.%N)
   /usr/bin/time -f "%U %S" -o "$OUT/cpu.txt" "$PY" bench/sfm/colmap_photos.py "$FRAMES" "$INTRINSICS" "$OUT/colmap" \
@@ -108,16 +109,17 @@ print(f"Machine: {machine} when the report was written. Reproduce: `bench/sfm/vi
 print(f"STEP={step}; builds `markerless` in release, installs `pycolmap` {version} from PyPI in `bench/.venv`).\n")
 print(f"The simulated 20 s walk around a pile (`markerless simulate pile --seed {seed}`, 960×540, 30 fps,")
 print("600 frames) with the simulator's exact intrinsics as a fixed PINHOLE camera on both sides, 2")
-print("threads. Ours: `markerless reconstruct --video` on the MP4 (decoding, KLT tracking, keyframes,")
-print(f"sequential mapping with loop closure). COLMAP: one frame in {step} as PNG (extraction not")
+print("threads. Ours: `markerless reconstruct --video --all-frames` on the MP4 (decoding, KLT tracking,")
+print("keyframes, sequential mapping with loop closure, then every other frame registered by P3P against")
+print(f"the model). COLMAP: one frame in {step} as PNG (extraction not")
 print("counted), SIFT, sequential matching (overlap 10, quadratic; no vocabulary-tree loop detection),")
 print("incremental mapping. Both models are scored by `bench/pipeline/poses.py` against the simulator's")
-print("poses: Sim(3) alignment of the registered camera centres, centre error as % of the trajectory")
+print("poses over every registered frame: Sim(3) alignment of the camera centres, centre error as % of the trajectory")
 print(f"length, rotation error after the alignment. Times are the fastest of {len(runs) // 2} back-to-back runs.\n")
 print("| metric | ours | COLMAP | ours / COLMAP |")
 print("|---|---|---|---|")
-print(f"| images in / registered | {o['input']} keyframes / {o['registered']} | {c['input']} frames / {c['registered']} | |")
-print(f"| reprojection RMSE, px | {f(o['rmse_px'])} | {f(c['rmse_px'])} | {ratio(o['rmse_px'], c['rmse_px'])} |")
+print(f"| frames in / registered | {o['input']} / {o['registered']} ({o['keyframes']} keyframes mapped) | {c['input']} / {c['registered']} | |")
+print(f"| reprojection RMSE over every observation, px | {f(o['rmse_px'])} | {f(c['rmse_px'])} | {ratio(o['rmse_px'], c['rmse_px'])} |")
 print(f"| centre error median / max, % of trajectory | {f(po['centre_err_pct_median'])} / {f(po['centre_err_pct_max'])} | {f(pc['centre_err_pct_median'])} / {f(pc['centre_err_pct_max'])} | {ratio(po['centre_err_pct_median'], pc['centre_err_pct_median'])} |")
 print(f"| rotation error median / max, ° | {f(po['rotation_err_deg_median'])} / {f(po['rotation_err_deg_max'])} | {f(pc['rotation_err_deg_median'])} / {f(pc['rotation_err_deg_max'])} | {ratio(po['rotation_err_deg_median'], pc['rotation_err_deg_median'])} |")
 print(f"| scale drift first → last third, % | {f(po['scale_drift_pct'])} | {f(pc['scale_drift_pct'])} | |")
