@@ -129,11 +129,9 @@ fn best_connected_pair(
 ) -> Result<InitialPair, Vec<String>> {
     let mut shared = std::collections::HashMap::<(u32, u32), usize>::new();
     for obs in &map.track_obs {
-        for (i, &(a, _)) in obs.iter().enumerate() {
-            for &(b, _) in obs[i + 1..].iter().filter(|_| free(a as usize)) {
-                if free(b as usize) {
-                    *shared.entry((a, b)).or_default() += 1;
-                }
+        for (i, &(a, _)) in obs.iter().enumerate().filter(|(_, &(a, _))| free(a as usize)) {
+            for &(b, _) in obs[i + 1..].iter().filter(|&&(b, _)| free(b as usize)) {
+                *shared.entry((a, b)).or_default() += 1;
             }
         }
     }
