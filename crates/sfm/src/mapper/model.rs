@@ -139,10 +139,7 @@ impl Model {
 /// farther than three times the median residual; `None` with fewer than three.
 fn similarity(from: &Map, to: &Map, common: &[usize]) -> Option<Sim3> {
     let centre = |m: &Map, v: usize| m.views[v].pose.expect("common view is registered").centre();
-    let live = |m: &Map, t: usize| {
-        let l = m.track_landmark[t]?;
-        m.landmarks[l as usize].alive.then(|| m.landmarks[l as usize].xyz)
-    };
+    let live = |m: &Map, t: usize| Some(m.landmarks[m.live_landmark(t as u32)? as usize].xyz);
     let (mut src, mut dst): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) =
         common.iter().map(|&v| (centre(from, v), centre(to, v))).unzip();
     for t in 0..from.track_landmark.len() {

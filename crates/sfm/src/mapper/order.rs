@@ -121,8 +121,7 @@ fn visibility_score(map: &Map, v: usize) -> (usize, u64) {
     let mut occupied = vec![false; side * side];
     let mut visible = 0;
     for o in &map.views[v].obs {
-        let Some(l) = map.track_landmark[o.track as usize] else { continue };
-        if !map.landmarks[l as usize].alive {
+        if map.live_landmark(o.track).is_none() {
             continue;
         }
         visible += 1;

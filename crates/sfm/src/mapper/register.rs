@@ -36,11 +36,8 @@ pub(super) fn register(
 
 /// Bearings in view `v` and world positions of the live landmarks it sees.
 fn seen_landmarks(map: &Map, v: usize) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
-    let live = |o: &super::state::Obs| {
-        let l = map.track_landmark[o.track as usize]?;
-        let lm = &map.landmarks[l as usize];
-        lm.alive.then_some((o.bearing, lm.xyz))
-    };
+    let live =
+        |o: &super::state::Obs| Some((o.bearing, map.landmarks[map.live_landmark(o.track)? as usize].xyz));
     map.views[v].obs.iter().filter_map(live).unzip()
 }
 
@@ -150,11 +147,7 @@ fn with_rays(
 /// every registered view that sees the track.
 fn rays_of(map: &Map, v: usize) -> (Vec<Vector3<f64>>, Vec<Ray>) {
     let mut out = (Vec::new(), Vec::new());
-    for o in &map.views[v].obs {
-        let live = map.track_landmark[o.track as usize].is_some_and(|l| map.landmarks[l as usize].alive);
-        if live {
-            continue;
-        }
+    for o in map.views[v].obs.iter().filter(|o| map.live_landmark(o.track).is_none()) {
         for &(u, ou) in &map.track_obs[o.track as usize] {
             let Some(pose) = map.views[u as usize].pose else { continue };
             out.0.push(o.bearing);

@@ -158,6 +158,11 @@ impl Map {
         self.camera = camera;
     }
 
+    /// The live landmark of `track`, if any.
+    pub fn live_landmark(&self, track: u32) -> Option<u32> {
+        self.track_landmark[track as usize].filter(|&l| self.landmarks[l as usize].alive)
+    }
+
     /// Observation index of `track` in view `v`, if seen there.
     pub fn obs_in(&self, track: u32, v: u32) -> Option<u32> {
         let list = &self.track_obs[track as usize];
