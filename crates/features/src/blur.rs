@@ -65,10 +65,7 @@ fn blur_u8_row(img: &GrayImage, k: &[u16], y: usize, col: &mut [u16], acc: &mut 
             *m += ki * (u16::from(p) + u16::from(q));
         }
     }
-    for i in 1..=r {
-        col[r - i] = col[r + reflect(-(i as isize), w)];
-        col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
-    }
+    reflect_ends(col, r, w);
     acc.iter_mut().zip(&col[r..r + w]).for_each(|(a, &c)| *a = u32::from(k[0]) * u32::from(c));
     for (i, &ki) in k.iter().enumerate().skip(1) {
         let (p, q) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);
@@ -77,6 +74,16 @@ fn blur_u8_row(img: &GrayImage, k: &[u16], y: usize, col: &mut [u16], acc: &mut 
         }
     }
     dst.iter_mut().zip(acc.iter()).for_each(|(d, &a)| *d = ((a + (1 << 15)) >> 16) as u8);
+}
+
+/// Fills the `r` values at each end of `col` (a row of `w` values in its middle) with the
+/// middle's values reflected about its ends, as [`reflect`] does.
+#[inline(always)]
+fn reflect_ends<T: Copy>(col: &mut [T], r: usize, w: usize) {
+    for i in 1..=r {
+        col[r - i] = col[r + reflect(-(i as isize), w)];
+        col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
+    }
 }
 
 /// Blurred row `y` into `dst`: the vertical pass (pairs of rows symmetric about `y`) into the
@@ -94,10 +101,7 @@ fn blur_row(img: &GrayF32Image, half: &[f32], y: usize, col: &mut [f32], dst: &m
             *m += k * (p + q);
         }
     }
-    for i in 1..=r {
-        col[r - i] = col[r + reflect(-(i as isize), w)];
-        col[r + w - 1 + i] = col[r + reflect((w - 1 + i) as isize, w)];
-    }
+    reflect_ends(col, r, w);
     dst.iter_mut().zip(&col[r..r + w]).for_each(|(d, &c)| *d = half[0] * c);
     for (i, &k) in half.iter().enumerate().skip(1) {
         let (p, q) = (&col[r - i..r - i + w], &col[r + i..r + i + w]);

@@ -6,8 +6,8 @@
 use crate::error::check_param;
 use crate::FeatureError;
 use markerless_geom::robust::{
-    ransac, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
-    RobustResult,
+    ransac, Estimator, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions,
+    RelativePoseEstimator, RobustResult,
 };
 use markerless_geom::two_view::{refine_relative_pose, relative_pose_from_essential, spherical_sampson};
 use markerless_geom::{kabsch, Camera, GeomError, Se3};
@@ -143,34 +143,43 @@ fn count<M>(r: &Option<RobustResult<M>>) -> usize {
     r.as_ref().map_or(0, |r| r.inliers.len())
 }
 
-type Robust3 = Option<RobustResult<Matrix3<f64>>>;
+/// RANSAC on the `estimator` of `pairs` correspondences (F or H on pixels, RANSAC seed salt
+/// `salt`), searched for a model of at least `min_inliers` inliers; no model with fewer than
+/// `min_pairs` pairs.
+fn pixel_model<E: Estimator>(
+    pairs: usize,
+    min_pairs: usize,
+    estimator: impl FnOnce() -> Result<E, GeomError>,
+    params: &VerifyParams,
+    salt: u64,
+    min_inliers: usize,
+) -> Result<Option<RobustResult<E::Model>>, FeatureError> {
+    if pairs < min_pairs {
+        return Ok(None);
+    }
+    robust(ransac(&estimator()?, &options(params, salt, min_inliers)))
+}
 
-/// Robust F on pixel pairs, searched for a model of at least `min_inliers` inliers.
+/// Robust F on pixel pairs (8 or more), searched for a model of at least `min_inliers` inliers.
 fn fundamental(
     x1: &[Vector2<f64>],
     x2: &[Vector2<f64>],
     units: ImageUnits,
     params: &VerifyParams,
     min_inliers: usize,
-) -> Result<Robust3, FeatureError> {
-    if x1.len() < 8 {
-        return Ok(None);
-    }
-    robust(ransac(&FundamentalEstimator::new(x1, x2, units)?, &options(params, 1, min_inliers)))
+) -> Result<Option<RobustResult<Matrix3<f64>>>, FeatureError> {
+    pixel_model(x1.len(), 8, || FundamentalEstimator::new(x1, x2, units), params, 1, min_inliers)
 }
 
-/// Robust H on pixel pairs, searched for a model of at least `min_inliers` inliers.
+/// Robust H on pixel pairs (4 or more), searched for a model of at least `min_inliers` inliers.
 fn homography(
     x1: &[Vector2<f64>],
     x2: &[Vector2<f64>],
     units: ImageUnits,
     params: &VerifyParams,
     min_inliers: usize,
-) -> Result<Robust3, FeatureError> {
-    if x1.len() < 4 {
-        return Ok(None);
-    }
-    robust(ransac(&HomographyEstimator::new(x1, x2, units)?, &options(params, 2, min_inliers)))
+) -> Result<Option<RobustResult<Matrix3<f64>>>, FeatureError> {
+    pixel_model(x1.len(), 4, || HomographyEstimator::new(x1, x2, units), params, 2, min_inliers)
 }
 
 /// The H budget after the reference model (E's or F's) kept `reference` inliers: H matters
