@@ -2,6 +2,7 @@
 //!
 //! Argument parsing, progress and reports only; every algorithm lives in the library crates.
 
+mod args;
 mod commands;
 mod output;
 
@@ -20,7 +21,8 @@ struct Cli {
     #[arg(long, global = true)]
     json: bool,
 
-    /// More log output on stderr (-v info, -vv debug, -vvv trace).
+    /// More log output on stderr (-v info, -vv debug, -vvv trace; or a filter in
+    /// MARKERLESS_LOG or RUST_LOG, e.g. `markerless_sfm=debug`).
     #[arg(short, long, action = ArgAction::Count, global = true)]
     verbose: u8,
 
@@ -36,6 +38,7 @@ fn init_logging(verbose: u8) {
         _ => "trace",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("MARKERLESS_LOG")
+        .or_else(|_| tracing_subscriber::EnvFilter::try_from_default_env())
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
 }

@@ -1,8 +1,11 @@
 //! Where command results go: JSON on stdout under `--json`, human text and progress on stderr.
 
-use indicatif::{ProgressBar, ProgressStyle};
-use serde::Serialize;
+use std::cell::RefCell;
 use std::io::Write;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use markerless_stockpile::{Progress, Stage};
+use serde::Serialize;
 
 /// How a command reports its result and progress.
 pub struct Output {
@@ -13,12 +16,6 @@ impl Output {
     /// Reporting in JSON (`--json`) or for a person.
     pub fn new(json: bool) -> Self {
         Self { json }
-    }
-
-    /// True when `--json` was given.
-    #[allow(dead_code)] // read by commands that change what they compute for JSON output
-    pub fn json(&self) -> bool {
-        self.json
     }
 
     /// Prints the result: `value` as one JSON object on stdout under `--json`, else `human` on stderr.
@@ -48,5 +45,36 @@ impl Output {
                 .progress_chars("=> "),
         );
         bar
+    }
+
+    /// Progress bars for the library's stages, one at a time.
+    pub fn bars(&self) -> Bars<'_> {
+        Bars { out: self, bar: RefCell::new(None) }
+    }
+}
+
+/// The library's stage progress drawn as [`Output::progress`] bars.
+pub struct Bars<'a> {
+    out: &'a Output,
+    bar: RefCell<Option<ProgressBar>>,
+}
+
+impl Progress for Bars<'_> {
+    fn begin(&self, stage: Stage, steps: Option<u64>) {
+        self.end();
+        *self.bar.borrow_mut() = Some(self.out.progress(steps.unwrap_or(0), stage.name()));
+    }
+
+    fn step(&self, status: &str) {
+        if let Some(bar) = self.bar.borrow().as_ref() {
+            bar.inc(1);
+            bar.set_message(status.to_owned());
+        }
+    }
+
+    fn end(&self) {
+        if let Some(bar) = self.bar.borrow_mut().take() {
+            bar.finish_and_clear();
+        }
     }
 }

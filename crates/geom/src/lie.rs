@@ -4,7 +4,10 @@
 //! Tangent vectors put the rotation first: SE(3) `[ω; v]`, Sim(3) `[ω; v; σ]` with `σ = ln s`.
 
 use crate::GeomError;
-use nalgebra::{Matrix3, Matrix4, Matrix6, Quaternion, Rotation3, SVector, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix4, Matrix6, Point3, Quaternion, Rotation3, SVector, UnitQuaternion, Vector3,
+    Vector6,
+};
 use std::ops::Mul;
 
 /// Sim(3) tangent vector `[ω (rad); v; σ = ln scale]`.
@@ -184,6 +187,33 @@ impl Mul for Se3 {
         }
     }
 }
+
+impl From<Isometry3<f64>> for Se3 {
+    /// The same rigid transform (nalgebra's type, used by the renderer).
+    fn from(iso: Isometry3<f64>) -> Se3 {
+        Se3 { rotation: iso.rotation, translation: iso.translation.vector }
+    }
+}
+
+impl From<Se3> for Isometry3<f64> {
+    /// The same rigid transform as nalgebra's type (for the renderer).
+    fn from(t: Se3) -> Isometry3<f64> {
+        Isometry3::from_parts(t.translation.into(), t.rotation)
+    }
+}
+
+/// `pose * point` for owned and borrowed poses and points: `R x + t`.
+macro_rules! se3_times_point {
+    ($($pose:ty, $point:ty);*) => {$(
+        impl Mul<$point> for $pose {
+            type Output = Point3<f64>;
+            fn mul(self, x: $point) -> Point3<f64> {
+                Point3::from(self.act(&x.coords))
+            }
+        }
+    )*};
+}
+se3_times_point!(Se3, Point3<f64>; Se3, &Point3<f64>; &Se3, Point3<f64>; &Se3, &Point3<f64>);
 
 /// A similarity `x ↦ s R x + t` (scale `s > 0`), e.g. aligning a reconstruction to metres.
 #[derive(Clone, Copy, Debug, PartialEq)]

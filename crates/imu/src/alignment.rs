@@ -161,13 +161,7 @@ pub fn align(poses: &[TimedPose], log: &ImuLog, config: &AlignmentConfig) -> Res
         .iter()
         .map(|&k| poses[k].cam_from_world.rotation.to_rotation_matrix().inverse() * config.cam_from_imu)
         .collect();
-    let centres: Vec<Vector3<f64>> = keyframes
-        .iter()
-        .map(|&k| {
-            let p = &poses[k].cam_from_world;
-            -(p.rotation.inverse() * p.translation.vector)
-        })
-        .collect();
+    let centres: Vec<Vector3<f64>> = keyframes.iter().map(|&k| poses[k].cam_from_world.centre()).collect();
     let make_pairs = |bg: Vector3<f64>, ba: Vector3<f64>| -> Vec<Pair> {
         (0..keyframes.len().saturating_sub(1))
             .filter_map(|a| {

@@ -79,7 +79,7 @@ pub fn integrate_scale(
         }
         step(&mut r_wb, &mut v, &mut p, a, bias_gyro, gravity, b.t - t);
     }
-    let centre = |q: &TimedPose| -(q.cam_from_world.rotation.inverse() * q.cam_from_world.translation.vector);
+    let centre = |q: &TimedPose| q.cam_from_world.centre();
     let c0 = centre(&poses[0]);
     let pairs: Vec<(f64, f64)> = poses
         .iter()

@@ -20,7 +20,7 @@ pub use preintegration::Preintegrated;
 pub use scale::{estimate_scale, MetricScale, ScaleError, ScaleMethod, ScaleOptions};
 pub use time_offset::{estimate_time_offset, refine_time_offset, TimeOffset, TimeOffsetError};
 
-use nalgebra::Isometry3;
+use markerless_geom::Se3;
 
 /// A reconstructed camera pose at a video time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,5 +28,5 @@ pub struct TimedPose {
     /// Video time of the frame, s (container or `frames.csv` time).
     pub t: f64,
     /// `x_cam = R·X + t` in the reconstruction's (up-to-scale) world frame.
-    pub cam_from_world: Isometry3<f64>,
+    pub cam_from_world: Se3,
 }

@@ -96,6 +96,7 @@ pub fn estimate_scale(
         Some(offset) => offset,
         None => refine_time_offset(poses, log, &cam_from_imu, coarse_offset_s, REFINE_WINDOW_S)?.offset_s,
     };
+    tracing::info!(coarse_offset_s, time_offset_s, "IMU–video time offset");
     match options.method {
         ScaleMethod::Integrate => {
             // As published: the still first second and the first 100 keyframes.

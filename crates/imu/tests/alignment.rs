@@ -1,12 +1,13 @@
 //! Time offset, scale and gravity recovered from simulated walks with known answers.
 
+use markerless_geom::Se3;
 use markerless_imu::{
     align, estimate_cam_from_imu, estimate_time_offset, refine_time_offset, AlignmentConfig, ImuLog,
     ImuSample, LogFormat, TimedPose,
 };
 use markerless_sim::imu::{self as sim_imu, ImuModel};
 use markerless_sim::walk::Walk;
-use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -65,10 +66,7 @@ fn simulate_drifting(
             // Reconstruction frame: X_rec = rotation·X / scale + shift.
             let r_rec = r_cw * UnitQuaternion::from_rotation_matrix(&rotation.inverse());
             let c_rec = rotation * centre / scale + shift;
-            TimedPose {
-                t,
-                cam_from_world: Isometry3::from_parts(Translation3::from(-(r_rec * c_rec)), r_rec),
-            }
+            TimedPose { t, cam_from_world: Se3::new(r_rec, -(r_rec * c_rec)) }
         })
         .collect();
     Case { poses, log, scale, rotation, offset }

@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
+use markerless_geom::Se3;
 use markerless_imu::{align, estimate_time_offset, AlignmentConfig, ImuLog, TimedPose};
-use nalgebra::{Isometry3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 const DATA: &str = "../../../shared/data/euroc_v1_01_micro";
 
@@ -43,7 +44,7 @@ fn euroc_scale_gravity_and_offset_from_the_real_imu() {
         .map(|&(t, p, q)| {
             let r_cw = q.inverse() * UnitQuaternion::from_rotation_matrix(&rotation.inverse());
             let c = rotation * p / scale;
-            TimedPose { t, cam_from_world: Isometry3::from_parts(Translation3::from(-(r_cw * c)), r_cw) }
+            TimedPose { t, cam_from_world: Se3::new(r_cw, -(r_cw * c)) }
         })
         .collect();
     let offset = estimate_time_offset(&poses, &log, Some((-0.2, 0.2))).unwrap();

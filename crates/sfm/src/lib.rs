@@ -15,6 +15,7 @@ pub mod photoset;
 pub mod ply;
 pub mod scene;
 pub mod summary;
+pub mod workspace;
 
 pub use io::ModelFileError;
 pub use mapper::{
@@ -23,3 +24,4 @@ pub use mapper::{
 };
 pub use scene::{Frame, Keypoint, Point3D, ReprojectionStats, Scene, SceneError, TrackElement};
 pub use summary::SceneSummary;
+pub use workspace::{Workspace, WorkspaceError};

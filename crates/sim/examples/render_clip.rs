@@ -36,8 +36,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     if let Some(dir) = out_dir {
         let start = Instant::now();
-        sim.write_metadata(dir.as_ref())?;
-        sim.write_frames(dir.as_ref(), &|_| {})?;
+        markerless_sim::write_recording(
+            &config,
+            dir.as_ref(),
+            markerless_sim::ImageFormat::Png,
+            &mut |_| {},
+        )?;
         println!("wrote {dir} in {:.1} s", start.elapsed().as_secs_f64());
     }
     Ok(())

@@ -2,10 +2,9 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use markerless_geom::{quat_to_wxyz, Camera, CameraModel};
-use markerless_image::{save_rgb, CodecError, RgbImage};
+use markerless_image::{CodecError, RgbImage};
 use markerless_render::{render, resample, Pinhole, Projection, Scene};
 use nalgebra::{Isometry3, Point2, Vector2, Vector3};
 use rand::{Rng, SeedableRng};
@@ -38,6 +37,13 @@ pub struct Config {
     pub noise_sigma: f64,
     /// IMU error model.
     pub imu: ImuModel,
+}
+
+impl Config {
+    /// Number of frames in the clip.
+    pub fn frame_count(&self) -> usize {
+        ((self.seconds * self.fps).round() as usize).max(1)
+    }
 }
 
 impl Default for Config {
@@ -88,6 +94,9 @@ pub enum SimError {
     /// A frame image could not be encoded.
     #[error(transparent)]
     Image(#[from] CodecError),
+    /// The video could not be written.
+    #[error(transparent)]
+    Video(#[from] markerless_video::VideoError),
 }
 
 /// Ground truth of one frame.
@@ -364,7 +373,7 @@ impl PileSim {
 
     /// Number of frames in the clip.
     pub fn frame_count(&self) -> usize {
-        ((self.config.seconds * self.config.fps).round() as usize).max(1)
+        self.config.frame_count()
     }
 
     /// Container time of frame `i` (s): i / fps.
@@ -469,20 +478,6 @@ impl PileSim {
         let gt = serde_json::to_string_pretty(&self.ground_truth()).expect("ground truth serializes");
         write(&dir.join("gt.json"), gt.as_bytes())
     }
-
-    /// Renders every frame to `dir/frames/NNNNNN.png` in parallel; `on_frame` is called once per
-    /// finished frame with the number finished so far.
-    pub fn write_frames(&self, dir: &Path, on_frame: &(dyn Fn(usize) + Sync)) -> Result<(), SimError> {
-        let frames = dir.join("frames");
-        create_dir(&frames)?;
-        let done = AtomicUsize::new(0);
-        (0..self.frame_count()).into_par_iter().try_for_each(|i| {
-            let img = self.render_frame(i)?;
-            save_rgb(&img, &frames.join(format!("{i:06}.png")))?;
-            on_frame(done.fetch_add(1, Ordering::Relaxed) + 1);
-            Ok(())
-        })
-    }
 }
 
 fn create_dir(dir: &Path) -> Result<(), SimError> {
@@ -495,8 +490,5 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
 
 /// Simulates `config` and writes the complete dataset (PNG frames, CSVs, camera, truth) into `dir`.
 pub fn write_dataset(dir: &Path, config: &Config) -> Result<GroundTruth, SimError> {
-    let sim = PileSim::new(config)?;
-    sim.write_metadata(dir)?;
-    sim.write_frames(dir, &|_| {})?;
-    Ok(sim.ground_truth())
+    Ok(crate::write_recording(config, dir, crate::ImageFormat::Png, &mut |_| {})?.truth)
 }

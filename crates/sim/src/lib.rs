@@ -4,13 +4,15 @@
 //! +z up, metres), a 1 m ruler with red ends, grey distractor blocks, and a person's walk once
 //! around the pile holding a phone. It renders the video frames with `markerless-render`,
 //! computes a 100 Hz phone IMU from the walk's exact derivatives, and writes the dataset:
-//! `frames/NNNNNN.png`, `frames.csv`, `imu.csv`, `camera.json` and `gt.json` (see [`GroundTruth`]).
+//! `frames/NNNNNN.png` and/or `video.mp4`, `frames.csv`, `imu.csv`, `camera.json` and `gt.json`
+//! (see [`GroundTruth`], [`write_recording`]).
 //! Everything is deterministic per seed.
 
 mod dataset;
 pub mod imu;
 mod jet;
 pub mod pile;
+mod recording;
 pub mod scene;
 pub mod walk;
 
@@ -19,3 +21,4 @@ pub use dataset::{
     SimError,
 };
 pub use jet::Jet;
+pub use recording::{write_recording, ImageFormat, Recorded};

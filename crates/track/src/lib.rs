@@ -1,7 +1,7 @@
 //! KLT feature tracking front end: pyramidal Lucas–Kanade with forward–backward checking and
 //! affine refinement against each track's first window, Shi–Tomasi corners replenished per grid
 //! cell, keyframes whose matches are filtered by a fundamental matrix (RANSAC), and the
-//! `tracks.bin` format.
+//! `tracks.bin` format; [`track_video`] runs it over a whole video.
 //!
 //! Coordinates are pixels with pixel `(0, 0)`'s centre at `(0.0, 0.0)`; times are seconds.
 //! Parallel parts use rayon; run inside a one-thread `rayon::ThreadPool` to stay single-threaded.
@@ -12,9 +12,11 @@ mod keyframe;
 mod lk;
 mod tracker;
 mod tracks;
+mod video;
 
 pub use epipolar::{epipolar_inliers, MIN_MATCHES};
 pub use keyframe::KeyframePolicy;
 pub use lk::{track_points, track_points_fb, LkParams, LkParamsError};
 pub use tracker::{FrameStats, TrackError, Tracker, TrackerConfig};
 pub use tracks::{Observation, Track, Tracks, TracksFileError};
+pub use video::{track_video, TrackVideoError, TrackedVideo};

@@ -257,6 +257,7 @@ impl Tracker {
                 l.at_keyframe = Some(l.pos);
             }
             self.at_last_keyframe = self.live.len();
+            tracing::debug!(frame, tracked, rejected, started, "keyframe");
         }
         self.previous = Some(pyramid);
         Ok(FrameStats { frame, tracked, lost, started, rejected, keyframe })

@@ -40,7 +40,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     img
                 }
             };
-            Ok(View { image, cam_from_world: sim.cam_from_world(i) })
+            Ok(View { image, cam_from_world: sim.cam_from_world(i).into() })
         })
         .collect::<Result<Vec<View>, Box<dyn std::error::Error + Send + Sync>>>()
         .map_err(|e| e.to_string())?;

@@ -30,9 +30,11 @@ impl std::str::FromStr for BaseChoice {
             "plane" => Ok(Self::Plane),
             "lowest" => Ok(Self::Lowest),
             "triangulated" => Ok(Self::Triangulated),
-            other => Err(VolumeError::BadInput(format!(
-                "unknown base '{other}'; use plane, lowest or triangulated"
-            ))),
+            other => Err(VolumeError::Setting {
+                setting: "base",
+                value: format!("'{other}'"),
+                requirement: "plane, lowest or triangulated",
+            }),
         }
     }
 }
@@ -76,6 +78,11 @@ impl Default for PlaneFitParams {
     }
 }
 
+/// Height of local point `p = [a, b, h]` above the plane `h = c0 + c1 a + c2 b` (m).
+fn above(c: &[f64; 3], p: &[f64; 3]) -> f64 {
+    p[2] - (c[0] + c[1] * p[0] + c[2] * p[1])
+}
+
 fn tilt(c: &[f64; 3]) -> f64 {
     (1.0 / (1.0 + c[1] * c[1] + c[2] * c[2]).sqrt()).acos()
 }
@@ -107,9 +114,7 @@ pub fn fit_ground_plane(
     }
     let local: Vec<[f64; 3]> = points.iter().map(|p| frame.to_local(p)).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    let count = |c: &[f64; 3]| {
-        local.iter().filter(|p| (p[2] - (c[0] + c[1] * p[0] + c[2] * p[1])).abs() < params.inlier_m).count()
-    };
+    let count = |c: &[f64; 3]| local.iter().filter(|p| above(c, p).abs() < params.inlier_m).count();
     let mut best: Option<([f64; 3], usize)> = None;
     for _ in 0..params.iterations {
         let idx: [usize; 3] = std::array::from_fn(|_| rng.gen_range(0..local.len()));
@@ -136,11 +141,7 @@ pub fn fit_ground_plane(
     };
     let mut inl = Vec::new();
     for _ in 0..3 {
-        inl = local
-            .iter()
-            .copied()
-            .filter(|p| (p[2] - (c[0] + c[1] * p[0] + c[2] * p[1])).abs() < params.inlier_m)
-            .collect();
+        inl = local.iter().copied().filter(|p| above(&c, p).abs() < params.inlier_m).collect();
         if inl.len() < 3 {
             break;
         }
@@ -157,9 +158,7 @@ pub fn fit_ground_plane(
             params.inlier_m
         )));
     }
-    let rms = (inl.iter().map(|p| (p[2] - (c[0] + c[1] * p[0] + c[2] * p[1])).powi(2)).sum::<f64>()
-        / inl.len() as f64)
-        .sqrt();
+    let rms = (inl.iter().map(|p| above(&c, p).powi(2)).sum::<f64>() / inl.len() as f64).sqrt();
     Ok(GroundPlane { coeffs: c, rms_m: rms, inliers: inl.len(), tilt_rad: tilt(&c) })
 }
 

@@ -79,7 +79,11 @@ pub fn carve_threshold_volume(
     let [a0, a1, b0, b1] = bounds;
     let box_volume = (a1 - a0) * (b1 - b0) * top_m;
     if !(box_volume.is_finite() && box_volume > 0.0 && p.voxels > 0) {
-        return Err(VolumeError::BadInput(format!("empty carving box {bounds:?} × {top_m} m")));
+        return Err(VolumeError::Setting {
+            setting: "carving box",
+            value: format!("{bounds:?} × {top_m} m, {} voxels", p.voxels),
+            requirement: "a positive volume and voxel count",
+        });
     }
     let side = (box_volume / p.voxels as f64).cbrt();
     let (nx, ny, nz) = (

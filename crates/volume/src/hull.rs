@@ -8,9 +8,9 @@
 //! carved only when at least `votes` keyframes that see it place it outside their silhouette;
 //! the hull's top per column is where the uncarved voxels from the base up end.
 
-use markerless_geom::Camera;
+use markerless_geom::{Camera, Se3};
 use markerless_image::RgbImage;
-use nalgebra::{Isometry3, Point3, Vector2};
+use nalgebra::{Point3, Vector2};
 use rayon::prelude::*;
 
 use crate::frame::GravityFrame;
@@ -54,7 +54,7 @@ pub struct Silhouette {
     /// Row-major: pixel shows the pile.
     pub inside: Vec<bool>,
     /// The keyframe's pose, world to camera.
-    pub cam_from_world: Isometry3<f64>,
+    pub cam_from_world: Se3,
 }
 
 impl Silhouette {
@@ -152,7 +152,7 @@ fn downscale(img: &RgbImage, f: usize) -> (usize, usize, Vec<[f32; 3]>) {
 /// `w × h` mask at `factor`; boxes with a corner behind the camera are skipped.
 fn raster_columns(
     camera: &Camera,
-    pose: &Isometry3<f64>,
+    pose: &Se3,
     frame: &GravityFrame,
     columns: &[([f64; 2], f64, f64)],
     half_cell: f64,
@@ -493,14 +493,14 @@ mod tests {
     }
 
     /// Camera at `eye` looking at `target` (x right, y down, z forward), world +z up.
-    fn look_at(eye: nalgebra::Vector3<f64>, target: nalgebra::Vector3<f64>) -> Isometry3<f64> {
+    fn look_at(eye: nalgebra::Vector3<f64>, target: nalgebra::Vector3<f64>) -> Se3 {
         let f = (target - eye).normalize();
         let right = f.cross(&nalgebra::Vector3::z()).normalize();
         let down = f.cross(&right);
         let r = nalgebra::Matrix3::from_rows(&[right.transpose(), down.transpose(), f.transpose()]);
         let rot =
             nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(r));
-        Isometry3::from_parts(nalgebra::Translation3::from(-(rot * eye)), rot)
+        Se3::new(rot, -(rot * eye))
     }
 
     #[test]

@@ -1,8 +1,8 @@
 //! The volume stage's input: posed keyframes, sparse metric points and gravity.
 
-use markerless_geom::Camera;
+use markerless_geom::{Camera, Se3};
 use markerless_image::RgbImage;
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Point3, Vector3};
 
 use crate::error::VolumeError;
 
@@ -12,7 +12,7 @@ pub struct View {
     /// The keyframe as captured (size of [`Views::camera`]).
     pub image: RgbImage,
     /// Pose, metric world frame to camera frame (x_cam = R·X + t).
-    pub cam_from_world: Isometry3<f64>,
+    pub cam_from_world: Se3,
 }
 
 impl View {
@@ -42,38 +42,42 @@ impl Views {
     pub fn validate(&self) -> Result<(), VolumeError> {
         let (w, h) = (self.camera.width() as usize, self.camera.height() as usize);
         if self.views.len() < 3 {
-            return Err(VolumeError::BadInput(format!(
-                "{} keyframes given, need at least 3 around the pile",
-                self.views.len()
-            )));
+            return Err(VolumeError::TooFewKeyframes { given: self.views.len() });
         }
         for (i, v) in self.views.iter().enumerate() {
             if v.image.size() != (w, h) {
-                return Err(VolumeError::BadInput(format!(
-                    "keyframe {i} is {}x{} but the camera is {w}x{h}; pass the matching camera.json",
-                    v.image.width(),
-                    v.image.height()
-                )));
+                return Err(VolumeError::KeyframeSize {
+                    keyframe: i,
+                    width: v.image.width(),
+                    height: v.image.height(),
+                    camera_width: w,
+                    camera_height: h,
+                });
             }
             let iso = &v.cam_from_world;
-            if !(iso.translation.vector.iter().all(|x| x.is_finite())
+            if !(iso.translation.iter().all(|x| x.is_finite())
                 && iso.rotation.coords.iter().all(|x| x.is_finite()))
             {
-                return Err(VolumeError::BadInput(format!("keyframe {i} has a non-finite pose")));
+                return Err(VolumeError::NonFinitePose { keyframe: i });
             }
         }
         if let Some(i) = self.points.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
-            return Err(VolumeError::BadInput(format!("sparse point {i} is not finite")));
+            return Err(VolumeError::NonFinitePoint { index: i });
         }
         let n = self.gravity_up.norm();
         if !(n.is_finite() && (n - 1.0).abs() < 1e-3) {
-            return Err(VolumeError::BadInput(format!("gravity_up must be a unit vector, has norm {n}")));
+            return Err(VolumeError::Setting {
+                setting: "gravity_up",
+                value: format!("a vector of norm {n}"),
+                requirement: "a unit vector",
+            });
         }
         if !(self.scale_rel_sigma.is_finite() && self.scale_rel_sigma >= 0.0) {
-            return Err(VolumeError::BadInput(format!(
-                "scale_rel_sigma must be finite and non-negative, is {}",
-                self.scale_rel_sigma
-            )));
+            return Err(VolumeError::Setting {
+                setting: "scale_rel_sigma",
+                value: self.scale_rel_sigma.to_string(),
+                requirement: "finite and non-negative",
+            });
         }
         Ok(())
     }

@@ -2,7 +2,8 @@
 //! near the walk's mean image-up direction (the phone is held roughly upright) and pointing
 //! towards the cameras (they are above the ground).
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use markerless_geom::Se3;
+use nalgebra::{Point3, Vector3};
 
 use crate::base::{fit_ground_plane, PlaneFitParams};
 use crate::error::VolumeError;
@@ -16,14 +17,12 @@ const MAX_PRIOR_TILT_RAD: f64 = 0.6;
 /// cameras' image-up axes (−y of the camera frame), then refitted around its own normal.
 pub fn ground_up(
     points: &[Vector3<f64>],
-    poses: &[Isometry3<f64>],
+    poses: &[Se3],
     params: &PlaneFitParams,
 ) -> Result<Vector3<f64>, VolumeError> {
     let prior: Vector3<f64> = poses.iter().map(|p| p.rotation.inverse() * -Vector3::y()).sum();
     if poses.is_empty() || prior.norm() < 1e-6 * poses.len() as f64 {
-        return Err(VolumeError::BadInput(
-            "the keyframes' image-up directions cancel out; cannot tell up from down without an IMU".into(),
-        ));
+        return Err(VolumeError::UpUnknown);
     }
     let mut up = prior.normalize();
     for max_tilt_rad in [MAX_PRIOR_TILT_RAD, params.max_tilt_rad] {
@@ -33,7 +32,7 @@ pub fn ground_up(
         up = (frame.up - frame.e1 * c1 - frame.e2 * c2).normalize();
     }
     // Cameras stand above the ground.
-    let centre = |p: &Isometry3<f64>| (p.inverse() * Point3::origin()).coords;
+    let centre = |p: &Se3| (p.inverse() * Point3::origin()).coords;
     let above = poses.iter().map(|p| centre(p).dot(&up)).sum::<f64>() / poses.len() as f64;
     let ground = points.iter().map(|p| p.dot(&up)).sum::<f64>() / points.len() as f64;
     Ok(if above >= ground { up } else { -up })
@@ -42,7 +41,7 @@ pub fn ground_up(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Translation3, UnitQuaternion};
+    use nalgebra::UnitQuaternion;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -60,13 +59,13 @@ mod tests {
             .collect();
         // Cameras on a circle 1.6 m up, looking at the centre, tilted 15° off the true up.
         let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.26);
-        let poses: Vec<Isometry3<f64>> = (0..12)
+        let poses: Vec<Se3> = (0..12)
             .map(|k| {
                 let t = k as f64 * 0.52;
                 let c = frame.to_world(6.0 * t.cos(), 6.0 * t.sin(), 1.6);
                 let fwd = (frame.to_world(0.0, 0.0, 0.0) - c).normalize();
                 let world_from_cam = UnitQuaternion::face_towards(&fwd, &-up) * tilt;
-                Isometry3::from_parts(Translation3::from(c.coords), world_from_cam).inverse()
+                Se3::new(world_from_cam, c.coords).inverse()
             })
             .collect();
         let got = ground_up(&points, &poses, &PlaneFitParams::default()).unwrap();

@@ -1,7 +1,8 @@
 //! Which keyframes get a depth map (references spread along the walk) and which keyframes each
 //! reference is matched against (stereo partners at a useful triangulation angle).
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use markerless_geom::Se3;
+use nalgebra::{Point3, Vector3};
 
 /// Where a keyframe is and what it looks at, in the world frame (m).
 #[derive(Debug, Clone, Copy)]
@@ -19,7 +20,7 @@ pub(crate) struct Viewpoint {
 
 impl Viewpoint {
     /// The viewpoint of a pose with median scene range `range` (m).
-    pub fn new(cam_from_world: &Isometry3<f64>, range: Option<f64>) -> Self {
+    pub fn new(cam_from_world: &Se3, range: Option<f64>) -> Self {
         let world_from_cam = cam_from_world.inverse();
         let centre = world_from_cam * Point3::origin();
         let axis = world_from_cam.rotation * Vector3::z();
@@ -80,7 +81,7 @@ pub(crate) fn stereo_partners(views: &[Viewpoint], r: usize, k: usize, target_ra
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Translation3, UnitQuaternion};
+    use nalgebra::UnitQuaternion;
 
     /// Keyframes on a circle of radius 6 m at 1.6 m height, looking at the origin.
     fn circle(n: usize) -> Vec<Viewpoint> {
@@ -91,7 +92,7 @@ mod tests {
                 let fwd = (Point3::origin() - c).normalize();
                 let rot = UnitQuaternion::face_towards(&fwd, &Vector3::z());
                 // face_towards gives world_from_cam with camera +z along fwd.
-                let world_from_cam = Isometry3::from_parts(Translation3::from(c.coords), rot);
+                let world_from_cam = Se3::new(rot, c.coords);
                 Viewpoint::new(&world_from_cam.inverse(), Some((Point3::origin() - c).norm()))
             })
             .collect()

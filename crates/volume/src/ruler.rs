@@ -192,10 +192,6 @@ pub fn red_blobs(image: &RgbImage, view: usize, params: &RulerParams) -> Vec<Mar
     blobs
 }
 
-fn se3(view: &View) -> Se3 {
-    Se3::new(view.cam_from_world.rotation, view.cam_from_world.translation.vector)
-}
-
 /// A mark found across keyframes: its centre and the blobs (one per keyframe) it explains.
 struct Mark {
     centre: Vector3<f64>,
@@ -335,7 +331,7 @@ pub fn ruler_scale(
     if blobs.is_empty() {
         return Err(RulerError::NoMarks { keyframes: views.len() });
     }
-    let poses: Vec<Se3> = views.iter().map(se3).collect();
+    let poses: Vec<Se3> = views.iter().map(|v| v.cam_from_world).collect();
     let bearings: Vec<Vector3<f64>> =
         blobs.iter().map(|b| camera.unproject(&b.centroid).unwrap_or_else(Vector3::zeros)).collect();
     let mut free: Vec<bool> = bearings.iter().map(|b| b.norm() > 0.0).collect();

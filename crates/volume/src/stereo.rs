@@ -6,8 +6,9 @@
 //! planes are spheres of constant range around the reference centre, spaced uniformly in inverse
 //! range between bounds taken from the sparse points seen by the view.
 
+use markerless_geom::Se3;
 use markerless_image::{pyr_down, sample_bilinear, GrayF32Image, RgbImage};
-use nalgebra::{Isometry3, Point3, Vector2, Vector3};
+use nalgebra::{Point3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use crate::error::VolumeError;
@@ -74,7 +75,7 @@ struct LevelView {
     gray: GrayF32Image,
     /// World-frame unit ray per working-level pixel (row-major); zero where unprojection fails.
     rays: Vec<Vector3<f32>>,
-    pose: Isometry3<f64>,
+    pose: Se3,
     centre: Point3<f64>,
     /// Range bounds (m) of the sweep, `None` when too few sparse points are seen.
     range: Option<(f64, f64)>,
@@ -95,7 +96,7 @@ fn level_of(width: usize, max_width: usize) -> u32 {
 
 /// Sweep range bounds and median range (m) of the sparse points a pose sees, `None` when it
 /// sees fewer than 10.
-fn range_bounds(views: &Views, pose: &Isometry3<f64>) -> Option<(f64, f64, f64)> {
+fn range_bounds(views: &Views, pose: &Se3) -> Option<(f64, f64, f64)> {
     let cam = &views.camera;
     let mut r: Vec<f64> = views
         .points
@@ -390,15 +391,18 @@ fn colour_at(img: &RgbImage, x: f64, y: f64) -> [u8; 3] {
 pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, VolumeError> {
     views.validate()?;
     if p.planes < 3 || p.neighbours == 0 || p.references == 0 {
-        return Err(VolumeError::BadInput(
-            "stereo needs at least 3 planes, 1 reference and 1 neighbour".into(),
-        ));
+        return Err(VolumeError::Setting {
+            setting: "stereo planes, references, neighbours",
+            value: format!("{}, {}, {}", p.planes, p.references, p.neighbours),
+            requirement: "at least 3, 1 and 1",
+        });
     }
     if !(p.partner_angle_deg.is_finite() && p.partner_angle_deg > 0.0) {
-        return Err(VolumeError::BadInput(format!(
-            "stereo partner angle must be positive degrees, is {}",
-            p.partner_angle_deg
-        )));
+        return Err(VolumeError::Setting {
+            setting: "stereo partner angle (degrees)",
+            value: p.partner_angle_deg.to_string(),
+            requirement: "positive",
+        });
     }
     let level = level_of(views.camera.width() as usize, p.max_width);
     let f = (1u32 << level) as f64;

@@ -3,8 +3,8 @@
 
 use std::time::Instant;
 
-use markerless_geom::Camera;
-use nalgebra::{Isometry3, Point3, Vector3};
+use markerless_geom::{Camera, Se3};
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::base::{fit_ground_plane, BaseChoice, GroundPlane, PlaneFitParams};
@@ -35,9 +35,11 @@ impl std::str::FromStr for Method {
         match s {
             "height-field" => Ok(Self::HeightField),
             "carve-threshold" => Ok(Self::CarveThreshold),
-            other => Err(VolumeError::BadInput(format!(
-                "unknown method '{other}'; use height-field or carve-threshold"
-            ))),
+            other => Err(VolumeError::Setting {
+                setting: "method",
+                value: format!("'{other}'"),
+                requirement: "height-field or carve-threshold",
+            }),
         }
     }
 }
@@ -316,7 +318,7 @@ fn border_views(
             frame.to_world(a, b, surface[k])
         })
         .collect();
-    let outside = |cam: &Camera, pose: &Isometry3<f64>| {
+    let outside = |cam: &Camera, pose: &Se3| {
         let (mut front, mut out) = (0usize, 0usize);
         for p in &pts {
             let x: Vector3<f64> = (pose * p).coords;
@@ -379,13 +381,14 @@ fn visual_hull(
 pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEstimate, VolumeError> {
     views.validate()?;
     if views.points.len() < 20 {
-        return Err(VolumeError::BadInput(format!(
-            "{} sparse points given, need at least 20 to bound the scene",
-            views.points.len()
-        )));
+        return Err(VolumeError::TooFewPoints { given: views.points.len(), needed: 20 });
     }
     if !(params.cell_m.is_finite() && params.cell_m > 0.0) {
-        return Err(VolumeError::BadInput(format!("cell size must be positive, is {}", params.cell_m)));
+        return Err(VolumeError::Setting {
+            setting: "cell size (m)",
+            value: params.cell_m.to_string(),
+            requirement: "positive",
+        });
     }
     let frame = GravityFrame::new(views.gravity_up);
     let t0 = Instant::now();
@@ -503,6 +506,9 @@ pub fn estimate_volume(views: &Views, params: &VolumeParams) -> Result<VolumeEst
     }
     if seen_fraction < 0.8 {
         warnings.push(Warning::LargeUnseenArea { fraction: 1.0 - seen_fraction });
+    }
+    for w in &warnings {
+        tracing::warn!("{w}");
     }
     Ok(VolumeEstimate {
         volume_m3: volume,

@@ -2,9 +2,10 @@
 //! frame (as an up-to-scale reconstruction would give them): the scale and the triangulated tips
 //! against the simulator's ruler.
 
+use markerless_geom::Se3;
 use markerless_sim::{Config, PileSim};
 use markerless_volume::{ruler_scale, RulerError, RulerParams, View};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 /// Model units per metre of the fake reconstruction, and its rotation and offset.
@@ -15,12 +16,12 @@ fn model_from_world() -> (UnitQuaternion<f64>, Vector3<f64>) {
 }
 
 /// Frame `i`'s pose in the model frame: X_model = s·R·X_world + t.
-fn model_pose(world: &Isometry3<f64>) -> Isometry3<f64> {
+fn model_pose(world: &Isometry3<f64>) -> Se3 {
     let (r, t) = model_from_world();
     // x_cam = Rc X + tc, X = Rᵀ(X_m − t)/s  =>  x_cam·s = Rc Rᵀ X_m + s tc − Rc Rᵀ t.
     let rot = world.rotation * r.inverse();
     let trans = world.translation.vector * UNITS_PER_METRE - rot * t;
-    Isometry3::from_parts(Translation3::from(trans), rot)
+    Se3::new(rot, trans)
 }
 
 fn to_world(x: &Vector3<f64>) -> Vector3<f64> {

@@ -22,7 +22,7 @@ fn simulated_default_pile_within_3_percent() {
     let gt = sim.ground_truth();
     let views: Vec<View> = (0..sim.frame_count())
         .into_par_iter()
-        .map(|i| View { image: sim.render_frame(i).unwrap(), cam_from_world: sim.cam_from_world(i) })
+        .map(|i| View { image: sim.render_frame(i).unwrap(), cam_from_world: sim.cam_from_world(i).into() })
         .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let [cx, cy] = gt.pile.centroid;

@@ -2,12 +2,10 @@
 
 use std::path::PathBuf;
 
+use markerless_sim::{write_recording, ImageFormat};
+use markerless_stockpile::{measure, MeasureOptions, Recording, VideoInput, Workspace};
 use serde::Serialize;
 
-use crate::commands::scale::{ImuArgs, Method};
-use crate::commands::simulate::{write_recording, Format};
-use crate::commands::track::VideoArgs;
-use crate::commands::volume::{measure, Args as VolumeArgs};
 use crate::output::Output;
 
 /// Arguments of `demo`.
@@ -41,28 +39,23 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let recording = dir.join("recording");
     let config = markerless_sim::Config { seed: args.seed, ..markerless_sim::Config::default() };
     eprintln!("simulating a walk around a synthetic pile (seed {}) into {}", args.seed, recording.display());
-    let (_, truth) = write_recording(&config, &recording, Format::Mp4, out)?;
+    let bar = out.progress(config.frame_count() as u64, "rendering");
+    let recorded =
+        write_recording(&config, &recording, ImageFormat::Mp4, &mut |done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    let truth = recorded?.truth;
     eprintln!("measuring it from video.mp4 and imu.csv alone (the offset and scale are estimated; the ruler is a cross-check)");
-    let workspace = dir.join("workspace");
-    let volume_args = VolumeArgs {
-        input: VideoArgs {
+    let walk = Recording {
+        input: VideoInput {
             video: recording.join("video.mp4"),
             camera: recording.join("camera.json"),
             frames: None,
         },
         imu: Some(recording.join("imu.csv")),
-        imu_args: ImuArgs {
-            imu_to_camera: markerless_imu::ImuToCamera::Android,
-            scale_method: Method::VisualInertial,
-        },
-        ruler_length: Some(truth.ruler.length_m),
-        base: Default::default(),
-        method: Default::default(),
-        region: None,
-        out: workspace.clone(),
-        seed: 0,
     };
-    let report = measure(&volume_args, out)?;
+    let options = MeasureOptions { ruler_length_m: Some(truth.ruler.length_m), ..MeasureOptions::default() };
+    let measured = measure(&walk, &options, &Workspace::at(&dir.join("workspace")), &out.bars())?;
+    let report = &measured.report;
     let error_percent = 100.0 * (report.volume_m3() / truth.volume_m3 - 1.0);
     let summary = Summary {
         volume_m3: report.volume_m3(),
@@ -70,7 +63,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         true_volume_m3: truth.volume_m3,
         error_percent,
         true_time_offset_s: truth.time_offset_s,
-        report: workspace.join("report.html"),
+        report: measured.report_html,
     };
     let [lo, hi] = summary.volume_ci95_m3;
     let human = format!(

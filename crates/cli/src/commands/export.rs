@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
-use markerless_sfm::{colmap, ply, Scene};
+use markerless_sfm::{colmap, ply, Workspace};
 use serde::Serialize;
 
 use crate::output::Output;
@@ -38,7 +38,7 @@ struct Summary {
 
 /// Loads the workspace model and writes the requested export.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let scene = Scene::load(&args.dir.join("sparse").join("scene.bin"))?;
+    let scene = Workspace::at(&args.dir).load_sparse()?;
     let (output, format) = match (&args.colmap, &args.ply) {
         (Some(dir), None) => {
             let format = if args.binary { colmap::Format::Binary } else { colmap::Format::Text };

@@ -3,18 +3,16 @@
 //! `DIR/sparse/` (`scene.bin`, `summary.json`, COLMAP text files).
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use anyhow::Context;
 use markerless_geom::Camera;
 use markerless_sfm::photoset::{self, PhotoSetOptions};
 use markerless_sfm::{
-    colmap, map_tracks, LoopReport, MapReport, MapperOptions, RefineIntrinsics, RegistrationFailure, Scene,
-    SceneSummary,
+    LoopReport, MapReport, MapperOptions, RefineIntrinsics, RegistrationFailure, Workspace,
 };
+use markerless_stockpile::{reconstruct, VideoInput};
 use serde::Serialize;
 
-use super::track::{track_video, Tracked, VideoArgs};
 use crate::output::Output;
 
 /// Arguments of `reconstruct`: exactly one of `--video` and `--images`.
@@ -108,38 +106,24 @@ struct Summary {
     sparse: PathBuf,
 }
 
-/// The model and what made it.
+/// What made the model (written to the workspace).
 struct Mapped {
-    scene: Scene,
     report: MapReport,
     timings: Timings,
     /// Image name per scene frame (photos), for the failure lines.
     names: Option<Vec<String>>,
 }
 
-/// Tracks the video and maps its keyframes.
+/// Tracks the video and maps its keyframes, writing `tracks.bin` and `sparse/`.
 fn from_video(args: &Args, video: &Path, camera: &Camera, out: &Output) -> anyhow::Result<Mapped> {
     let input =
-        VideoArgs { video: video.to_owned(), camera: args.camera.clone(), frames: args.frames.clone() };
-    let Tracked { tracks, keyframe_images, seconds: track_seconds, .. } =
-        track_video(&input, args.max_corners, out)?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    tracks.save(&args.out.join("tracks.bin"))?;
-
-    let bar = out.progress(0, "mapping keyframes");
-    let start = Instant::now();
+        VideoInput { video: video.to_owned(), camera: args.camera.clone(), frames: args.frames.clone() };
+    let workspace = Workspace::at(&args.out);
     let options = args.mapper(MapperOptions::default());
-    let mapped = map_tracks(&tracks, camera, Some(&keyframe_images), &options);
-    bar.finish_and_clear();
-    let (scene, report) = mapped.with_context(|| format!("{}: mapping failed", video.display()))?;
-    let timings = Timings {
-        track: Some(track_seconds),
-        features: None,
-        matching: None,
-        tracks: None,
-        sfm: start.elapsed().as_secs_f64(),
-    };
-    Ok(Mapped { scene, report, timings, names: None })
+    let r = reconstruct(&input, camera, args.max_corners, &options, &workspace, &out.bars())?;
+    let timings =
+        Timings { track: Some(r.track_s), features: None, matching: None, tracks: None, sfm: r.sfm_s };
+    Ok(Mapped { report: r.map, timings, names: None })
 }
 
 /// Matches the photos of `dir` and maps them.
@@ -153,6 +137,7 @@ fn from_photos(args: &Args, dir: &Path, camera: &Camera, out: &Output) -> anyhow
     let result = photoset::reconstruct(&photos, camera, &options);
     bar.finish_and_clear();
     let (scene, report) = result.with_context(|| format!("{}: reconstruction failed", dir.display()))?;
+    Workspace::at(&args.out).save_sparse(&scene)?;
     let t = report.timings_s;
     let timings = Timings {
         track: None,
@@ -161,26 +146,19 @@ fn from_photos(args: &Args, dir: &Path, camera: &Camera, out: &Output) -> anyhow
         tracks: Some(t.tracks),
         sfm: t.mapping,
     };
-    Ok(Mapped { scene, report: report.map, timings, names: Some(report.images) })
+    Ok(Mapped { report: report.map, timings, names: Some(report.images) })
 }
 
 /// Builds the model from the video or the photos and writes the workspace.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let camera = Camera::from_json_file(&args.camera)?;
-    let Mapped { scene, report, timings, names } = match (&args.video, &args.images) {
+    let Mapped { report, timings, names } = match (&args.video, &args.images) {
         (Some(video), None) => from_video(args, video, &camera, out)?,
         (None, Some(dir)) => from_photos(args, dir, &camera, out)?,
         _ => anyhow::bail!("pass exactly one of --video and --images"),
     };
 
-    let sparse = args.out.join("sparse");
-    std::fs::create_dir_all(&sparse).with_context(|| format!("creating {}", sparse.display()))?;
-    scene.save(&sparse.join("scene.bin"))?;
-    let summary_file = sparse.join("summary.json");
-    std::fs::write(&summary_file, serde_json::to_string_pretty(&SceneSummary::of(&scene))?)
-        .with_context(|| format!("writing {}", summary_file.display()))?;
-    colmap::export(&scene, &sparse, colmap::Format::Text)?;
-
+    let sparse = Workspace::at(&args.out).sparse_dir();
     let stages: Vec<String> = [
         ("tracking", timings.track),
         ("features", timings.features),

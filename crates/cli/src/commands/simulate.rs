@@ -1,11 +1,8 @@
 //! `markerless simulate pile`: a synthetic recording with exact ground truth.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::Context;
-use markerless_sim::{Config, GroundTruth, PileSim};
-use markerless_video::Mp4Writer;
-use rayon::prelude::*;
+use markerless_sim::{write_recording, Config, ImageFormat};
 use serde::Serialize;
 
 use crate::output::Output;
@@ -26,6 +23,16 @@ pub enum Format {
     Mp4,
     /// `frames/*.png` only.
     Png,
+}
+
+impl From<Format> for ImageFormat {
+    fn from(f: Format) -> ImageFormat {
+        match f {
+            Format::Both => ImageFormat::Both,
+            Format::Mp4 => ImageFormat::Mp4,
+            Format::Png => ImageFormat::Png,
+        }
+    }
 }
 
 /// Arguments of `simulate`.
@@ -64,7 +71,7 @@ pub struct Args {
 
 impl Args {
     /// The simulator configuration these arguments ask for.
-    pub fn config(&self) -> Config {
+    fn config(&self) -> Config {
         Config {
             seed: self.seed,
             width: self.width,
@@ -80,23 +87,35 @@ impl Args {
 
 /// What `simulate` wrote, as printed under `--json`.
 #[derive(Serialize)]
-pub struct Summary {
+struct Summary {
     /// The recording's folder.
-    pub out: PathBuf,
+    out: PathBuf,
     /// Frames rendered.
-    pub frames: usize,
+    frames: usize,
     /// True pile volume above the ground, m³.
-    pub volume_m3: f64,
+    volume_m3: f64,
     /// True IMU–video offset, s (`t_imu = t_video + offset`).
-    pub time_offset_s: f64,
+    time_offset_s: f64,
     /// Files written, relative to `out`.
-    pub files: Vec<String>,
+    files: Vec<String>,
 }
 
 /// Writes the recording and prints a summary.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let Scene::Pile = args.scene;
-    let (summary, _) = write_recording(&args.config(), &args.out, args.format, out)?;
+    let config = args.config();
+    let bar = out.progress(config.frame_count() as u64, "rendering");
+    let recorded =
+        write_recording(&config, &args.out, args.format.into(), &mut |done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    let recorded = recorded?;
+    let summary = Summary {
+        out: args.out.clone(),
+        frames: recorded.frames,
+        volume_m3: recorded.truth.volume_m3,
+        time_offset_s: recorded.truth.time_offset_s,
+        files: recorded.files,
+    };
     let human = format!(
         "wrote {} frames of a {:.2} m³ pile to {} ({})",
         summary.frames,
@@ -105,67 +124,4 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         summary.files.join(", ")
     );
     out.emit(&summary, &human)
-}
-
-/// Frames rendered in parallel before they are written in order.
-const BATCH: usize = 16;
-
-/// Simulates `config` into `dir`, rendering each frame once and writing it as PNG and/or MP4.
-pub fn write_recording(
-    config: &Config,
-    dir: &Path,
-    format: Format,
-    out: &Output,
-) -> anyhow::Result<(Summary, GroundTruth)> {
-    let sim = PileSim::new(config)?;
-    sim.write_metadata(dir)?;
-    let count = sim.frame_count();
-    let frames_dir = dir.join("frames");
-    if format != Format::Mp4 {
-        std::fs::create_dir_all(&frames_dir)
-            .with_context(|| format!("cannot create {}", frames_dir.display()))?;
-    }
-    let mut video = match format {
-        Format::Png => None,
-        _ => Some(Mp4Writer::create(&dir.join("video.mp4"), config.width, config.height, config.fps)?),
-    };
-    let bar = out.progress(count as u64, "rendering");
-    for start in (0..count).step_by(BATCH) {
-        let images = (start..(start + BATCH).min(count))
-            .into_par_iter()
-            .map(|i| {
-                let image = sim.render_frame(i)?;
-                if format != Format::Mp4 {
-                    markerless_image::save_rgb(&image, &frames_dir.join(format!("{i:06}.png")))?;
-                }
-                Ok(image)
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        if let Some(video) = video.as_mut() {
-            for image in &images {
-                video.write_frame(image)?;
-            }
-        }
-        bar.inc(images.len() as u64);
-    }
-    bar.finish_and_clear();
-    if let Some(video) = video {
-        video.finish()?;
-    }
-    let mut files: Vec<String> = ["frames.csv", "imu.csv", "camera.json", "gt.json"].map(String::from).into();
-    if format != Format::Png {
-        files.push("video.mp4".into());
-    }
-    if format != Format::Mp4 {
-        files.push("frames/".into());
-    }
-    let truth = sim.ground_truth();
-    let summary = Summary {
-        out: dir.to_owned(),
-        frames: count,
-        volume_m3: truth.volume_m3,
-        time_offset_s: truth.time_offset_s,
-        files,
-    };
-    Ok((summary, truth))
 }

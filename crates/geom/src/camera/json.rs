@@ -1,4 +1,4 @@
-//! `camera.json` reading and writing (format in `DESIGN.md`).
+//! `camera.json` reading and writing (format in `docs/FORMATS.md`).
 
 use super::{Camera, CameraError, CameraModel};
 use serde_json::{Map, Value};
@@ -34,7 +34,7 @@ pub enum CameraFileErrorKind {
     #[error("expected a JSON object like {{\"model\": \"pinhole\", \"width\": 1920, ...}}")]
     NotAnObject,
     /// A required field is absent.
-    #[error("missing field `{0}`: add it (see the camera.json format in DESIGN.md)")]
+    #[error("missing field `{0}`: add it (see camera.json in docs/FORMATS.md)")]
     Missing(&'static str),
     /// A field has the wrong type or value.
     #[error("field `{field}` = {value} is invalid: {requirement}")]

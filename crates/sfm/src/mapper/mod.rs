@@ -258,6 +258,14 @@ fn map_views(
     // grown from the views left and merged in when it shares a registered view.
     let blank = (order == RegistrationOrder::NextBestView).then(|| map.clone());
     let mut model = Model::start(map, order, opts, &[])?;
+    let pair = &model.pair;
+    let views = |v: usize| model.map.views[v].frame;
+    tracing::info!(
+        first = views(pair.first),
+        second = views(pair.second),
+        angle_deg = pair.median_angle.to_degrees(),
+        "initial pair"
+    );
     let mut scheduler = model.grow(order, opts, units)?;
     let mut merged_models = 0;
     // Views a further model registered but could not bring into this one.
@@ -275,6 +283,7 @@ fn map_views(
                 break;
             }
             merged_models += 1;
+            tracing::info!(views = other.map.registered().count(), "merged a further model");
             scheduler = model.grow(order, opts, units)?;
         }
     }
@@ -291,6 +300,12 @@ fn map_views(
             bundle::adjust(&mut model.map, &all, gauge, &long, true)?;
             model.bundles += 1;
         }
+        tracing::info!(
+            pairs = loop_closure.pairs.len(),
+            linked = loop_closure.linked,
+            merged = loop_closure.merged,
+            "loop closure"
+        );
     }
     // Final polish: global adjustment, re-triangulation of tracks broken by filtering, again.
     for _ in 0..2 {
@@ -304,6 +319,9 @@ fn map_views(
     let Model { mut map, pair, bundles } = model;
 
     let mut failures = scheduler.into_failures(&map, opts);
+    for f in &failures {
+        tracing::info!(frame = f.frame, "not registered: {}", f.reason);
+    }
     if !apart.is_empty() {
         let group = format!(
             "it belongs to a second group of {} photos that shares no registered photo and too few points with this model (reconstruct that group on its own, or add photos between the two)",

@@ -148,8 +148,10 @@ pub fn scene_with(
             look_at(eye, Vector3::new(walk.centre[0], walk.centre[1], walk.look_height))
         })
         .collect();
-    let views: Vec<View> =
-        poses.par_iter().map(|pose| View { image: render(&sc, &pin, pose), cam_from_world: *pose }).collect();
+    let views: Vec<View> = poses
+        .par_iter()
+        .map(|pose| View { image: render(&sc, &pin, pose), cam_from_world: (*pose).into() })
+        .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let reach = walk.radius + 2.0;
     let points = (0..1500)

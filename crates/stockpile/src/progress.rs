@@ -1,0 +1,47 @@
+//! How a long run reports how far it is: the CLI draws progress bars, a library user may log or
+//! ignore it ([`Silent`]).
+
+/// The stages of measuring a pile, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// KLT tracking of every frame.
+    Track,
+    /// Incremental mapping of the keyframes.
+    Map,
+    /// Metric scale and gravity from the IMU and/or the ruler.
+    Scale,
+    /// Ground, pile, dense surface and volume.
+    Volume,
+}
+
+impl Stage {
+    /// A short name for people ("tracking", …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Track => "tracking",
+            Stage::Map => "mapping",
+            Stage::Scale => "scaling",
+            Stage::Volume => "measuring",
+        }
+    }
+}
+
+/// Receives progress while a stage runs. Calls come from the thread that runs the stage.
+pub trait Progress {
+    /// A stage starts; `steps` is its length when known (frames for tracking).
+    fn begin(&self, stage: Stage, steps: Option<u64>);
+    /// One more step of the running stage is done; `status` says how it goes.
+    fn step(&self, status: &str);
+    /// The running stage is done.
+    fn end(&self);
+}
+
+/// Progress that goes nowhere.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Silent;
+
+impl Progress for Silent {
+    fn begin(&self, _: Stage, _: Option<u64>) {}
+    fn step(&self, _: &str) {}
+    fn end(&self) {}
+}

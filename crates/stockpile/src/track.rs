@@ -1,0 +1,84 @@
+//! The first stages: a video tracked (KLT, keyframes) and its keyframes mapped into an
+//! up-to-scale model.
+
+use std::path::{Path, PathBuf};
+
+use markerless_geom::Camera;
+use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
+use markerless_track::{track_video, TrackedVideo, TrackerConfig};
+use markerless_video::OpenOptions;
+
+use crate::{Progress, Stage, StockpileError};
+
+/// A video, the camera that filmed it and, optionally, its frame times.
+#[derive(Clone, Debug)]
+pub struct VideoInput {
+    /// An MP4/MOV file or a folder of images (sorted by name).
+    pub video: PathBuf,
+    /// Its `camera.json`; width and height must match the video's.
+    pub camera: PathBuf,
+    /// `frames.csv` (header `frame,t`, seconds) replacing the video's own times; times on the
+    /// IMU clock make the IMU–video offset zero.
+    pub frames: Option<PathBuf>,
+}
+
+/// Tracks every frame of the video (timestamps from `frames.csv` when given) aiming at
+/// `max_corners` live tracks; fails when the camera's size differs from the video's.
+pub fn track(
+    input: &VideoInput,
+    camera: &Camera,
+    max_corners: usize,
+    progress: &dyn Progress,
+) -> Result<TrackedVideo, StockpileError> {
+    let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
+    let source = markerless_video::open(&input.video, &options)?;
+    let info = source.info().clone();
+    if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
+        return Err(StockpileError::CameraSize {
+            camera: input.camera.clone(),
+            camera_size: (camera.width(), camera.height()),
+            video: input.video.clone(),
+            video_size: (info.width, info.height),
+        });
+    }
+    let mut config = TrackerConfig::default();
+    config.detector.max_corners = max_corners;
+    progress.begin(Stage::Track, info.frame_count.map(|n| n as u64));
+    let tracked = track_video(source, config, &mut |stats| {
+        progress.step(&format!("{} tracks", stats.tracked + stats.started))
+    });
+    progress.end();
+    let tracked = tracked.map_err(|source| StockpileError::Track { video: input.video.clone(), source })?;
+    let t = &tracked.tracks;
+    tracing::info!(
+        frames = t.timestamps.len(),
+        keyframes = t.keyframes.len(),
+        tracks = t.tracks.len(),
+        "tracked {}",
+        input.video.display()
+    );
+    Ok(tracked)
+}
+
+/// Maps the keyframes of a tracked video into an up-to-scale model.
+pub fn map(
+    tracked: &TrackedVideo,
+    camera: &Camera,
+    options: &MapperOptions,
+    video: &Path,
+    progress: &dyn Progress,
+) -> Result<(Scene, MapReport), StockpileError> {
+    progress.begin(Stage::Map, None);
+    let mapped = map_tracks(&tracked.tracks, camera, Some(&tracked.keyframe_gray), options);
+    progress.end();
+    let (scene, report) = mapped.map_err(|source| StockpileError::Map { video: video.to_owned(), source })?;
+    tracing::info!(
+        registered = report.registered,
+        keyframes = report.keyframes,
+        points = report.points,
+        rmse_px = report.reprojection_rmse_px,
+        "mapped {}",
+        video.display()
+    );
+    Ok((scene, report))
+}
