@@ -322,10 +322,11 @@ mod tests {
     #[test]
     fn reads_the_euroc_log_in_shared_data() {
         let path = Path::new("../../../shared/data/euroc_v1_01_micro/mav0/imu0/data.csv");
-        if !path.exists() {
-            eprintln!("skipping: {} not found", path.display());
-            return;
-        }
+        assert!(
+            path.exists(),
+            "{} missing: this test needs the project's shared data folder beside the repository (CI has it)",
+            path.display()
+        );
         let log = ImuLog::read(path).unwrap();
         assert_eq!(log.format, LogFormat::Euroc);
         assert_eq!(log.samples.len(), 29120);

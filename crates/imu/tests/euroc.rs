@@ -14,26 +14,27 @@ const DATA: &str = "../../../shared/data/euroc_v1_01_micro";
 type BodyPose = (f64, Vector3<f64>, UnitQuaternion<f64>);
 
 /// Ground-truth body poses at 20 Hz.
-fn ground_truth() -> Option<Vec<BodyPose>> {
-    let text = std::fs::read_to_string(Path::new(DATA).join("groundtruth_openvins/V1_01_easy.csv")).ok()?;
-    Some(
-        text.lines()
-            .skip(1)
-            .map(|line| {
-                let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
-                let q = UnitQuaternion::from_quaternion(Quaternion::new(v[4], v[5], v[6], v[7]));
-                (v[0] * 1e-9, Vector3::new(v[1], v[2], v[3]), q)
-            })
-            .collect(),
-    )
+fn ground_truth() -> Vec<BodyPose> {
+    let file = Path::new(DATA).join("groundtruth_openvins/V1_01_easy.csv");
+    let text = std::fs::read_to_string(&file).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}: this test needs the project's shared data folder beside the repository (CI has it)",
+            file.display()
+        )
+    });
+    text.lines()
+        .skip(1)
+        .map(|line| {
+            let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(v[4], v[5], v[6], v[7]));
+            (v[0] * 1e-9, Vector3::new(v[1], v[2], v[3]), q)
+        })
+        .collect()
 }
 
 #[test]
 fn euroc_scale_gravity_and_offset_from_the_real_imu() {
-    let Some(gt) = ground_truth() else {
-        eprintln!("skipping: {DATA} not found");
-        return;
-    };
+    let gt = ground_truth();
     let log = ImuLog::read(&Path::new(DATA).join("mav0/imu0/data.csv")).unwrap();
     // The reconstruction frame: X_rec = R·X / s with a known scale and rotation.
     let (scale, rotation) = (2.7, Rotation3::from_euler_angles(0.4, -1.1, 2.0));
