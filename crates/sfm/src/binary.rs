@@ -17,14 +17,20 @@
 
 use std::path::Path;
 
+use markerless_container::{ContainerError, Format, Reader};
 use markerless_geom::{quat_to_wxyz, Camera, CameraModel, Se3};
 use nalgebra::{Vector2, Vector3};
 
-use crate::io::{fnv1a64, unit_quaternion, ByteReader, ModelFileError};
+use crate::io::{unit_quaternion, CorruptReason, ModelFileError};
 use crate::scene::{Frame, Keypoint, Point3D, Scene, TrackElement};
 
-const MAGIC: &[u8; 8] = b"MLSCENE\0";
-const VERSION: u32 = 1;
+/// The `scene.bin` container.
+const FORMAT: Format = Format {
+    name: "scene.bin",
+    magic: b"MLSCENE\0",
+    version: 1,
+    remedy: "re-run `markerless reconstruct` (or `markerless photos`)",
+};
 const NO_POINT: u32 = u32::MAX;
 
 fn model_code(model: &CameraModel) -> u8 {
@@ -35,20 +41,26 @@ fn model_code(model: &CameraModel) -> u8 {
     }
 }
 
-/// A camera from the binary model code and `[fx, fy, cx, cy, distortion…]`.
-fn camera_from_code(code: u8, width: u32, height: u32, p: &[f64]) -> Result<Camera, String> {
+/// Camera `index` from the binary model code and `[fx, fy, cx, cy, distortion…]`.
+fn camera_from_code(
+    index: usize,
+    code: u8,
+    width: u32,
+    height: u32,
+    p: &[f64],
+) -> Result<Camera, CorruptReason> {
     let (model, n) = match code {
         0 => (CameraModel::Pinhole { distortion: [0.0; 5] }, 9),
         1 => (CameraModel::FisheyeEquidistant, 4),
         2 => (CameraModel::KannalaBrandt { distortion: [0.0; 4] }, 8),
-        other => return Err(format!("unknown camera model code {other}")),
+        code => return Err(CorruptReason::CameraModel { camera: index, code }),
     };
     if p.len() != n {
-        return Err(format!("camera model {code} needs {n} parameters, file has {}", p.len()));
+        return Err(CorruptReason::CameraParams { camera: index, code, needed: n, found: p.len() });
     }
     Camera::new(width, height, p[0], p[1], p[2], p[3], model)
         .and_then(|c| c.with_params(p))
-        .map_err(|e| e.to_string())
+        .map_err(|source| CorruptReason::Camera { camera: index, source })
 }
 
 impl Scene {
@@ -56,71 +68,50 @@ impl Scene {
     /// inconsistent scene.
     pub fn to_bytes(&self) -> Result<Vec<u8>, crate::SceneError> {
         self.validate()?;
-        let mut b = Vec::new();
-        b.extend_from_slice(MAGIC);
-        b.extend_from_slice(&VERSION.to_le_bytes());
-        b.extend_from_slice(&(self.cameras.len() as u32).to_le_bytes());
+        let mut w = FORMAT.writer(0);
+        w.u32(self.cameras.len() as u32);
         for c in &self.cameras {
-            b.push(model_code(c.model()));
-            b.extend_from_slice(&c.width().to_le_bytes());
-            b.extend_from_slice(&c.height().to_le_bytes());
+            w.u8(model_code(c.model()));
+            w.u32(c.width());
+            w.u32(c.height());
             let params = c.params();
-            b.push(params.len() as u8);
-            params.iter().for_each(|v| b.extend_from_slice(&v.to_le_bytes()));
+            w.u8(params.len() as u8);
+            params.iter().for_each(|&v| w.f64(v));
         }
-        b.extend_from_slice(&(self.frames.len() as u32).to_le_bytes());
+        w.u32(self.frames.len() as u32);
         for f in &self.frames {
-            b.extend_from_slice(&f.index.to_le_bytes());
-            b.extend_from_slice(&f.camera.to_le_bytes());
-            b.push(f.registered as u8);
-            let pose = [
-                quat_to_wxyz(&f.cam_from_world.rotation).as_slice(),
-                f.cam_from_world.translation.as_slice(),
-            ]
-            .concat();
-            pose.iter().for_each(|v| b.extend_from_slice(&v.to_le_bytes()));
-            b.extend_from_slice(&(f.name.len() as u32).to_le_bytes());
-            b.extend_from_slice(f.name.as_bytes());
-            b.extend_from_slice(&(f.keypoints.len() as u32).to_le_bytes());
+            w.u32(f.index);
+            w.u32(f.camera);
+            w.u8(f.registered as u8);
+            quat_to_wxyz(&f.cam_from_world.rotation).iter().for_each(|&v| w.f64(v));
+            f.cam_from_world.translation.iter().for_each(|&v| w.f64(v));
+            w.u32(f.name.len() as u32);
+            w.bytes(f.name.as_bytes());
+            w.u32(f.keypoints.len() as u32);
             for k in &f.keypoints {
-                b.extend_from_slice(&k.xy.x.to_le_bytes());
-                b.extend_from_slice(&k.xy.y.to_le_bytes());
-                b.extend_from_slice(&k.point.unwrap_or(NO_POINT).to_le_bytes());
+                w.f64(k.xy.x);
+                w.f64(k.xy.y);
+                w.u32(k.point.unwrap_or(NO_POINT));
             }
         }
-        b.extend_from_slice(&(self.points.len() as u32).to_le_bytes());
+        w.u32(self.points.len() as u32);
         for p in &self.points {
-            p.xyz.iter().for_each(|v| b.extend_from_slice(&v.to_le_bytes()));
-            b.extend_from_slice(&p.colour);
-            b.extend_from_slice(&(p.track.len() as u32).to_le_bytes());
+            p.xyz.iter().for_each(|&v| w.f64(v));
+            w.bytes(&p.colour);
+            w.u32(p.track.len() as u32);
             for e in &p.track {
-                b.extend_from_slice(&e.frame.to_le_bytes());
-                b.extend_from_slice(&e.keypoint.to_le_bytes());
+                w.u32(e.frame);
+                w.u32(e.keypoint);
             }
         }
-        let sum = fnv1a64(&b);
-        b.extend_from_slice(&sum.to_le_bytes());
-        Ok(b)
+        Ok(w.finish())
     }
 
     /// Decodes `scene.bin` bytes; `path` only names the source in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Scene, ModelFileError> {
-        let corrupt = |reason: String| ModelFileError::Corrupt { path: path.to_owned(), reason };
-        if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err(corrupt("missing the MLSCENE magic at the start (not a scene.bin file)".into()));
-        }
-        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != VERSION {
-            return Err(corrupt(format!("unsupported version {version} (this build reads {VERSION})")));
-        }
-        if bytes.len() < 12 + 12 + 8 {
-            return Err(corrupt(format!("truncated: {} bytes is shorter than the header", bytes.len())));
-        }
-        let (body, tail) = bytes.split_at(bytes.len() - 8);
-        if fnv1a64(body) != u64::from_le_bytes(tail.try_into().expect("8 bytes")) {
-            return Err(corrupt("checksum mismatch (file truncated or damaged)".into()));
-        }
-        let scene = decode(&body[12..]).map_err(corrupt)?;
+        let corrupt = |reason: CorruptReason| ModelFileError::Corrupt { path: path.to_owned(), reason };
+        let mut r = FORMAT.open(bytes).map_err(|e| corrupt(e.into()))?;
+        let scene = decode(&mut r).map_err(corrupt)?;
         scene.validate().map_err(|source| ModelFileError::Invalid { path: path.to_owned(), source })?;
         Ok(scene)
     }
@@ -138,20 +129,17 @@ impl Scene {
     }
 }
 
-fn decode(body: &[u8]) -> Result<Scene, String> {
-    let mut r = ByteReader::new(body);
-    let n_cameras = r.u32("camera count")? as usize;
-    r.ensure(n_cameras * 10, "the cameras")?;
+fn decode(r: &mut Reader) -> Result<Scene, CorruptReason> {
+    let n_cameras = r.count_u32(10, "camera count")?;
     let mut cameras = Vec::with_capacity(n_cameras);
     for i in 0..n_cameras {
         let code = r.u8("camera model")?;
         let (width, height) = (r.u32("camera width")?, r.u32("camera height")?);
         let n = r.u8("camera parameter count")? as usize;
         let params = (0..n).map(|_| r.f64("camera parameter")).collect::<Result<Vec<_>, _>>()?;
-        cameras.push(camera_from_code(code, width, height, &params).map_err(|e| format!("camera {i}: {e}"))?);
+        cameras.push(camera_from_code(i, code, width, height, &params)?);
     }
-    let n_frames = r.u32("frame count")? as usize;
-    r.ensure(n_frames * 69, "the frames")?;
+    let n_frames = r.count_u32(69, "frame count")?;
     let mut frames = Vec::with_capacity(n_frames);
     for i in 0..n_frames {
         let index = r.u32("frame index")?;
@@ -159,45 +147,43 @@ fn decode(body: &[u8]) -> Result<Scene, String> {
         let registered = match r.u8("registered flag")? {
             0 => false,
             1 => true,
-            other => return Err(format!("frame {i}: registered flag {other} is not 0 or 1")),
+            value => return Err(CorruptReason::RegisteredFlag { frame: i, value }),
         };
         let mut v = [0.0; 7];
         for x in &mut v {
             *x = r.f64("frame pose")?;
         }
-        let rotation = unit_quaternion(&[v[0], v[1], v[2], v[3]]).map_err(|e| format!("frame {i}: {e}"))?;
+        let rotation = unit_quaternion(&[v[0], v[1], v[2], v[3]])
+            .map_err(|source| CorruptReason::Rotation { frame: i, source })?;
         let cam_from_world = Se3::new(rotation, Vector3::new(v[4], v[5], v[6]));
         let len = r.u32("frame name length")? as usize;
-        let name = std::str::from_utf8(r.take(len, "frame name")?)
-            .map_err(|_| format!("frame {i}: name is not UTF-8"))?
-            .to_owned();
-        let n_kp = r.u32("keypoint count")? as usize;
-        r.ensure(n_kp * 20, "the keypoints")?;
+        let name = r.str(len, "frame name").map_err(|e| match e {
+            ContainerError::NotUtf8 { .. } => CorruptReason::FrameName { frame: i },
+            e => e.into(),
+        })?;
+        let name = name.to_owned();
+        let n_kp = r.count_u32(20, "keypoint count")?;
         let keypoints = (0..n_kp)
             .map(|_| {
                 let xy = Vector2::new(r.f64("keypoint x")?, r.f64("keypoint y")?);
                 let p = r.u32("keypoint point")?;
                 Ok(Keypoint { xy, point: (p != NO_POINT).then_some(p) })
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, CorruptReason>>()?;
         frames.push(Frame { name, index, camera, cam_from_world, registered, keypoints });
     }
-    let n_points = r.u32("point count")? as usize;
-    r.ensure(n_points * 31, "the points")?;
+    let n_points = r.count_u32(31, "point count")?;
     let mut points = Vec::with_capacity(n_points);
     for _ in 0..n_points {
         let xyz = Vector3::new(r.f64("point x")?, r.f64("point y")?, r.f64("point z")?);
         let rgb = r.take(3, "point colour")?;
-        let n = r.u32("track length")? as usize;
-        r.ensure(n * 8, "the track")?;
+        let n = r.count_u32(8, "track length")?;
         let track = (0..n)
             .map(|_| Ok(TrackElement { frame: r.u32("track frame")?, keypoint: r.u32("track keypoint")? }))
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, CorruptReason>>()?;
         points.push(Point3D { xyz, colour: [rgb[0], rgb[1], rgb[2]], track });
     }
-    if r.remaining() != 0 {
-        return Err(format!("{} unexpected bytes after the last point", r.remaining()));
-    }
+    r.finish("the last point")?;
     Ok(Scene { cameras, frames, points })
 }
 
@@ -234,7 +220,7 @@ mod tests {
         let points_bytes: usize = sample_scene().points.iter().map(|p| 31 + 8 * p.track.len()).sum();
         let at = raw.len() - points_bytes + 31 + 4;
         raw[at..at + 4].copy_from_slice(&0u32.to_le_bytes());
-        let sum = fnv1a64(&raw);
+        let sum = markerless_container::fnv1a64(&raw);
         raw.extend_from_slice(&sum.to_le_bytes());
         assert!(msg(&raw).contains("does not point back"));
     }

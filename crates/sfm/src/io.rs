@@ -1,7 +1,9 @@
-//! Shared pieces of the model readers and writers: the file error type and a little-endian
-//! byte cursor.
+//! Shared pieces of the model readers and writers: the file error types.
 
 use std::path::{Path, PathBuf};
+
+use markerless_container::ContainerError;
+use markerless_geom::GeomError;
 
 use crate::scene::SceneError;
 
@@ -22,7 +24,7 @@ pub enum ModelFileError {
         /// The file.
         path: PathBuf,
         /// What is wrong, with the offset or field.
-        reason: String,
+        reason: CorruptReason,
     },
     /// A text file has a malformed line.
     #[error("{path}:{line}: {reason}")]
@@ -64,75 +66,76 @@ pub(crate) fn write(path: &Path, bytes: &[u8]) -> Result<(), ModelFileError> {
     std::fs::write(path, bytes).map_err(|e| ModelFileError::io(path, e))
 }
 
-/// FNV-1a 64-bit hash.
-pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
-}
-
-/// Little-endian cursor whose errors say what was being read and where.
-pub(crate) struct ByteReader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
-macro_rules! read_le {
-    ($name:ident, $t:ty) => {
-        pub(crate) fn $name(&mut self, what: &str) -> Result<$t, String> {
-            let b = self.take(std::mem::size_of::<$t>(), what)?;
-            Ok(<$t>::from_le_bytes(b.try_into().expect("sized slice")))
-        }
-    };
-}
-
-impl<'a> ByteReader<'a> {
-    pub(crate) fn new(bytes: &'a [u8]) -> Self {
-        Self { bytes, pos: 0 }
-    }
-
-    pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        if self.bytes.len() - self.pos < n {
-            return Err(format!("truncated at byte {} while reading {what}", self.pos));
-        }
-        let s = &self.bytes[self.pos..self.pos + n];
-        self.pos += n;
-        Ok(s)
-    }
-
-    /// Fails unless `n` more bytes remain (guards allocations sized by a count field).
-    pub(crate) fn ensure(&self, n: usize, what: &str) -> Result<(), String> {
-        if self.bytes.len() - self.pos < n {
-            return Err(format!(
-                "truncated: {what} needs {n} bytes but only {} remain",
-                self.bytes.len() - self.pos
-            ));
-        }
-        Ok(())
-    }
-
-    pub(crate) fn remaining(&self) -> usize {
-        self.bytes.len() - self.pos
-    }
-
-    /// A NUL-terminated UTF-8 string.
-    pub(crate) fn cstr(&mut self, what: &str) -> Result<String, String> {
-        let rest = &self.bytes[self.pos..];
-        let n = rest.iter().position(|&b| b == 0).ok_or_else(|| format!("{what} is not NUL-terminated"))?;
-        let s = std::str::from_utf8(&rest[..n]).map_err(|_| format!("{what} is not UTF-8"))?.to_owned();
-        self.pos += n + 1;
-        Ok(s)
-    }
-
-    read_le!(u8, u8);
-    read_le!(u32, u32);
-    read_le!(i32, i32);
-    read_le!(u64, u64);
-    read_le!(f64, f64);
+/// What is wrong inside a damaged binary model file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CorruptReason {
+    /// The container or a field is damaged, truncated or of another version.
+    #[error(transparent)]
+    Container(#[from] ContainerError),
+    /// A `scene.bin` camera has a model code this build does not know.
+    #[error("camera {camera}: unknown camera model code {code}")]
+    CameraModel {
+        /// Camera index.
+        camera: usize,
+        /// The code.
+        code: u8,
+    },
+    /// A camera has the wrong number of parameters for its model.
+    #[error("camera {camera}: camera model {code} needs {needed} parameters, file has {found}")]
+    CameraParams {
+        /// Camera index.
+        camera: usize,
+        /// Model code.
+        code: u8,
+        /// Parameters the model needs.
+        needed: usize,
+        /// Parameters in the file.
+        found: usize,
+    },
+    /// The camera's values are unusable.
+    #[error("camera {camera}: {source}")]
+    Camera {
+        /// Camera index.
+        camera: usize,
+        /// What the camera model rejected.
+        source: markerless_geom::CameraError,
+    },
+    /// A COLMAP camera has a model id this build does not read.
+    #[error("camera {camera}: unsupported COLMAP model id {model}")]
+    ColmapModel {
+        /// COLMAP camera id.
+        camera: u32,
+        /// COLMAP model id.
+        model: i32,
+    },
+    /// A frame's registered flag is neither 0 nor 1.
+    #[error("frame {frame}: registered flag {value} is not 0 or 1")]
+    RegisteredFlag {
+        /// Frame index in the file.
+        frame: usize,
+        /// The byte found.
+        value: u8,
+    },
+    /// A frame's name is not UTF-8.
+    #[error("frame {frame}: name is not UTF-8")]
+    FrameName {
+        /// Frame index in the file.
+        frame: usize,
+    },
+    /// A frame's rotation is zero or not finite.
+    #[error("frame {frame}: {source}")]
+    Rotation {
+        /// Frame index in the file.
+        frame: usize,
+        /// Why the quaternion is unusable.
+        source: GeomError,
+    },
 }
 
 /// A unit quaternion from stored `[w, x, y, z]`: kept bit for bit when already unit length
 /// (within 1e-9), else normalized; fails on zero or non-finite values.
-pub(crate) fn unit_quaternion(q: &[f64; 4]) -> Result<nalgebra::UnitQuaternion<f64>, String> {
-    let normalized = markerless_geom::quat_from_wxyz(q).map_err(|e| e.to_string())?;
+pub(crate) fn unit_quaternion(q: &[f64; 4]) -> Result<nalgebra::UnitQuaternion<f64>, GeomError> {
+    let normalized = markerless_geom::quat_from_wxyz(q)?;
     let raw = nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]);
     Ok(if (raw.norm() - 1.0).abs() < 1e-9 {
         nalgebra::UnitQuaternion::new_unchecked(raw)

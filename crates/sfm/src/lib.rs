@@ -16,10 +16,11 @@ pub mod ply;
 pub mod scene;
 pub mod summary;
 
-pub use io::ModelFileError;
+pub use colmap::ColmapCameraError;
+pub use io::{CorruptReason, ModelFileError};
 pub use mapper::{
-    map_photos, map_tracks, LoopOptions, LoopPair, LoopReport, MapError, MapReport, MapperOptions,
-    PhotoTracks, RefineIntrinsics, RegistrationFailure, RegistrationOrder,
+    map_photos, map_tracks, LoopImagesError, LoopOptions, LoopPair, LoopReport, MapError, MapReport,
+    MapperOptions, PhotoTracks, PhotoTracksError, RefineIntrinsics, RegistrationFailure, RegistrationOrder,
 };
 pub use scene::{Frame, Keypoint, Point3D, ReprojectionStats, Scene, SceneError, TrackElement};
 pub use summary::SceneSummary;

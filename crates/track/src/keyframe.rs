@@ -18,15 +18,26 @@ impl Default for KeyframePolicy {
     }
 }
 
+/// A [`KeyframePolicy`] fraction outside [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum KeyframePolicyError {
+    /// `min_median_displacement` is not a fraction of the image width.
+    #[error("keyframe min_median_displacement must be in [0, 1] image widths, got {0}")]
+    Displacement(f32),
+    /// `min_survival` is not a fraction.
+    #[error("keyframe min_survival must be in [0, 1], got {0}")]
+    Survival(f32),
+}
+
 impl KeyframePolicy {
     /// Checks that both fractions lie in [0, 1].
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), KeyframePolicyError> {
         let d = self.min_median_displacement;
         if !(0.0..=1.0).contains(&d) {
-            return Err(format!("keyframe min_median_displacement must be in [0, 1] image widths, got {d}"));
+            return Err(KeyframePolicyError::Displacement(d));
         }
         if !(0.0..=1.0).contains(&self.min_survival) {
-            return Err(format!("keyframe min_survival must be in [0, 1], got {}", self.min_survival));
+            return Err(KeyframePolicyError::Survival(self.min_survival));
         }
         Ok(())
     }

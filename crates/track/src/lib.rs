@@ -14,7 +14,7 @@ mod tracker;
 mod tracks;
 
 pub use epipolar::{epipolar_inliers, MIN_MATCHES};
-pub use keyframe::KeyframePolicy;
+pub use keyframe::{KeyframePolicy, KeyframePolicyError};
 pub use lk::{track_points, track_points_fb, LkParams, LkParamsError};
 pub use tracker::{FrameStats, TrackError, Tracker, TrackerConfig};
-pub use tracks::{Observation, Track, Tracks, TracksFileError};
+pub use tracks::{Observation, Track, Tracks, TracksCorruption, TracksFileError, TracksRuleError};

@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::anchor::{Anchor, RefineLimits};
 use crate::epipolar::epipolar_inliers;
-use crate::keyframe::KeyframePolicy;
+use crate::keyframe::{KeyframePolicy, KeyframePolicyError};
 use crate::lk::{track_points_fb, LkParams, LkParamsError};
 use crate::tracks::{Observation, Track, Tracks};
 
@@ -72,6 +72,9 @@ pub enum TrackError {
     /// The Lucas–Kanade settings are unusable.
     #[error("tracker configuration: {0}")]
     Lk(#[from] LkParamsError),
+    /// The keyframe thresholds are unusable.
+    #[error("tracker configuration: {0}")]
+    Keyframes(#[from] KeyframePolicyError),
     /// Some other setting is unusable.
     #[error("tracker configuration: {0}")]
     Config(String),
@@ -167,7 +170,7 @@ impl Tracker {
                 config.fb_threshold
             )));
         }
-        config.keyframes.validate().map_err(TrackError::Config)?;
+        config.keyframes.validate()?;
         if let Some(t) = config.epipolar_threshold {
             if !(t.is_finite() && t > 0.0) {
                 return Err(TrackError::Config(format!(

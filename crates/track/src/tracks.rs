@@ -23,6 +23,8 @@
 
 use std::path::{Path, PathBuf};
 
+use markerless_container::{ContainerError, Format, Reader};
+
 /// One sighting of a track: frame index and pixel position (pixel centres at integers).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Observation {
@@ -70,26 +72,106 @@ pub enum TracksFileError {
         #[source]
         source: std::io::Error,
     },
+    /// The file was written in another version of the format.
+    #[error("{path}: {source}")]
+    Version {
+        /// File concerned.
+        path: PathBuf,
+        /// The version found and what to do.
+        #[source]
+        source: ContainerError,
+    },
     /// The file is not a valid `tracks.bin`.
     #[error("{path}: not a valid tracks.bin: {reason}; re-run `markerless track` to regenerate it")]
     Corrupt {
         /// File concerned.
         path: PathBuf,
         /// What was wrong.
-        reason: String,
+        reason: TracksCorruption,
     },
     /// The tracks break the format's rules and cannot be written.
     #[error("cannot write tracks: {0}")]
-    Invalid(String),
+    Invalid(#[from] TracksRuleError),
 }
 
-const MAGIC: &[u8; 8] = b"MLTRACKS";
-const VERSION: u32 = 1;
-
-/// FNV-1a 64-bit hash.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+/// What is wrong inside a damaged `tracks.bin`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TracksCorruption {
+    /// The container (magic, checksum, lengths) is damaged.
+    #[error(transparent)]
+    Container(#[from] ContainerError),
+    /// The content breaks a rule of the format.
+    #[error(transparent)]
+    Rule(#[from] TracksRuleError),
 }
+
+/// A rule of the `tracks.bin` format that [`Tracks`] break.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TracksRuleError {
+    /// More frames than a u32 counts.
+    #[error("{0} frames exceed the u32 range")]
+    TooManyFrames(usize),
+    /// More tracks than a u32 counts.
+    #[error("{0} tracks exceed the u32 range")]
+    TooManyTracks(usize),
+    /// A timestamp is NaN or infinite.
+    #[error("timestamp of frame {0} is not finite")]
+    NonFiniteTimestamp(usize),
+    /// Two keyframes out of order.
+    #[error("keyframes not strictly increasing ({first} then {then})")]
+    KeyframeOrder {
+        /// Earlier keyframe.
+        first: u32,
+        /// The one after it.
+        then: u32,
+    },
+    /// A keyframe index past the last frame.
+    #[error("keyframe {keyframe} is not below the frame count {frames}")]
+    KeyframeRange {
+        /// Keyframe index.
+        keyframe: u32,
+        /// Frames in the file.
+        frames: usize,
+    },
+    /// Two tracks share an id.
+    #[error("track id {0} appears twice")]
+    DuplicateId(u64),
+    /// A track with more observations than a u32 counts.
+    #[error("track {0} is too long")]
+    TrackTooLong(u64),
+    /// Two observations of a track out of frame order.
+    #[error("track {track}: frames not increasing ({first} then {then})")]
+    ObservationOrder {
+        /// Track id.
+        track: u64,
+        /// Earlier frame.
+        first: u32,
+        /// The one after it.
+        then: u32,
+    },
+    /// An observation in a frame past the last one.
+    #[error("track {track}: frame {frame} is not below the frame count {frames}")]
+    ObservationRange {
+        /// Track id.
+        track: u64,
+        /// Frame of the observation.
+        frame: u32,
+        /// Frames in the file.
+        frames: usize,
+    },
+    /// An observation at a NaN or infinite position.
+    #[error("track {track}: position at frame {frame} is not finite")]
+    NonFinitePosition {
+        /// Track id.
+        track: u64,
+        /// Frame of the observation.
+        frame: u32,
+    },
+}
+
+/// The `tracks.bin` container.
+const FORMAT: Format =
+    Format { name: "tracks.bin", magic: b"MLTRACKS", version: 1, remedy: "re-run `markerless track`" };
 
 impl Tracks {
     /// Mean number of observations per track (0 without tracks).
@@ -102,41 +184,36 @@ impl Tracks {
 
     /// Checks the format's rules: unique ids, frames increasing and below the frame count,
     /// finite positions, increasing keyframes, one timestamp per frame.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), TracksRuleError> {
+        use TracksRuleError as E;
         let n = self.timestamps.len();
-        u32::try_from(n).map_err(|_| format!("{n} frames exceed the u32 range"))?;
-        u32::try_from(self.tracks.len()).map_err(|_| "too many tracks for u32".to_string())?;
+        u32::try_from(n).map_err(|_| E::TooManyFrames(n))?;
+        u32::try_from(self.tracks.len()).map_err(|_| E::TooManyTracks(self.tracks.len()))?;
         if let Some(i) = self.timestamps.iter().position(|t| !t.is_finite()) {
-            return Err(format!("timestamp of frame {i} is not finite"));
+            return Err(E::NonFiniteTimestamp(i));
         }
         if let Some(w) = self.keyframes.windows(2).find(|w| w[0] >= w[1]) {
-            return Err(format!("keyframes not strictly increasing ({} then {})", w[0], w[1]));
+            return Err(E::KeyframeOrder { first: w[0], then: w[1] });
         }
         if let Some(&k) = self.keyframes.iter().find(|&&k| k as usize >= n) {
-            return Err(format!("keyframe {k} is not below the frame count {n}"));
+            return Err(E::KeyframeRange { keyframe: k, frames: n });
         }
         let mut ids: Vec<u64> = self.tracks.iter().map(|t| t.id).collect();
         ids.sort_unstable();
         if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-            return Err(format!("track id {} appears twice", w[0]));
+            return Err(E::DuplicateId(w[0]));
         }
         for t in &self.tracks {
-            u32::try_from(t.observations.len()).map_err(|_| format!("track {} is too long", t.id))?;
+            u32::try_from(t.observations.len()).map_err(|_| E::TrackTooLong(t.id))?;
             if let Some(w) = t.observations.windows(2).find(|w| w[0].frame >= w[1].frame) {
-                return Err(format!(
-                    "track {}: frames not increasing ({} then {})",
-                    t.id, w[0].frame, w[1].frame
-                ));
+                return Err(E::ObservationOrder { track: t.id, first: w[0].frame, then: w[1].frame });
             }
             for o in &t.observations {
                 if o.frame as usize >= n {
-                    return Err(format!(
-                        "track {}: frame {} is not below the frame count {n}",
-                        t.id, o.frame
-                    ));
+                    return Err(E::ObservationRange { track: t.id, frame: o.frame, frames: n });
                 }
                 if !(o.x.is_finite() && o.y.is_finite()) {
-                    return Err(format!("track {}: position at frame {} is not finite", t.id, o.frame));
+                    return Err(E::NonFinitePosition { track: t.id, frame: o.frame });
                 }
             }
         }
@@ -145,80 +222,45 @@ impl Tracks {
 
     /// Encodes the tracks as `tracks.bin` bytes (format in the module doc).
     pub fn to_bytes(&self) -> Result<Vec<u8>, TracksFileError> {
-        self.validate().map_err(TracksFileError::Invalid)?;
+        self.validate()?;
         let n_obs: usize = self.tracks.iter().map(|t| t.observations.len()).sum();
-        let mut b = Vec::with_capacity(40 + 8 * self.timestamps.len() + 12 * self.tracks.len() + 12 * n_obs);
-        b.extend_from_slice(MAGIC);
+        let mut w = FORMAT.writer(20 + 8 * self.timestamps.len() + 12 * self.tracks.len() + 12 * n_obs);
         for v in [
-            VERSION,
             self.width,
             self.height,
             self.timestamps.len() as u32,
             self.keyframes.len() as u32,
             self.tracks.len() as u32,
         ] {
-            b.extend_from_slice(&v.to_le_bytes());
+            w.u32(v);
         }
-        self.timestamps.iter().for_each(|t| b.extend_from_slice(&t.to_le_bytes()));
-        self.keyframes.iter().for_each(|k| b.extend_from_slice(&k.to_le_bytes()));
+        self.timestamps.iter().for_each(|&t| w.f64(t));
+        self.keyframes.iter().for_each(|&k| w.u32(k));
         for t in &self.tracks {
-            b.extend_from_slice(&t.id.to_le_bytes());
-            b.extend_from_slice(&(t.observations.len() as u32).to_le_bytes());
+            w.u64(t.id);
+            w.u32(t.observations.len() as u32);
             for o in &t.observations {
-                b.extend_from_slice(&o.frame.to_le_bytes());
-                b.extend_from_slice(&o.x.to_le_bytes());
-                b.extend_from_slice(&o.y.to_le_bytes());
+                w.u32(o.frame);
+                w.f32(o.x);
+                w.f32(o.y);
             }
         }
-        let sum = fnv1a64(&b);
-        b.extend_from_slice(&sum.to_le_bytes());
-        Ok(b)
+        Ok(w.finish())
     }
 
     /// Decodes `tracks.bin` bytes; `path` only names the source in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, TracksFileError> {
-        let corrupt = |reason: String| TracksFileError::Corrupt { path: path.to_owned(), reason };
-        if bytes.len() < MAGIC.len() + 4 || &bytes[..8] != MAGIC {
-            return Err(corrupt("missing the MLTRACKS magic at the start".into()));
-        }
-        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != VERSION {
-            return Err(corrupt(format!("unsupported version {version} (this build reads {VERSION})")));
-        }
-        if bytes.len() < 8 + 24 + 8 {
-            return Err(corrupt(format!("truncated: {} bytes is shorter than the header", bytes.len())));
-        }
-        let (body, tail) = bytes.split_at(bytes.len() - 8);
-        let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
-        if fnv1a64(body) != stored {
-            return Err(corrupt("checksum mismatch (file truncated or damaged)".into()));
-        }
-        let mut r = Reader { bytes: body, pos: 12 };
-        let width = r.u32().map_err(&corrupt)?;
-        let height = r.u32().map_err(&corrupt)?;
-        let n_frames = r.u32().map_err(&corrupt)? as usize;
-        let n_kf = r.u32().map_err(&corrupt)? as usize;
-        let n_tracks = r.u32().map_err(&corrupt)? as usize;
-        r.ensure(n_frames * 8 + n_kf * 4 + n_tracks * 12).map_err(&corrupt)?;
-        let timestamps = (0..n_frames).map(|_| r.f64()).collect::<Result<Vec<_>, _>>().map_err(&corrupt)?;
-        let keyframes = (0..n_kf).map(|_| r.u32()).collect::<Result<Vec<_>, _>>().map_err(&corrupt)?;
-        let mut tracks = Vec::with_capacity(n_tracks);
-        for _ in 0..n_tracks {
-            let id = r.u64().map_err(&corrupt)?;
-            let n_obs = r.u32().map_err(&corrupt)? as usize;
-            r.ensure(n_obs * 12).map_err(&corrupt)?;
-            let observations = (0..n_obs)
-                .map(|_| Ok(Observation { frame: r.u32()?, x: r.f32()?, y: r.f32()? }))
-                .collect::<Result<Vec<_>, String>>()
-                .map_err(&corrupt)?;
-            tracks.push(Track { id, observations });
-        }
-        if r.pos != body.len() {
-            return Err(corrupt(format!("{} unexpected bytes after the last track", body.len() - r.pos)));
-        }
-        let out = Self { width, height, timestamps, keyframes, tracks };
-        out.validate().map_err(corrupt)?;
-        Ok(out)
+        let out = FORMAT.open(bytes).map_err(TracksCorruption::from).and_then(|mut r| Ok(decode(&mut r)?));
+        let out = out.and_then(|t| {
+            t.validate()?;
+            Ok(t)
+        });
+        out.map_err(|reason| match reason {
+            TracksCorruption::Container(source @ ContainerError::UnsupportedVersion { .. }) => {
+                TracksFileError::Version { path: path.to_owned(), source }
+            }
+            reason => TracksFileError::Corrupt { path: path.to_owned(), reason },
+        })
     }
 
     /// Writes `tracks.bin` to `path`.
@@ -235,42 +277,29 @@ impl Tracks {
     }
 }
 
-/// Little-endian cursor over the checksummed body.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn ensure(&self, n: usize) -> Result<(), String> {
-        if self.bytes.len() - self.pos < n {
-            return Err(format!("truncated at byte {}: {n} more bytes needed", self.pos));
-        }
-        Ok(())
+/// The body after the header: counts, timestamps, keyframes, tracks.
+fn decode(r: &mut Reader) -> Result<Tracks, ContainerError> {
+    let width = r.u32("width")?;
+    let height = r.u32("height")?;
+    let n_frames = r.u32("frame count")? as usize;
+    let n_kf = r.u32("keyframe count")? as usize;
+    let n_tracks = r.u32("track count")? as usize;
+    r.ensure_items(n_frames, 8, "the timestamps")?;
+    let timestamps = (0..n_frames).map(|_| r.f64("timestamp")).collect::<Result<Vec<_>, _>>()?;
+    r.ensure_items(n_kf, 4, "the keyframes")?;
+    let keyframes = (0..n_kf).map(|_| r.u32("keyframe")).collect::<Result<Vec<_>, _>>()?;
+    r.ensure_items(n_tracks, 12, "the tracks")?;
+    let mut tracks = Vec::with_capacity(n_tracks);
+    for _ in 0..n_tracks {
+        let id = r.u64("track id")?;
+        let n_obs = r.count_u32(12, "observation count")?;
+        let observations = (0..n_obs)
+            .map(|_| Ok(Observation { frame: r.u32("frame")?, x: r.f32("x")?, y: r.f32("y")? }))
+            .collect::<Result<Vec<_>, ContainerError>>()?;
+        tracks.push(Track { id, observations });
     }
-
-    fn take<const N: usize>(&mut self) -> Result<[u8; N], String> {
-        self.ensure(N)?;
-        let out = self.bytes[self.pos..self.pos + N].try_into().expect("N bytes");
-        self.pos += N;
-        Ok(out)
-    }
-
-    fn u32(&mut self) -> Result<u32, String> {
-        self.take().map(u32::from_le_bytes)
-    }
-
-    fn u64(&mut self) -> Result<u64, String> {
-        self.take().map(u64::from_le_bytes)
-    }
-
-    fn f32(&mut self) -> Result<f32, String> {
-        self.take().map(f32::from_le_bytes)
-    }
-
-    fn f64(&mut self) -> Result<f64, String> {
-        self.take().map(f64::from_le_bytes)
-    }
+    r.finish("the last track")?;
+    Ok(Tracks { width, height, timestamps, keyframes, tracks })
 }
 
 #[cfg(test)]
@@ -315,7 +344,8 @@ mod tests {
         let p = Path::new("tracks.bin");
         let good = sample().to_bytes().unwrap();
         let reason = |bytes: &[u8]| match Tracks::from_bytes(bytes, p) {
-            Err(TracksFileError::Corrupt { reason, .. }) => reason,
+            Err(TracksFileError::Corrupt { reason, .. }) => reason.to_string(),
+            Err(e @ TracksFileError::Version { .. }) => e.to_string(),
             other => panic!("expected a corrupt-file error, got {other:?}"),
         };
         assert!(reason(b"PNG\x00junkjunk").contains("magic"));
@@ -336,10 +366,13 @@ mod tests {
         };
         let kf_at = 8 + 24 + 3 * 8 + 4;
         body[kf_at..kf_at + 4].copy_from_slice(&5u32.to_le_bytes());
-        let sum = fnv1a64(&body);
+        let sum = markerless_container::fnv1a64(&body);
         body.extend_from_slice(&sum.to_le_bytes());
         assert!(reason(&body).contains("keyframe 5"));
-        assert!(matches!(bad.to_bytes(), Err(TracksFileError::Invalid(_))));
+        assert!(matches!(
+            bad.to_bytes(),
+            Err(TracksFileError::Invalid(TracksRuleError::KeyframeRange { keyframe: 5, frames: 3 }))
+        ));
         let err = Tracks::load(Path::new("/nonexistent/tracks.bin")).unwrap_err();
         assert!(err.to_string().contains("/nonexistent/tracks.bin"));
     }

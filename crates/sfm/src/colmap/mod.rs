@@ -111,18 +111,63 @@ fn to_colmap_camera(id: u32, c: &Camera) -> ColmapCamera {
     }
 }
 
+/// A COLMAP camera this build cannot turn into a [`Camera`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ColmapCameraError {
+    /// The model id is not one this build reads.
+    #[error("camera {id}: unsupported COLMAP model id {model}")]
+    Model {
+        /// COLMAP camera id.
+        id: u32,
+        /// COLMAP model id.
+        model: i32,
+    },
+    /// The parameter count does not fit the model.
+    #[error("camera {id} ({name}): {found} parameters, expected {expected}")]
+    Params {
+        /// COLMAP camera id.
+        id: u32,
+        /// COLMAP model name.
+        name: &'static str,
+        /// Parameters given.
+        found: usize,
+        /// Parameters of the model.
+        expected: usize,
+    },
+    /// FULL_OPENCV with rational coefficients, which our models lack.
+    #[error("camera {id}: FULL_OPENCV with rational coefficients k4..k6 is not supported")]
+    Rational {
+        /// COLMAP camera id.
+        id: u32,
+    },
+    /// The image size does not fit in u32.
+    #[error("camera {id}: size {width}x{height} is too large")]
+    Size {
+        /// COLMAP camera id.
+        id: u32,
+        /// Width, pixels.
+        width: u64,
+        /// Height, pixels.
+        height: u64,
+    },
+    /// The camera model rejected the values.
+    #[error("camera {id}: {source}")]
+    Values {
+        /// COLMAP camera id.
+        id: u32,
+        /// What was rejected.
+        source: markerless_geom::CameraError,
+    },
+}
+
 /// Our camera from a COLMAP camera; fails on models we do not have (e.g. FULL_OPENCV with
 /// rational coefficients).
-fn from_colmap_camera(c: &ColmapCamera) -> Result<Camera, String> {
-    let name = model_name(c.model)
-        .ok_or_else(|| format!("camera {}: unsupported COLMAP model id {}", c.id, c.model))?;
-    if Some(c.params.len()) != param_count(c.model) {
-        return Err(format!(
-            "camera {} ({name}): {} parameters, expected {:?}",
-            c.id,
-            c.params.len(),
-            param_count(c.model)
-        ));
+fn from_colmap_camera(c: &ColmapCamera) -> Result<Camera, ColmapCameraError> {
+    let id = c.id;
+    let name = model_name(c.model).ok_or(ColmapCameraError::Model { id, model: c.model })?;
+    let expected = param_count(c.model).unwrap_or(0);
+    if c.params.len() != expected {
+        return Err(ColmapCameraError::Params { id, name, found: c.params.len(), expected });
     }
     let p = &c.params;
     let (fx, fy, cx, cy, rest) = match c.model {
@@ -138,19 +183,17 @@ fn from_colmap_camera(c: &ColmapCamera) -> Result<Camera, String> {
         5 => CameraModel::KannalaBrandt { distortion: [rest[0], rest[1], rest[2], rest[3]] },
         _ => {
             if rest[5..].iter().any(|&k| k != 0.0) {
-                return Err(format!(
-                    "camera {}: FULL_OPENCV with rational coefficients k4..k6 is not supported",
-                    c.id
-                ));
+                return Err(ColmapCameraError::Rational { id });
             }
             CameraModel::Pinhole { distortion: [rest[0], rest[1], rest[2], rest[3], rest[4]] }
         }
     };
     let (w, h) = (u32::try_from(c.width), u32::try_from(c.height));
     let (Ok(w), Ok(h)) = (w, h) else {
-        return Err(format!("camera {}: size {}x{} is too large", c.id, c.width, c.height));
+        return Err(ColmapCameraError::Size { id, width: c.width, height: c.height });
     };
-    Camera::new(w, h, fx, fy, cx - 0.5, cy - 0.5, model).map_err(|e| format!("camera {}: {e}", c.id))
+    Camera::new(w, h, fx, fy, cx - 0.5, cy - 0.5, model)
+        .map_err(|source| ColmapCameraError::Values { id, source })
 }
 
 /// The number in a file stem (`frame_000042.png` → 42).
@@ -211,7 +254,7 @@ impl ColmapModel {
             if camera_index.insert(c.id, cameras.len() as u32).is_some() {
                 return Err(bad(format!("camera id {} appears twice", c.id)));
             }
-            cameras.push(from_colmap_camera(c).map_err(bad)?);
+            cameras.push(from_colmap_camera(c).map_err(|e| bad(e.to_string()))?);
         }
         let mut point_index = HashMap::new();
         for (i, p) in self.points.iter().enumerate() {

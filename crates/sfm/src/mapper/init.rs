@@ -6,7 +6,7 @@ use markerless_geom::robust::{
     ransac, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
 };
 use markerless_geom::triangulate::{triangulate_optimal, triangulation_angle};
-use markerless_geom::Se3;
+use markerless_geom::{GeomError, Se3};
 use nalgebra::Vector2;
 
 use super::order::RegistrationOrder;
@@ -26,6 +26,31 @@ pub(super) struct InitialPair {
     pub median_angle: f64,
 }
 
+/// Why a pair of views cannot start a model (reported per pair, so worded for the user).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub(super) enum PairRejection {
+    /// Too few tracks seen in both views.
+    #[error("{common} common tracks (need {need})")]
+    FewCommon { common: usize, need: usize },
+    /// The relative-pose estimator or its RANSAC failed.
+    #[error("{0}")]
+    Estimator(GeomError),
+    /// E has too few inliers.
+    #[error("{inliers} essential-matrix inliers (need {need})")]
+    FewInliers { inliers: usize, need: usize },
+    /// Too few inliers triangulate.
+    #[error("only {0} inliers triangulate in front of both views")]
+    FewInFront(usize),
+    /// The views are too close together.
+    #[error("median triangulation angle {median_deg:.2}° below {min_deg:.2}° (too little camera motion)")]
+    SmallAngle { median_deg: f64, min_deg: f64 },
+    /// A homography explains this percentage of the E inliers.
+    #[error(
+        "a homography explains {percent:.0}% of the essential-matrix inliers (pure rotation or planar scene)"
+    )]
+    Homography { percent: f64 },
+}
+
 /// Evaluates views `a`, `b`: the pair and its score, or why it was rejected.
 fn evaluate(
     map: &Map,
@@ -33,7 +58,7 @@ fn evaluate(
     b: usize,
     opts: &MapperOptions,
     units: ImageUnits,
-) -> Result<(InitialPair, f64), String> {
+) -> Result<(InitialPair, f64), PairRejection> {
     let (mut b1, mut b2) = (Vec::new(), Vec::new());
     for o in &map.views[a].obs {
         if let Some(ob) = map.obs_in(o.track, b as u32) {
@@ -42,17 +67,13 @@ fn evaluate(
         }
     }
     if b1.len() < opts.min_initial_inliers {
-        return Err(format!("{} common tracks (need {})", b1.len(), opts.min_initial_inliers));
+        return Err(PairRejection::FewCommon { common: b1.len(), need: opts.min_initial_inliers });
     }
     let ransac_opts = |threshold| RansacOptions { threshold, seed: opts.seed, ..RansacOptions::default() };
-    let est = RelativePoseEstimator::new(&b1, &b2, units).map_err(|e| e.to_string())?;
-    let e = ransac(&est, &ransac_opts(opts.max_error_px)).map_err(|e| e.to_string())?;
+    let est = RelativePoseEstimator::new(&b1, &b2, units).map_err(PairRejection::Estimator)?;
+    let e = ransac(&est, &ransac_opts(opts.max_error_px)).map_err(PairRejection::Estimator)?;
     if e.inliers.len() < opts.min_initial_inliers {
-        return Err(format!(
-            "{} essential-matrix inliers (need {})",
-            e.inliers.len(),
-            opts.min_initial_inliers
-        ));
+        return Err(PairRejection::FewInliers { inliers: e.inliers.len(), need: opts.min_initial_inliers });
     }
     // Homography on virtual pinhole pixels of the forward-looking inliers.
     let to_px = |v: &nalgebra::Vector3<f64>| Vector2::new(v.x / v.z, v.y / v.z) * units.focal_px;
@@ -73,23 +94,19 @@ fn evaluate(
         .map(|x| triangulation_angle(&Se3::identity(), &relative, &x))
         .collect();
     if angles.len() < opts.min_initial_inliers {
-        return Err(format!("only {} inliers triangulate in front of both views", angles.len()));
+        return Err(PairRejection::FewInFront(angles.len()));
     }
     angles.sort_by(f64::total_cmp);
     let median_angle = angles[angles.len() / 2];
     let min_angle = opts.min_initial_angle_deg.to_radians();
     if median_angle < min_angle {
-        return Err(format!(
-            "median triangulation angle {:.2}° below {:.2}° (too little camera motion)",
-            median_angle.to_degrees(),
-            opts.min_initial_angle_deg
-        ));
+        return Err(PairRejection::SmallAngle {
+            median_deg: median_angle.to_degrees(),
+            min_deg: opts.min_initial_angle_deg,
+        });
     }
     if h_ratio > opts.max_homography_ratio {
-        return Err(format!(
-            "a homography explains {:.0}% of the essential-matrix inliers (pure rotation or planar scene)",
-            100.0 * h_ratio
-        ));
+        return Err(PairRejection::Homography { percent: 100.0 * h_ratio });
     }
     let score = angles.len() as f64 * median_angle.min(2.0 * min_angle);
     Ok((InitialPair { first: a, second: b, relative, median_angle }, score))

@@ -13,7 +13,7 @@
 
 use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
 use markerless_geom::{rotation_distance, Se3};
-use markerless_image::{GrayImage, Pyramid};
+use markerless_image::{GrayImage, Pyramid, PyramidError};
 use markerless_track::{track_points_fb, LkParams};
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
@@ -202,10 +202,12 @@ fn verify(
     a: usize,
     b: usize,
     candidates: &[Candidate],
-) -> Result<Option<Verified>, String> {
+) -> Result<Option<Verified>, LoopImagesError> {
     let opts = ctx.opts;
-    let pyramid =
-        |v: usize| Pyramid::build(&ctx.images[v].to_f32(), opts.lk.levels).map_err(|e| e.to_string());
+    let pyramid = |v: usize| {
+        Pyramid::build(&ctx.images[v].to_f32(), opts.lk.levels)
+            .map_err(|source| LoopImagesError::Pyramid { frame: map.views[v].frame, source })
+    };
     let tracked = guided_track(&pyramid(a)?, &pyramid(b)?, candidates, &opts.lk, opts.max_fb_error_px);
     let mut bearings = Vec::with_capacity(tracked.len());
     let mut points = Vec::with_capacity(tracked.len());
@@ -265,6 +267,37 @@ fn spread_correction(map: &mut Map, a: usize, b: usize, loop_pose: &Se3) {
     }
 }
 
+/// Keyframe images that cannot serve loop closure.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum LoopImagesError {
+    /// Not one image per keyframe.
+    #[error("{images} keyframe images for {keyframes} keyframes")]
+    Count {
+        /// Images given.
+        images: usize,
+        /// Keyframes of the tracks.
+        keyframes: usize,
+    },
+    /// An image of another size than the camera's.
+    #[error("keyframe image of frame {frame} is {}x{}, the camera {}x{}", .image.0, .image.1, .camera.0, .camera.1)]
+    Size {
+        /// Video frame of the keyframe.
+        frame: u32,
+        /// Image size, pixels.
+        image: (usize, usize),
+        /// Camera size, pixels.
+        camera: (u32, u32),
+    },
+    /// No image pyramid could be built from a keyframe image.
+    #[error("keyframe image of frame {frame}: {source}")]
+    Pyramid {
+        /// Video frame of the keyframe.
+        frame: u32,
+        /// Why.
+        source: PyramidError,
+    },
+}
+
 /// Finds loop pairs in the registered views of `map` and links the later views to the earlier
 /// landmarks. `images[v]` is the grey image of view `v` (keyframe order). The pair with the
 /// most predicted landmarks goes first and its correction is spread along the walk, so that
@@ -275,21 +308,18 @@ pub(super) fn close_loops(
     opts: &LoopOptions,
     threshold_px: f64,
     seed: u64,
-) -> Result<LoopReport, String> {
+) -> Result<LoopReport, LoopImagesError> {
     if images.len() != map.views.len() {
-        return Err(format!("{} keyframe images for {} keyframes", images.len(), map.views.len()));
+        return Err(LoopImagesError::Count { images: images.len(), keyframes: map.views.len() });
     }
     if let Some((v, img)) = images.iter().enumerate().find(|(_, img)| {
         (img.width() as u32, img.height() as u32) != (map.camera.width(), map.camera.height())
     }) {
-        return Err(format!(
-            "keyframe image of frame {} is {}x{}, the camera {}x{}",
-            map.views[v].frame,
-            img.width(),
-            img.height(),
-            map.camera.width(),
-            map.camera.height()
-        ));
+        return Err(LoopImagesError::Size {
+            frame: map.views[v].frame,
+            image: (img.width(), img.height()),
+            camera: (map.camera.width(), map.camera.height()),
+        });
     }
     let (fx, fy) = map.camera.focal();
     let units = ImageUnits {

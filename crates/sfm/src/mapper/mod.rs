@@ -24,10 +24,10 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::scene::Scene;
-pub use loops::{LoopOptions, LoopPair, LoopReport};
+pub use loops::{LoopImagesError, LoopOptions, LoopPair, LoopReport};
 use model::{triangulate_view, Model};
 pub use order::RegistrationOrder;
-pub use photos::{map_photos, PhotoTracks};
+pub use photos::{map_photos, PhotoTracks, PhotoTracksError};
 use register::register;
 use state::Map;
 
@@ -192,7 +192,7 @@ pub enum MapError {
     Bundle(#[from] markerless_optim::OptimError),
     /// The keyframe images cannot serve loop closure.
     #[error("loop closure: {0}")]
-    LoopImages(String),
+    LoopImages(#[from] LoopImagesError),
     /// The final model failed a sanity check.
     #[error("the reconstruction failed its sanity check: {0}")]
     Insane(String),

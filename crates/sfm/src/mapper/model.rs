@@ -79,7 +79,7 @@ impl Model {
         while let Some(v) = scheduler.next(&self.map, opts) {
             step += 1;
             if let Err(reason) = register(&mut self.map, v, opts, units) {
-                scheduler.failed(&self.map, v, reason);
+                scheduler.failed(&self.map, v, reason.to_string());
                 continue;
             }
             scheduler.registered(v);

@@ -23,23 +23,66 @@ pub struct PhotoTracks {
     pub colours: Vec<[u8; 3]>,
 }
 
+/// A rule that [`PhotoTracks`] break.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PhotoTracksError {
+    /// Not one colour per track.
+    #[error("{colours} colours for {tracks} tracks")]
+    Colours {
+        /// Colours given.
+        colours: usize,
+        /// Tracks given.
+        tracks: usize,
+    },
+    /// A track observes a photo that does not exist.
+    #[error("track {track} observes photo {photo} of {photos}")]
+    PhotoRange {
+        /// Track index.
+        track: usize,
+        /// Photo index observed.
+        photo: u32,
+        /// Photos named.
+        photos: usize,
+    },
+    /// A track's observations are not in increasing photo order.
+    #[error("track {track}: photos not increasing ({first} then {then})")]
+    Order {
+        /// Track index.
+        track: usize,
+        /// Earlier photo.
+        first: u32,
+        /// The one after it.
+        then: u32,
+    },
+    /// A track has a NaN or infinite pixel.
+    #[error("track {track}: non-finite pixel ({x}, {y})")]
+    NonFinite {
+        /// Track index.
+        track: usize,
+        /// Column, pixels.
+        x: f64,
+        /// Row, pixels.
+        y: f64,
+    },
+}
+
 impl PhotoTracks {
     /// Checks that indices are in range, observations strictly increase by photo, and each
     /// track has a colour.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), PhotoTracksError> {
         if self.colours.len() != self.tracks.len() {
-            return Err(format!("{} colours for {} tracks", self.colours.len(), self.tracks.len()));
+            return Err(PhotoTracksError::Colours { colours: self.colours.len(), tracks: self.tracks.len() });
         }
         let n = self.names.len();
         for (t, track) in self.tracks.iter().enumerate() {
             if let Some(&(v, _)) = track.iter().find(|(v, _)| *v as usize >= n) {
-                return Err(format!("track {t} observes photo {v} of {n}"));
+                return Err(PhotoTracksError::PhotoRange { track: t, photo: v, photos: n });
             }
             if let Some(w) = track.windows(2).find(|w| w[0].0 >= w[1].0) {
-                return Err(format!("track {t}: photos not increasing ({} then {})", w[0].0, w[1].0));
+                return Err(PhotoTracksError::Order { track: t, first: w[0].0, then: w[1].0 });
             }
             if let Some((_, p)) = track.iter().find(|(_, p)| !(p.x.is_finite() && p.y.is_finite())) {
-                return Err(format!("track {t}: non-finite pixel ({}, {})", p.x, p.y));
+                return Err(PhotoTracksError::NonFinite { track: t, x: p.x, y: p.y });
             }
         }
         Ok(())
@@ -55,7 +98,7 @@ pub fn map_photos(
     opts: &MapperOptions,
 ) -> Result<(Scene, MapReport), MapError> {
     let start = Instant::now();
-    photos.validate().map_err(MapError::InvalidTracks)?;
+    photos.validate().map_err(|e| MapError::InvalidTracks(e.to_string()))?;
     let views = photos.names.iter().enumerate().map(|(i, name)| (i as u32, name.clone())).collect();
     let map = Map::from_observations(camera, views, &photos.tracks, photos.colours.clone());
     map_views(map, RegistrationOrder::NextBestView, None, opts, start)

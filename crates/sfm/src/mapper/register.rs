@@ -7,7 +7,7 @@
 use markerless_geom::absolute_pose::{p3p, ray_residual, refine_pose_with_rays, Ray};
 use markerless_geom::bearing::{tangent_frame, tangent_residual};
 use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
-use markerless_geom::Se3;
+use markerless_geom::{GeomError, Se3};
 use nalgebra::Vector3;
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -16,19 +16,66 @@ use rand_chacha::ChaCha8Rng;
 use super::state::Map;
 use super::MapperOptions;
 
+/// Why a view could not be registered (reported per frame, so worded for the user).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub(super) enum RegisterFailure {
+    /// Too few of the view's tracks have landmarks.
+    #[error("only {points} of its tracks have 3D points (need {need}): the tracks broke (fast motion, blur, textureless view or a cut)")]
+    FewLandmarks { points: usize, need: usize },
+    /// The P3P estimator rejected the input.
+    #[error("{0}")]
+    Estimator(GeomError),
+    /// P3P RANSAC found no pose.
+    #[error("P3P RANSAC: {0}")]
+    Ransac(GeomError),
+    /// P3P RANSAC's pose has too few inliers.
+    #[error("{inliers} P3P inliers of {points} (need {need})")]
+    FewInliers { inliers: usize, points: usize, need: usize },
+    /// P3P failed and so did landmarks with rays.
+    #[error("{p3p}; with the rays of registered photos: {rays}")]
+    WithRays { p3p: Box<RegisterFailure>, rays: RaysFailure },
+}
+
+/// Why landmarks and rays together gave no pose.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub(super) enum RaysFailure {
+    /// Too few landmarks for a P3P sample.
+    #[error("it sees {points} 3D points (need {need})")]
+    FewPoints { points: usize, need: usize },
+    /// Too few landmarks and rays in all.
+    #[error("{points} 3D points and {rays} rays of its tracks in registered photos (need {need} in all)")]
+    FewConstraints { points: usize, rays: usize, need: usize },
+    /// No triplet gave a P3P pose.
+    #[error("no P3P pose from its 3D points")]
+    NoPose,
+    /// The refinement failed.
+    #[error("{0}")]
+    Refine(GeomError),
+    /// The refined pose does not agree with enough landmarks and rays.
+    #[error("the best pose agrees with {on_points} of {points} 3D points (need {need_points}) and {on_rays} of {rays} rays ({need_all} in all)")]
+    FewAgree {
+        on_points: usize,
+        points: usize,
+        need_points: usize,
+        on_rays: usize,
+        rays: usize,
+        need_all: usize,
+    },
+}
+
 /// Registers view `v`; on failure, why.
 pub(super) fn register(
     map: &mut Map,
     v: usize,
     opts: &MapperOptions,
     units: ImageUnits,
-) -> Result<(), String> {
+) -> Result<(), RegisterFailure> {
     let (bearings, points) = seen_landmarks(map, v);
     let pose = match absolute(&bearings, &points, v, opts, units) {
         Ok(pose) => pose,
         Err(p3p) if opts.min_points_with_rays == 0 => return Err(p3p),
         Err(p3p) => with_rays(map, v, &bearings, &points, opts, units)
-            .map_err(|rays| format!("{p3p}; with the rays of registered photos: {rays}"))?,
+            .map_err(|rays| RegisterFailure::WithRays { p3p: Box::new(p3p), rays })?,
     };
     map.views[v].pose = Some(pose);
     Ok(())
@@ -48,28 +95,24 @@ fn absolute(
     v: usize,
     opts: &MapperOptions,
     units: ImageUnits,
-) -> Result<Se3, String> {
-    if points.len() < opts.min_registration_inliers {
-        return Err(format!(
-            "only {} of its tracks have 3D points (need {}): the tracks broke (fast motion, blur, textureless view or a cut)",
-            points.len(),
-            opts.min_registration_inliers
-        ));
+) -> Result<Se3, RegisterFailure> {
+    let need = opts.min_registration_inliers;
+    if points.len() < need {
+        return Err(RegisterFailure::FewLandmarks { points: points.len(), need });
     }
-    let est = AbsolutePoseEstimator::new(bearings, points, units).map_err(|e| e.to_string())?;
+    let est = AbsolutePoseEstimator::new(bearings, points, units).map_err(RegisterFailure::Estimator)?;
     let options = RansacOptions {
         threshold: opts.max_error_px,
         seed: opts.seed ^ v as u64,
         ..RansacOptions::default()
     };
-    let result = ransac(&est, &options).map_err(|e| format!("P3P RANSAC: {e}"))?;
-    if result.inliers.len() < opts.min_registration_inliers {
-        return Err(format!(
-            "{} P3P inliers of {} (need {})",
-            result.inliers.len(),
-            points.len(),
-            opts.min_registration_inliers
-        ));
+    let result = ransac(&est, &options).map_err(RegisterFailure::Ransac)?;
+    if result.inliers.len() < need {
+        return Err(RegisterFailure::FewInliers {
+            inliers: result.inliers.len(),
+            points: points.len(),
+            need,
+        });
     }
     Ok(result.model)
 }
@@ -87,18 +130,14 @@ fn with_rays(
     points: &[Vector3<f64>],
     opts: &MapperOptions,
     units: ImageUnits,
-) -> Result<Se3, String> {
+) -> Result<Se3, RaysFailure> {
     let (need_points, need_all) = (opts.min_points_with_rays.max(3), opts.min_registration_inliers);
     if points.len() < need_points {
-        return Err(format!("it sees {} 3D points (need {need_points})", points.len()));
+        return Err(RaysFailure::FewPoints { points: points.len(), need: need_points });
     }
     let (ray_bearings, rays) = rays_of(map, v);
     if points.len() + rays.len() < need_all {
-        return Err(format!(
-            "{} 3D points and {} rays of its tracks in registered photos (need {need_all} in all)",
-            points.len(),
-            rays.len()
-        ));
+        return Err(RaysFailure::FewConstraints { points: points.len(), rays: rays.len(), need: need_all });
     }
     let threshold = opts.max_error_px / units.focal_px;
     let frames: Vec<[Vector3<f64>; 3]> = bearings.iter().map(tangent_frame).collect();
@@ -129,16 +168,19 @@ fn with_rays(
             }
         }
     }
-    let (seed, _) = best.ok_or("no P3P pose from its 3D points")?;
+    let (seed, _) = best.ok_or(RaysFailure::NoPose)?;
     let pose = refine_pose_with_rays(&seed, bearings, points, &ray_bearings, &rays, threshold, 20)
-        .map_err(|e| e.to_string())?;
+        .map_err(RaysFailure::Refine)?;
     let (on_points, on_rays) = agree(&pose);
     if on_points < need_points || on_points + on_rays < need_all {
-        return Err(format!(
-            "the best pose agrees with {on_points} of {} 3D points (need {need_points}) and {on_rays} of {} rays ({need_all} in all)",
-            points.len(),
-            rays.len()
-        ));
+        return Err(RaysFailure::FewAgree {
+            on_points,
+            points: points.len(),
+            need_points,
+            on_rays,
+            rays: rays.len(),
+            need_all,
+        });
     }
     Ok(pose)
 }

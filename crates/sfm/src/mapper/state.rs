@@ -70,7 +70,7 @@ const GREY: [u8; 3] = [128, 128, 128];
 impl Map {
     /// Keyframe views of `tracks` with bearings unprojected by `camera`.
     pub fn new(tracks: &Tracks, camera: &Camera) -> Result<Map, MapError> {
-        tracks.validate().map_err(MapError::InvalidTracks)?;
+        tracks.validate().map_err(|e| MapError::InvalidTracks(e.to_string()))?;
         if (tracks.width, tracks.height) != (camera.width(), camera.height()) {
             return Err(MapError::InvalidTracks(format!(
                 "tracks are {}x{} but the camera is {}x{}; use the camera.json of this video",
