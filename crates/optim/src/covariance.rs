@@ -3,7 +3,7 @@
 //! Cov(c) = S⁻¹, Cov(c, p) = −S⁻¹ W V⁻¹, Cov(p, q) = δₚq V⁻¹ + V⁻¹ Wᵀ S⁻¹ W V⁻¹.
 
 use crate::eval;
-use crate::linear::{Factor, LinearSolver, SparsePattern};
+use crate::linear::{Factor, LinearSolveError, LinearSolver, SparsePattern};
 use crate::problem::{BlockId, Problem};
 use crate::schur::{small_cholesky, small_solve, Normal, Reduced};
 use crate::structure::{Structure, Var};
@@ -75,20 +75,17 @@ pub fn covariance(problem: &Problem, blocks: &[BlockId]) -> Result<Covariance, O
     let dc = fixed_diag(&st.cam_block, &st.cam_offset);
     let dp = fixed_diag(&st.point_block, &st.point_offset);
     let mut reduced = Reduced::default();
-    reduced.eliminate(&st, &normal, &dc, &dp).map_err(|p| {
-        OptimError::LinearSolve(format!(
-            "point block {} is not constrained by its observations",
-            st.point_block[p]
-        ))
-    })?;
+    reduced
+        .eliminate(&st, &normal, &dc, &dp)
+        .map_err(|p| LinearSolveError::UnconstrainedPoint(st.point_block[p]))?;
     let n_red = st.reduced_dim();
     let factor = if n_red == 0 {
         None
     } else if LinearSolver::Auto.resolve(n_red) == LinearSolver::DenseSchur {
-        Some(Factor::dense(&st, &reduced.s).map_err(OptimError::LinearSolve)?)
+        Some(Factor::dense(&st, &reduced.s)?)
     } else {
-        let mut pattern = SparsePattern::new(&st).map_err(OptimError::LinearSolve)?;
-        Some(Factor::sparse(&mut pattern, &reduced.s).map_err(OptimError::LinearSolve)?)
+        let mut pattern = SparsePattern::new(&st)?;
+        Some(Factor::sparse(&mut pattern, &reduced.s)?)
     };
     // Columns B (camera space) of every requested variable block, and their solves X = S⁻¹B.
     let mut offsets = vec![0];
@@ -175,7 +172,7 @@ fn point_inverse(st: &Structure, normal: &Normal, dp: &[f64], p: usize) -> Resul
         v[i * n + i] += dp[st.point_offset[p] + i];
     }
     if !small_cholesky(&mut v, n) {
-        return Err(OptimError::LinearSolve(format!("point block {} is not constrained", st.point_block[p])));
+        return Err(LinearSolveError::UnconstrainedPoint(st.point_block[p]).into());
     }
     let mut out = vec![0.0; n * n];
     for j in 0..n {

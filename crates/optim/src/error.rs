@@ -82,5 +82,5 @@ pub enum OptimError {
     #[error(
         "linear solve failed: {0}; fix the gauge (hold a pose and the scale constant) or add observations"
     )]
-    LinearSolve(String),
+    LinearSolve(#[from] crate::linear::LinearSolveError),
 }

@@ -24,7 +24,7 @@ mod structure;
 pub use bal::{BalObservation, BalProblem, BalSetup};
 pub use covariance::{covariance, Covariance};
 pub use error::OptimError;
-pub use linear::LinearSolver;
+pub use linear::{LinearSolveError, LinearSolver};
 pub use loss::Loss;
 pub use problem::{BlockId, Problem, MAX_POINT_SIZE};
 pub use solver::{points_behind_cameras, solve, PhaseTimes, SolverOptions, Summary, Termination};

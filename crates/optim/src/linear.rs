@@ -41,6 +41,29 @@ impl LinearSolver {
     }
 }
 
+/// Why the reduced camera system could not be solved.
+#[derive(Clone, Copy, Debug, thiserror::Error)]
+pub enum LinearSolveError {
+    /// The sparse symbolic factorisation failed.
+    #[error("symbolic Cholesky: {0:?}")]
+    Symbolic(faer::sparse::FaerError),
+    /// The small dense system is not positive definite.
+    #[error("dense Cholesky of the camera system: not positive definite")]
+    SmallDense,
+    /// The dense factorisation failed.
+    #[error("dense Cholesky of the camera system: {0:?}")]
+    Dense(faer::linalg::cholesky::llt::factor::LltError),
+    /// The sparse factorisation failed.
+    #[error("sparse Cholesky of the camera system: {0:?}")]
+    Sparse(faer::sparse::linalg::LltError),
+    /// A point block is not constrained by its observations (singular Hessian block).
+    #[error("point block {0} is not constrained by its observations")]
+    UnconstrainedPoint(usize),
+    /// A diagonal block of the preconditioner is not positive definite.
+    #[error("camera block {0} of the Schur complement is not positive definite")]
+    Preconditioner(usize),
+}
+
 /// Upper-triangle CSC pattern of S and where each entry comes from in the block storage.
 pub(crate) struct SparsePattern {
     symbolic: SymbolicSparseColMat<usize>,
@@ -51,7 +74,7 @@ pub(crate) struct SparsePattern {
 
 impl SparsePattern {
     /// Builds the pattern and its symbolic factorisation (once per solve).
-    pub(crate) fn new(st: &Structure) -> Result<Self, String> {
+    pub(crate) fn new(st: &Structure) -> Result<Self, LinearSolveError> {
         let n = st.reduced_dim();
         let mut entries: Vec<(usize, usize, usize)> = Vec::new();
         for c in 0..st.num_cameras() {
@@ -80,8 +103,7 @@ impl SparsePattern {
         let row_idx: Vec<usize> = entries.iter().map(|e| e.1).collect();
         let source: Vec<usize> = entries.iter().map(|e| e.2).collect();
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Upper)
-            .map_err(|e| format!("symbolic Cholesky: {e:?}"))?;
+        let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Upper).map_err(LinearSolveError::Symbolic)?;
         Ok(Self { values: vec![0.0; source.len()], symbolic, llt, source })
     }
 }
@@ -99,7 +121,7 @@ pub(crate) enum Factor {
 
 impl Factor {
     /// Factorises S (block storage `s`) densely.
-    pub(crate) fn dense(st: &Structure, s: &[f64]) -> Result<Self, String> {
+    pub(crate) fn dense(st: &Structure, s: &[f64]) -> Result<Self, LinearSolveError> {
         let n = st.reduced_dim();
         if n <= SMALL_DENSE_DIM {
             let mut m = vec![0.0; n * n];
@@ -107,25 +129,23 @@ impl Factor {
             return if small_cholesky(&mut m, n) {
                 Ok(Factor::Small(m))
             } else {
-                Err("dense Cholesky of the camera system: not positive definite".into())
+                Err(LinearSolveError::SmallDense)
             };
         }
         let mut m = Mat::<f64>::zeros(n, n);
         scatter_dense(st, s, |i, j, v| m[(i, j)] = v);
-        m.llt(Side::Lower)
-            .map(Factor::Dense)
-            .map_err(|e| format!("dense Cholesky of the camera system: {e:?}"))
+        m.llt(Side::Lower).map(Factor::Dense).map_err(LinearSolveError::Dense)
     }
 
     /// Factorises S (block storage `s`) with the sparse pattern's symbolic factorisation.
-    pub(crate) fn sparse(pattern: &mut SparsePattern, s: &[f64]) -> Result<Self, String> {
+    pub(crate) fn sparse(pattern: &mut SparsePattern, s: &[f64]) -> Result<Self, LinearSolveError> {
         for (v, &src) in pattern.values.iter_mut().zip(&pattern.source) {
             *v = s[src];
         }
         let mat = SparseColMatRef::new(pattern.symbolic.as_ref(), &pattern.values);
         SparseLlt::try_new_with_symbolic(pattern.llt.clone(), mat, Side::Upper)
             .map(Factor::Sparse)
-            .map_err(|e| format!("sparse Cholesky of the camera system: {e:?}"))
+            .map_err(LinearSolveError::Sparse)
     }
 
     /// Solves S x = b in place.
@@ -218,7 +238,7 @@ pub(crate) fn pcg(
     x: &mut [f64],
     eta: f64,
     max_iterations: usize,
-) -> Result<usize, String> {
+) -> Result<usize, LinearSolveError> {
     let n = b.len();
     // Block-diagonal preconditioner factors.
     let mut pre = Vec::with_capacity(st.num_cameras());
@@ -227,7 +247,7 @@ pub(crate) fn pcg(
         let rn = st.cam_offset[c + 1] - st.cam_offset[c];
         let mut blk = s[st.s_val[k]..st.s_val[k + 1]].to_vec();
         if !small_cholesky(&mut blk, rn) {
-            return Err(format!("camera block {c} of the Schur complement is not positive definite"));
+            return Err(LinearSolveError::Preconditioner(c));
         }
         pre.push(blk);
     }

@@ -1,7 +1,7 @@
 //! Levenberg–Marquardt with trust-region control over the Schur-reduced normal equations.
 
 use crate::eval;
-use crate::linear::{pcg, Factor, LinearSolver, SparsePattern};
+use crate::linear::{pcg, Factor, LinearSolveError, LinearSolver, SparsePattern};
 use crate::problem::{BlockId, Problem};
 use crate::schur::{Normal, Reduced};
 use crate::structure::Structure;
@@ -244,9 +244,7 @@ impl Minimizer {
         let mut jac = vec![0.0; *st.jac_offset.last().unwrap_or(&0)];
         let solver = options.linear_solver.resolve(st.reduced_dim());
         let mut pattern = match solver {
-            LinearSolver::SparseSchur if st.reduced_dim() > 0 => {
-                Some(SparsePattern::new(&st).map_err(OptimError::LinearSolve)?)
-            }
+            LinearSolver::SparseSchur if st.reduced_dim() > 0 => Some(SparsePattern::new(&st)?),
             _ => None,
         };
         let vars = variable_indices(problem, &st);
@@ -321,7 +319,7 @@ impl Minimizer {
             times.schur += t.elapsed().as_secs_f64();
             let t = Instant::now();
             let solved = match eliminated {
-                Err(p) => Err(format!("point block {} has a singular Hessian", st.point_block[p])),
+                Err(p) => Err(LinearSolveError::UnconstrainedPoint(st.point_block[p])),
                 Ok(()) => {
                     dc.copy_from_slice(&reduced.rhs);
                     match solver {
