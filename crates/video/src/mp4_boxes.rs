@@ -3,6 +3,32 @@
 
 use std::io::{Read, Seek, SeekFrom};
 
+/// The first damaged box of an MP4 file.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum BoxTreeError {
+    /// Containers nested too deep to be a real file.
+    #[error("boxes nested deeper than 16 levels at byte {at}")]
+    TooDeep { at: u64 },
+    /// Bytes left over that cannot hold a box header.
+    #[error("{count} stray bytes at byte {at} (a box header needs 8)")]
+    StrayBytes { count: u64, at: u64 },
+    /// A zero-sized box (to the end of the file) where only the top level allows it.
+    #[error("box '{name}' at byte {at} has size 0 inside a container")]
+    ZeroSize { name: String, at: u64 },
+    /// A box larger than its parent's remaining bytes, or smaller than its header.
+    #[error("box '{name}' at byte {at} claims {size} bytes, but {remain} remain in its parent")]
+    BadSize { name: String, at: u64, size: u64, remain: u64 },
+    /// A container shorter than its own fields.
+    #[error("box '{name}' at byte {at} is too short for its fields")]
+    ShortContainer { name: String, at: u64 },
+    /// Seeking failed.
+    #[error("seeking to byte {at}: {source}")]
+    Seek { at: u64, source: std::io::Error },
+    /// Reading failed.
+    #[error("reading {len} bytes at byte {at}: {source}")]
+    Read { len: usize, at: u64, source: std::io::Error },
+}
+
 /// Boxes whose payload is a sequence of child boxes (ISO/IEC 14496-12), and the bytes of
 /// fields that precede the children (`meta` is a full box).
 fn container_header(kind: &[u8; 4]) -> Option<u64> {
@@ -16,7 +42,7 @@ fn container_header(kind: &[u8; 4]) -> Option<u64> {
 
 /// Checks that every box in `[start, end)` has a valid size that fits in its parent,
 /// recursing into containers. Returns the reason for the first damaged box.
-pub(crate) fn check_box_tree<R: Read + Seek>(reader: &mut R, file_size: u64) -> Result<(), String> {
+pub(crate) fn check_box_tree<R: Read + Seek>(reader: &mut R, file_size: u64) -> Result<(), BoxTreeError> {
     check_range(reader, 0, file_size, 0, true)
 }
 
@@ -26,14 +52,14 @@ fn check_range<R: Read + Seek>(
     end: u64,
     depth: usize,
     top_level: bool,
-) -> Result<(), String> {
+) -> Result<(), BoxTreeError> {
     if depth > 16 {
-        return Err(format!("boxes nested deeper than 16 levels at byte {start}"));
+        return Err(BoxTreeError::TooDeep { at: start });
     }
     let mut at = start;
     while at < end {
         if end - at < 8 {
-            return Err(format!("{} stray bytes at byte {at} (a box header needs 8)", end - at));
+            return Err(BoxTreeError::StrayBytes { count: end - at, at });
         }
         let mut header = [0u8; 8];
         read_at(reader, at, &mut header)?;
@@ -41,7 +67,7 @@ fn check_range<R: Read + Seek>(
         let name = String::from_utf8_lossy(&kind).into_owned();
         let (size, header_len) = match u32::from_be_bytes(header[..4].try_into().expect("four bytes")) {
             0 if top_level => (end - at, 8),
-            0 => return Err(format!("box '{name}' at byte {at} has size 0 inside a container")),
+            0 => return Err(BoxTreeError::ZeroSize { name, at }),
             1 => {
                 let mut large = [0u8; 8];
                 read_at(reader, at + 8, &mut large)?;
@@ -50,15 +76,12 @@ fn check_range<R: Read + Seek>(
             s => (u64::from(s), 8),
         };
         if size < header_len || size > end - at {
-            return Err(format!(
-                "box '{name}' at byte {at} claims {size} bytes, but {} remain in its parent",
-                end - at
-            ));
+            return Err(BoxTreeError::BadSize { name, at, size, remain: end - at });
         }
         if let Some(fields) = container_header(&kind) {
             let children = at + header_len + fields;
             if children > at + size {
-                return Err(format!("box '{name}' at byte {at} is too short for its fields"));
+                return Err(BoxTreeError::ShortContainer { name, at });
             }
             check_range(reader, children, at + size, depth + 1, false)?;
         }
@@ -67,7 +90,7 @@ fn check_range<R: Read + Seek>(
     Ok(())
 }
 
-fn read_at<R: Read + Seek>(reader: &mut R, at: u64, buf: &mut [u8]) -> Result<(), String> {
+fn read_at<R: Read + Seek>(reader: &mut R, at: u64, buf: &mut [u8]) -> Result<(), BoxTreeError> {
     reader.seek(SeekFrom::Start(at)).map_err(|e| format!("seeking to byte {at}: {e}"))?;
     reader.read_exact(buf).map_err(|e| format!("reading {} bytes at byte {at}: {e}", buf.len()))
 }
@@ -84,7 +107,7 @@ mod tests {
         b
     }
 
-    fn check(bytes: &[u8]) -> Result<(), String> {
+    fn check(bytes: &[u8]) -> Result<(), BoxTreeError> {
         check_box_tree(&mut Cursor::new(bytes), bytes.len() as u64)
     }
 
@@ -92,7 +115,7 @@ mod tests {
     fn accepts_a_well_formed_tree() {
         let file = [boxed(b"ftyp", b"isom0000"), boxed(b"moov", &boxed(b"trak", &boxed(b"tkhd", &[0; 12])))]
             .concat();
-        assert_eq!(check(&file), Ok(()));
+        check(&file).unwrap();
     }
 
     #[test]
@@ -100,12 +123,12 @@ mod tests {
         let mut zero = boxed(b"mdia", &boxed(b"hdlr", &[0; 8]));
         zero[8..12].copy_from_slice(&0u32.to_be_bytes());
         let file = boxed(b"moov", &boxed(b"trak", &zero));
-        let err = check(&file).unwrap_err();
+        let err = check(&file).unwrap_err().to_string();
         assert!(err.contains("'hdlr'") && err.contains("size 0"), "{err}");
 
         let mut long = boxed(b"moov", &boxed(b"trak", &[0; 4]));
         long[8..12].copy_from_slice(&1000u32.to_be_bytes());
-        assert!(check(&long).unwrap_err().contains("claims 1000 bytes"));
-        assert!(check(&[0, 0, 0]).unwrap_err().contains("stray bytes"));
+        assert!(matches!(check(&long), Err(BoxTreeError::BadSize { size: 1000, .. })));
+        assert!(matches!(check(&[0, 0, 0]), Err(BoxTreeError::StrayBytes { count: 3, at: 0 })));
     }
 }

@@ -27,8 +27,22 @@ const PROFILE_BASELINE: u8 = 66;
 pub(crate) enum StreamCheck {
     /// The stream is Baseline H.264 without reordering; ready to decode.
     Supported(Box<PureMp4Source>),
-    /// The stream needs FFmpeg; the text says why (e.g. "H.264 High profile").
-    NeedsFfmpeg(String),
+    /// The stream needs FFmpeg; the reason says why (e.g. "H.264 High profile").
+    NeedsFfmpeg(FfmpegReason),
+}
+
+/// What about a stream needs FFmpeg rather than the built-in decoder.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum FfmpegReason {
+    /// Not H.264; the codec as the demuxer names it, when it does.
+    #[error("the video codec is {}", .0.as_deref().unwrap_or("not H.264"))]
+    Codec(Option<String>),
+    /// A fragmented MP4.
+    #[error("the MP4 is fragmented")]
+    Fragmented,
+    /// H.264 features OpenH264 lacks, e.g. "H.264 High profile".
+    #[error("the stream uses {}", .0.join(" with "))]
+    Features(Vec<String>),
 }
 
 /// An open MP4 whose video track is decoded in-process.
@@ -202,7 +216,7 @@ struct TrackFacts {
 fn inspect(
     reader: &mp4::Mp4Reader<BufReader<File>>,
     path: &Path,
-) -> Result<Result<TrackFacts, String>, VideoError> {
+) -> Result<Result<TrackFacts, FfmpegReason>, VideoError> {
     let unsupported = |reason: String| VideoError::Unsupported { path: path.to_owned(), reason };
     let mut video: Vec<&mp4::Mp4Track> =
         reader.tracks().values().filter(|t| matches!(t.track_type(), Ok(mp4::TrackType::Video))).collect();
@@ -212,13 +226,10 @@ fn inspect(
     };
     let stbl = &track.trak.mdia.minf.stbl;
     let Some(avc1) = stbl.stsd.avc1.as_ref() else {
-        return Ok(Err(match track.media_type() {
-            Ok(codec) => format!("the video codec is {codec}"),
-            Err(_) => "the video codec is not H.264".into(),
-        }));
+        return Ok(Err(FfmpegReason::Codec(track.media_type().ok().map(|codec| codec.to_string()))));
     };
     if reader.is_fragmented() {
-        return Ok(Err("the MP4 is fragmented".into()));
+        return Ok(Err(FfmpegReason::Fragmented));
     }
     let avcc = &avc1.avcc;
     let mut needs = Vec::new();
@@ -238,7 +249,7 @@ fn inspect(
         needs.push("B-frames (frames stored out of display order)".to_owned());
     }
     if !needs.is_empty() {
-        return Ok(Err(format!("the stream uses {}", needs.join(" with "))));
+        return Ok(Err(FfmpegReason::Features(needs)));
     }
     let sample_count = track.sample_count();
     if sample_count == 0 {

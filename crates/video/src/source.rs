@@ -132,7 +132,7 @@ fn open_video(path: &Path, backend: Backend) -> Result<(Decoder, SourceInfo), Vi
         Backend::PureMp4 => match PureMp4Source::open(path)? {
             StreamCheck::Supported(source) => Ok(pure(*source)),
             StreamCheck::NeedsFfmpeg(reason) => {
-                Err(VideoError::Unsupported { path: path.to_owned(), reason })
+                Err(VideoError::Unsupported { path: path.to_owned(), reason: reason.to_string() })
             }
         },
         Backend::ImageFolder => Err(VideoError::Unsupported {
@@ -141,7 +141,9 @@ fn open_video(path: &Path, backend: Backend) -> Result<(Decoder, SourceInfo), Vi
         }),
         Backend::Auto => match PureMp4Source::open(path) {
             Ok(StreamCheck::Supported(source)) => Ok(pure(*source)),
-            Ok(StreamCheck::NeedsFfmpeg(reason)) => ffmpeg(Tools::from_env().require(path, &reason)?),
+            Ok(StreamCheck::NeedsFfmpeg(reason)) => {
+                ffmpeg(Tools::from_env().require(path, &reason.to_string())?)
+            }
             // Not an MP4 the pure demuxer reads (MOV variants, MKV, …): FFmpeg may still read it.
             Err(VideoError::Unsupported { reason, .. }) => ffmpeg(Tools::from_env().require(path, &reason)?),
             Err(e) => Err(e),
