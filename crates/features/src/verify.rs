@@ -40,7 +40,7 @@ pub struct VerifyParams {
     pub confidence: f64,
     /// RANSAC iteration cap per model.
     pub max_iterations: usize,
-    /// Fewest inliers for a model to count.
+    /// Fewest inliers for a model to count, at least 1.
     pub min_inliers: usize,
     /// E is preferred over F when it keeps more than this fraction of F's inliers.
     pub min_e_f_inlier_ratio: f64,
@@ -111,6 +111,7 @@ fn check(params: &VerifyParams) -> Result<(), FeatureError> {
     check_param("max_error_px", p.max_error_px, p.max_error_px > 0.0, "a positive number of pixels")?;
     check_param("confidence", p.confidence, p.confidence > 0.0 && p.confidence < 1.0, "in (0, 1)")?;
     check_param("max_iterations", p.max_iterations as f64, p.max_iterations > 0, "> 0")?;
+    check_param("min_inliers", p.min_inliers as f64, p.min_inliers > 0, "> 0 (a model needs inliers)")?;
     check_param("min_e_f_inlier_ratio", p.min_e_f_inlier_ratio, p.min_e_f_inlier_ratio >= 0.0, ">= 0")?;
     check_param("max_h_inlier_ratio", p.max_h_inlier_ratio, p.max_h_inlier_ratio >= 0.0, ">= 0")?;
     check_param("pose_error_px", p.pose_error_px, p.pose_error_px > 0.0, "a positive number of pixels")

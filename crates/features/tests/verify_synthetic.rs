@@ -113,3 +113,24 @@ fn non_finite_pixels_are_a_typed_error() {
     let err = verify_calibrated(&camera, &camera, &x, &x, &VerifyParams::default()).unwrap_err();
     assert!(matches!(err, FeatureError::Unprojectable { image: 1, index: 7, .. }), "{err}");
 }
+
+#[test]
+fn zero_min_inliers_is_a_typed_error_not_a_panic() {
+    // Five pairs: too few for E (6) and F (8), so no model exists; with `min_inliers: 0` an
+    // absent model would "count" and the classification would have nothing to take.
+    let (camera, mut rng) = setup();
+    let points: Vec<_> = (0..5).map(|i| Vector3::new(i as f64 * 0.1 - 0.2, 0.05 * i as f64, 4.0)).collect();
+    let pose = Se3::new(so3_exp(&Vector3::new(0.0, 0.02, 0.0)), Vector3::new(0.3, 0.0, 0.0));
+    let (x1, x2) = pairs(&camera, &points, &pose, 0.1, 0, &mut rng);
+    assert_eq!(x1.len(), 5);
+    let params = VerifyParams { min_inliers: 0, ..VerifyParams::default() };
+    for err in [
+        verify_calibrated(&camera, &camera, &x1, &x2, &params).unwrap_err(),
+        verify_uncalibrated(&x1, &x2, 640, 480, &params).unwrap_err(),
+    ] {
+        assert!(matches!(err, FeatureError::BadParameter { name: "min_inliers", .. }), "{err}");
+    }
+    // The same pairs with the default threshold are simply degenerate.
+    let g = verify_calibrated(&camera, &camera, &x1, &x2, &VerifyParams::default()).unwrap();
+    assert_eq!(g.config, TwoViewConfig::Degenerate);
+}
