@@ -1,6 +1,8 @@
 //! Bad input gives typed errors naming what is wrong: no board anywhere, a wrong board size,
 //! one image only, mixed resolutions, an empty folder, invalid square and board sizes.
 
+mod common;
+
 use markerless_calib::{
     calibrate, calibrate_folder, detect_chessboard, BoardSize, CalibError, DetectionFailure, Lens,
 };
@@ -11,9 +13,7 @@ use std::path::{Path, PathBuf};
 const BOARD: BoardSize = BoardSize { cols: 9, rows: 6 };
 
 fn real(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/opencv_samples/chessboard_stereo_calib")
-        .join(name)
+    common::shared_data("opencv_samples/chessboard_stereo_calib").join(name)
 }
 
 fn copy_real(dir: &Path, names: &[&str]) {

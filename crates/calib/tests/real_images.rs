@@ -2,6 +2,8 @@
 //! 9x6 inner corners, 640x480): every image's board is found, in board order, and agrees with
 //! the known planar geometry once undistorted with OpenCV's shipped calibration.
 
+mod common;
+
 use markerless_calib::{
     board_points, calibrate_folder, detect_chessboard, zhang::homography, BoardSize, Lens,
 };
@@ -12,8 +14,7 @@ use std::path::PathBuf;
 const BOARD: BoardSize = BoardSize { cols: 9, rows: 6 };
 
 fn data_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/opencv_samples/chessboard_stereo_calib")
+    common::shared_data("opencv_samples/chessboard_stereo_calib")
 }
 
 fn images(prefix: &str) -> Vec<PathBuf> {

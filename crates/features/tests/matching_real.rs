@@ -31,7 +31,7 @@ fn by_definition(q: &[f32], t: &[f32], params: &MatchParams) -> Vec<(usize, usiz
 
 #[test]
 fn fast_matcher_equals_brute_force_on_temple_photos() {
-    let Some(views) = ring("templeSparseRing/templeSR") else { return };
+    let views = ring("templeSparseRing/templeSR");
     let sift_params = SiftParams::default();
     let a = sift(&gray(&views[0].0), &sift_params).unwrap();
     let b = sift(&gray(&views[1].0), &sift_params).unwrap();

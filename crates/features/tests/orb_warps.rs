@@ -9,7 +9,7 @@ use markerless_image::Image;
 
 #[test]
 fn orb_matches_under_rotation_and_scale() {
-    let Some(path) = data("opencv_samples/graf_homography/graf1.png") else { return };
+    let path = data("opencv_samples/graf_homography/graf1.png");
     let full = gray(&path);
     let img = Image::from_fn(480, 400, |x, y| full.get(x + 160, y + 120));
     let (w, h) = img.size();
@@ -116,7 +116,7 @@ fn learned_pattern_keeps_more_correct_matches_than_gaussian_ones() {
     for rel in
         ["opencv_samples/graf_homography/graf1.png", "opencv_samples/rubberwhale_flow/rubberwhale1.png"]
     {
-        let Some(path) = data(rel) else { return };
+        let path = data(rel);
         let img = gray(&path);
         let learned = correct_matches(&img, &LEARNED_PATTERN);
         assert_eq!(correct_matches(&img, &LEARNED_PATTERN), learned, "deterministic");

@@ -28,10 +28,7 @@ fn axis_angle(a: &View, b: &View) -> f64 {
 
 #[test]
 fn ring_candidates_are_truly_overlapping_views() {
-    let (Some(temple), Some(dino)) = (ring("templeSparseRing/templeSR"), ring("dinoSparseRing/dinoSR"))
-    else {
-        return;
-    };
+    let (temple, dino) = (ring("templeSparseRing/templeSR"), ring("dinoSparseRing/dinoSR"));
     // Both rings pooled: a candidate is right when it shows the same object from an optical
     // axis within 60°. Temporal neighbours (±1) are excluded, as in a video. Measured: top-1
     // 25/32 = 0.78, top-2 0.66, chance 0.09.
@@ -70,7 +67,7 @@ fn warped_copies_rank_above_unrelated_images() {
         "opencv_samples/basketball_flow/basketball1.png",
         "opencv_samples/rubberwhale_flow/rubberwhale1.png",
     ];
-    let Some(paths) = names.iter().map(|n| data(n)).collect::<Option<Vec<_>>>() else { return };
+    let paths: Vec<_> = names.iter().map(|n| data(n)).collect();
     let bases: Vec<_> = paths.iter().map(|p| pyr_down(&gray(p))).collect();
     // Image 4k + w is base w under warp k: identity, 20° & ×0.9, −35° & ×1.1 about the centre.
     let warps = [(0.0f32, 1.0f32), (20.0, 0.9), (-35.0, 1.1)];

@@ -44,7 +44,7 @@ fn match_precision(a: &SiftFeatures, b: &SiftFeatures, m: &Similarity) -> (usize
 
 #[test]
 fn sift_repeats_and_matches_under_rotation_and_scale() {
-    let Some(path) = data("opencv_samples/graf_homography/graf1.png") else { return };
+    let path = data("opencv_samples/graf_homography/graf1.png");
     let full = gray(&path);
     // A 400×320 crop keeps the dev-profile test short.
     let img = Image::from_fn(400, 320, |x, y| full.get(x + 200, y + 160));
@@ -70,7 +70,7 @@ fn sift_repeats_and_matches_under_rotation_and_scale() {
 
 #[test]
 fn sift_orientation_follows_the_rotation() {
-    let Some(path) = data("opencv_samples/leuven_essential/leuvenA.jpg") else { return };
+    let path = data("opencv_samples/leuven_essential/leuvenA.jpg");
     let full = gray(&path);
     let img = Image::from_fn(320, 320, |x, y| full.get(x + 200, y + 120));
     let m = Similarity::about(70f32.to_radians(), 1.0, [160.0, 160.0]);
@@ -113,7 +113,7 @@ fn blank_tiny_and_bad_images() {
 
 #[test]
 fn a_weakly_textured_image_falls_back_to_the_lower_threshold() {
-    let Some(path) = data("opencv_samples/graf_homography/graf1.png") else { return };
+    let path = data("opencv_samples/graf_homography/graf1.png");
     let full = gray(&path);
     let img = Image::from_fn(320, 240, |x, y| full.get(x + 200, y + 160));
     // The same picture at a tenth of the contrast: few keypoints clear the normal threshold.

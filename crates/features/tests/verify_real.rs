@@ -21,7 +21,7 @@ fn putative(a: &SiftFeatures, b: &SiftFeatures) -> (Vec<Vector2<f64>>, Vec<Vecto
 
 #[test]
 fn temple_ring_neighbours_satisfy_the_true_epipolar_geometry() {
-    let Some(views) = ring("templeSparseRing/templeSR") else { return };
+    let views = ring("templeSparseRing/templeSR");
     let params = SiftParams::default();
     let features: Vec<SiftFeatures> =
         views[..5].iter().map(|v| sift(&gray(&v.0), &params).unwrap()).collect();
@@ -66,11 +66,8 @@ fn temple_ring_neighbours_satisfy_the_true_epipolar_geometry() {
 
 #[test]
 fn graf_pair_is_planar_and_agrees_with_the_published_homography() {
-    let (Some(p1), Some(p3)) =
-        (data("opencv_samples/graf_homography/graf1.png"), data("opencv_samples/graf_homography/graf3.png"))
-    else {
-        return;
-    };
+    let (p1, p3) =
+        (data("opencv_samples/graf_homography/graf1.png"), data("opencv_samples/graf_homography/graf3.png"));
     // graf1 → graf3 (OpenCV samples/data/H1to3p.xml).
     let h_true = Matrix3::new(
         7.6285898e-01,

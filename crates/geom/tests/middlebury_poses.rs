@@ -8,21 +8,17 @@ use markerless_geom::robust::{ransac, ImageUnits, RansacOptions, RelativePoseEst
 use markerless_geom::triangulate::triangulate_multiview;
 use markerless_geom::*;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
-use std::path::Path;
 
-const PAR: &str = "../../../shared/data/middlebury_mview/templeSparseRing/templeSR_par.txt";
+const PAR: &str = "middlebury_mview/templeSparseRing/templeSR_par.txt";
 /// Published tight bounding box of the temple (metres).
 const BOX_MIN: [f64; 3] = [-0.073568, 0.021728, -0.012445];
 const BOX_MAX: [f64; 3] = [0.028855, 0.181892, 0.062736];
 
-/// (camera, cam_from_world) per view, or `None` when the dataset is absent.
-fn views() -> Option<Vec<(Camera, Se3)>> {
-    let Ok(text) = std::fs::read_to_string(Path::new(PAR)) else {
-        eprintln!("skipping: {PAR} not found (shared/data is not present)");
-        return None;
-    };
+/// (camera, cam_from_world) per view.
+fn views() -> Vec<(Camera, Se3)> {
+    let text = std::fs::read_to_string(shared_data(PAR)).unwrap();
     let mut lines = text.lines();
-    let n: usize = lines.next()?.trim().parse().ok()?;
+    let n: usize = lines.next().unwrap().trim().parse().unwrap();
     let views: Vec<_> = lines
         .take(n)
         .map(|line| {
@@ -34,7 +30,7 @@ fn views() -> Option<Vec<(Camera, Se3)>> {
         })
         .collect();
     assert_eq!(views.len(), 16);
-    Some(views)
+    views
 }
 
 fn box_point(r: &mut rand_chacha::ChaCha8Rng) -> Vector3<f64> {
@@ -43,7 +39,7 @@ fn box_point(r: &mut rand_chacha::ChaCha8Rng) -> Vector3<f64> {
 
 #[test]
 fn published_poses_follow_our_conventions() {
-    let Some(views) = views() else { return };
+    let views = views();
     let centre = Vector3::from_fn(|i, _| 0.5 * (BOX_MIN[i] + BOX_MAX[i]));
     for (k, (camera, pose)) in views.iter().enumerate() {
         // x_cam = R X + t: the object is in front and images inside the frame.
@@ -59,7 +55,7 @@ fn published_poses_follow_our_conventions() {
 
 #[test]
 fn triangulation_with_the_real_ring_is_submillimetre() {
-    let Some(views) = views() else { return };
+    let views = views();
     let mut r = rng(60);
     let poses: Vec<Se3> = views.iter().map(|(_, p)| *p).collect();
     let mut worst: f64 = 0.0;
@@ -78,7 +74,7 @@ fn triangulation_with_the_real_ring_is_submillimetre() {
 
 #[test]
 fn relative_pose_between_real_neighbours_matches_the_published_one() {
-    let Some(views) = views() else { return };
+    let views = views();
     let mut r = rng(61);
     let ((cam1, pose1), (_, pose2)) = (&views[0], &views[1]);
     let (mut b1, mut b2) = (Vec::new(), Vec::new());

@@ -1,18 +1,12 @@
 //! The real BAL problems in ../shared/data/bal against Ceres Solver's results on the same
 //! files (same initial values, loss and iteration budget; produced by bench/ba/ceres_ba).
 
+mod common;
+
 use markerless_optim::{points_behind_cameras, solve, BalProblem, LinearSolver, Loss, SolverOptions};
-use std::path::Path;
 
-const DATA: &str = "../../../shared/data/bal";
-
-fn load(name: &str) -> Option<BalProblem> {
-    let path = Path::new(DATA).join(name);
-    if !path.exists() {
-        eprintln!("skipping: {} not found (the shared BAL data is missing)", path.display());
-        return None;
-    }
-    Some(BalProblem::read(&path).unwrap())
+fn load(name: &str) -> BalProblem {
+    BalProblem::read(&common::shared_data(&format!("bal/{name}"))).unwrap()
 }
 
 fn solve_bal(bal: &BalProblem, loss: Loss, iterations: usize, solver: LinearSolver) -> f64 {
@@ -31,7 +25,7 @@ fn solve_bal(bal: &BalProblem, loss: Loss, iterations: usize, solver: LinearSolv
 /// Dubrovnik 3-camera subset, 50 iterations: Ceres SPARSE_SCHUR ends at 0.01349025205.
 #[test]
 fn dubrovnik_matches_ceres() {
-    let Some(bal) = load("dubrovnik-3-7-pre.txt") else { return };
+    let bal = load("dubrovnik-3-7-pre.txt");
     assert_eq!((bal.cameras.len(), bal.points.len(), bal.observations.len()), (3, 7, 19));
     let cost = solve_bal(&bal, Loss::Trivial, 50, LinearSolver::Auto);
     assert!((cost / 0.01349025205 - 1.0).abs() < 1e-3, "final cost {cost}");
@@ -41,7 +35,7 @@ fn dubrovnik_matches_ceres() {
 /// loss and 7686.557328 with Huber(1); we must be within 0.1 % (or lower).
 #[test]
 fn ladybug_matches_ceres() {
-    let Some(bal) = load("problem-49-7776-pre.txt") else { return };
+    let bal = load("problem-49-7776-pre.txt");
     assert_eq!((bal.cameras.len(), bal.points.len(), bal.observations.len()), (49, 7776, 31843));
     let setup = bal.to_problem(Loss::Trivial).unwrap();
     let initial = setup.problem.cost().unwrap();

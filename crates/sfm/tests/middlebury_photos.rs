@@ -3,6 +3,8 @@
 //! published one after a Sim(3) alignment of the camera centres (rotation error in degrees,
 //! centre error as a fraction of the ring's diameter).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use markerless_geom::{rotation_distance, umeyama, Camera, Se3};
@@ -10,8 +12,8 @@ use markerless_sfm::photoset::{list_photos, reconstruct, PhotoSetError, PhotoSet
 use markerless_sfm::{MapError, RefineIntrinsics, Scene};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
-const TEMPLE: &str = "../../../shared/data/middlebury_mview/templeSparseRing";
-const DINO: &str = "../../../shared/data/middlebury_mview/dinoSparseRing";
+const TEMPLE: &str = "middlebury_mview/templeSparseRing";
+const DINO: &str = "middlebury_mview/dinoSparseRing";
 
 /// The camera and the published `cam_from_world` of each photo of `*_par.txt`, by file name.
 fn ground_truth(par: &Path) -> (Camera, Vec<(String, Se3)>) {
@@ -57,10 +59,10 @@ fn pose_errors(scene: &Scene, truth: &[(String, Se3)]) -> PoseErrors {
         .collect()
 }
 
-/// Reconstructs the ring in `dir` (published cameras in `par`) with the default options;
-/// prints what happened and returns the report and each registered photo's errors, or `None`
-/// when the shared data is absent.
-fn reconstruct_ring(dir: &str, par: &str) -> Option<(PhotoSetReport, PoseErrors)> {
+/// Reconstructs the ring in shared-data folder `dir` (published cameras in `par`) with the
+/// default options; prints what happened and returns the report and each registered photo's
+/// errors.
+fn reconstruct_ring(dir: &str, par: &str) -> (PhotoSetReport, PoseErrors) {
     reconstruct_ring_with(dir, par, |camera| camera.clone(), &PhotoSetOptions::default())
 }
 
@@ -70,12 +72,9 @@ fn reconstruct_ring_with(
     par: &str,
     given: impl Fn(&Camera) -> Camera,
     opts: &PhotoSetOptions,
-) -> Option<(PhotoSetReport, PoseErrors)> {
-    let dir = Path::new(dir);
-    if !dir.exists() {
-        eprintln!("skipping: {} not found (shared/data is not present)", dir.display());
-        return None;
-    }
+) -> (PhotoSetReport, PoseErrors) {
+    let dir = common::shared_data(dir);
+    let dir = dir.as_path();
     let (camera, truth) = ground_truth(&dir.join(par));
     let photos = list_photos(dir).unwrap();
     assert_eq!(photos.len(), 16);
@@ -103,7 +102,7 @@ fn reconstruct_ring_with(
             100.0 * centre
         );
     }
-    Some((report, errors))
+    (report, errors)
 }
 
 /// Worst rotation error (°) and centre error (fraction of the ring) of `errors`.
@@ -113,7 +112,7 @@ fn worst(errors: &PoseErrors) -> (f64, f64) {
 
 #[test]
 fn temple_ring_registers_every_photo_close_to_the_published_poses() {
-    let Some((report, errors)) = reconstruct_ring(TEMPLE, "templeSR_par.txt") else { return };
+    let (report, errors) = reconstruct_ring(TEMPLE, "templeSR_par.txt");
     assert_eq!(report.map.registered, 16, "failures: {:?}", report.map.failures);
     let (worst_rot, worst_centre) = worst(&errors);
     // Measured: worst 0.47°, 0.42 %.
@@ -128,7 +127,7 @@ fn temple_ring_registers_every_photo_close_to_the_published_poses() {
 /// SIFT threshold, registration on rays, and the merge of a second model.
 #[test]
 fn dino_ring_registers_every_photo_close_to_the_published_poses() {
-    let Some((report, errors)) = reconstruct_ring(DINO, "dinoSR_par.txt") else { return };
+    let (report, errors) = reconstruct_ring(DINO, "dinoSR_par.txt");
     assert_eq!(report.map.registered, 16, "failures: {:?}", report.map.failures);
     let (worst_rot, worst_centre) = worst(&errors);
     // Measured: worst 0.93°, 0.76 % (dinoSR0005, next to the weakest link).
@@ -144,17 +143,13 @@ fn camera_640x480() -> Camera {
 fn copy_photos(names: &[&str]) -> tempfile::TempDir {
     let tmp = tempfile::tempdir().unwrap();
     for name in names {
-        std::fs::copy(Path::new(TEMPLE).join(name), tmp.path().join(name)).unwrap();
+        std::fs::copy(common::shared_data(TEMPLE).join(name), tmp.path().join(name)).unwrap();
     }
     tmp
 }
 
 #[test]
 fn bad_photo_sets_are_clear_errors_naming_the_file() {
-    if !Path::new(TEMPLE).exists() {
-        eprintln!("skipping: {TEMPLE} not found (shared/data is not present)");
-        return;
-    }
     let empty = tempfile::tempdir().unwrap();
     std::fs::write(empty.path().join("notes.txt"), "not an image").unwrap();
     let err = list_photos(empty.path()).unwrap_err();
@@ -197,9 +192,7 @@ fn temple_ring_refines_a_focal_length_3_percent_off() {
     };
     let mut opts = PhotoSetOptions::default();
     opts.mapper.refine_intrinsics = RefineIntrinsics { focal: true, ..RefineIntrinsics::default() };
-    let Some((report, errors)) = reconstruct_ring_with(TEMPLE, "templeSR_par.txt", wrong, &opts) else {
-        return;
-    };
+    let (report, errors) = reconstruct_ring_with(TEMPLE, "templeSR_par.txt", wrong, &opts);
     let fx = report.map.intrinsics[0];
     eprintln!("refined fx {fx:.2} (published 1520.40)");
     assert_eq!(report.map.registered, 16);

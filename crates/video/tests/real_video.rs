@@ -9,7 +9,7 @@ use common::*;
 use markerless_image::load_rgb;
 use markerless_video::{open, Backend, OpenOptions};
 
-const TREE: &str = "../../../shared/data/opencv_samples/video/tree.avi";
+const TREE: &str = "opencv_samples/video/tree.avi";
 
 fn ffprobe(path: &Path, entries: &str) -> String {
     let out = Command::new("ffprobe")
@@ -23,11 +23,8 @@ fn ffprobe(path: &Path, entries: &str) -> String {
 
 #[test]
 fn real_avi_frames_and_times_match_ffmpeg_and_ffprobe() {
-    let path = Path::new(TREE);
-    if !path.exists() {
-        eprintln!("skipping: {TREE} not found (shared data folder missing)");
-        return;
-    }
+    let path = common::shared_data(TREE);
+    let path = path.as_path();
     if !ffmpeg_or_skip("real_avi_frames_and_times_match_ffmpeg_and_ffprobe") {
         return;
     }

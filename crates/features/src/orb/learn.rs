@@ -267,14 +267,15 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let dir =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/middlebury_stereo");
-        let Ok(images) = ["teddy/im2.png", "cones/im2.png"]
+        let images: Vec<_> = ["teddy/im2.png", "cones/im2.png"]
             .iter()
-            .map(|f| markerless_image::load_gray(&dir.join(f)).map(|i| i.to_f32()))
-            .collect::<Result<Vec<_>, _>>()
-        else {
-            eprintln!("skipping: {} not found", dir.display());
-            return;
-        };
+            .map(|f| {
+                let path = dir.join(f);
+                markerless_image::load_gray(&path).map(|i| i.to_f32()).unwrap_or_else(|e| {
+                    panic!("{}: {e}: the tests need the project's shared data folder beside the repo (CI has it)", path.display())
+                })
+            })
+            .collect();
         let learning = PatternLearning { keypoints_per_image: 300, ..PatternLearning::default() };
         let learned = learn_orb_pattern(&images, &learning).unwrap();
         assert_eq!(learned.tests.len(), 256);

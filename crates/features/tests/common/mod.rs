@@ -11,15 +11,15 @@ use std::path::{Path, PathBuf};
 /// The shared data folder, seen from this crate.
 pub const DATA: &str = "../../../shared/data";
 
-/// `DATA/rel` when it exists, else `None` with a note (the data set is optional).
-pub fn data(rel: &str) -> Option<PathBuf> {
+/// `DATA/rel`; panics naming the missing path when the shared data folder is absent.
+pub fn data(rel: &str) -> PathBuf {
     let p = Path::new(DATA).join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipping: {} not found (shared/data is not present)", p.display());
-        None
-    }
+    assert!(
+        p.exists(),
+        "{} missing: the tests need the project's shared data folder beside the repo (CI has it)",
+        p.display()
+    );
+    p
 }
 
 /// A grey image as 0–255 floats.
@@ -84,26 +84,24 @@ pub fn inside(p: [f32; 2], w: usize, h: usize, margin: f32) -> bool {
 pub type View = (PathBuf, Camera, Se3);
 
 /// Every view of a Middlebury ring, e.g. `"templeSparseRing/templeSR"`.
-pub fn ring(prefix: &str) -> Option<Vec<View>> {
-    let par = data(&format!("middlebury_mview/{prefix}_par.txt"))?;
+pub fn ring(prefix: &str) -> Vec<View> {
+    let par = data(&format!("middlebury_mview/{prefix}_par.txt"));
     let dir = par.parent().unwrap().to_owned();
     let text = std::fs::read_to_string(&par).unwrap();
     let mut lines = text.lines();
     let n: usize = lines.next().unwrap().trim().parse().unwrap();
-    Some(
-        lines
-            .take(n)
-            .map(|line| {
-                let mut it = line.split_whitespace();
-                let name = it.next().unwrap();
-                let v: Vec<f64> = it.map(|s| s.parse().unwrap()).collect();
-                let camera = Camera::pinhole(640, 480, v[0], v[4], v[2], v[5]).unwrap();
-                let r = Matrix3::from_row_slice(&v[9..18]);
-                let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-                (dir.join(name), camera, Se3::new(rotation, Vector3::new(v[18], v[19], v[20])))
-            })
-            .collect(),
-    )
+    lines
+        .take(n)
+        .map(|line| {
+            let mut it = line.split_whitespace();
+            let name = it.next().unwrap();
+            let v: Vec<f64> = it.map(|s| s.parse().unwrap()).collect();
+            let camera = Camera::pinhole(640, 480, v[0], v[4], v[2], v[5]).unwrap();
+            let r = Matrix3::from_row_slice(&v[9..18]);
+            let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+            (dir.join(name), camera, Se3::new(rotation, Vector3::new(v[18], v[19], v[20])))
+        })
+        .collect()
 }
 
 /// `K⁻¹` of a pinhole camera.

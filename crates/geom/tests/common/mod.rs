@@ -62,3 +62,15 @@ pub fn ball_points(rng: &mut ChaCha8Rng, n: usize, radius: f64) -> Vec<Vector3<f
         })
         .collect()
 }
+
+/// `../shared/data/<rel>` seen from this crate; panics naming the path when the project's
+/// shared data folder is missing (a test on real data must not pass without it).
+pub fn shared_data(rel: &str) -> std::path::PathBuf {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel);
+    assert!(
+        p.exists(),
+        "{} missing: the tests need the project's shared data folder beside the repo (CI has it)",
+        p.display()
+    );
+    p
+}

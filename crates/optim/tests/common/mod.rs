@@ -108,3 +108,15 @@ pub fn rms_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     let s: f64 = a.iter().zip(b).map(|(p, q)| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>()).sum();
     (s / a.len() as f64).sqrt()
 }
+
+/// `../shared/data/<rel>` seen from this crate; panics naming the path when the project's
+/// shared data folder is missing (a test on real data must not pass without it).
+pub fn shared_data(rel: &str) -> std::path::PathBuf {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel);
+    assert!(
+        p.exists(),
+        "{} missing: the tests need the project's shared data folder beside the repo (CI has it)",
+        p.display()
+    );
+    p
+}
