@@ -59,6 +59,9 @@ pub enum LinearSolveError {
     /// A point block is not constrained by its observations (singular Hessian block).
     #[error("point block {0} is not constrained by its observations")]
     UnconstrainedPoint(usize),
+    /// Conjugate gradients met a non-positive curvature in the first iteration.
+    #[error("conjugate gradients met a non-positive curvature")]
+    NonPositiveCurvature,
     /// A diagonal block of the preconditioner is not positive definite.
     #[error("camera block {0} of the Schur complement is not positive definite")]
     Preconditioner(usize),
@@ -275,7 +278,7 @@ pub(crate) fn pcg(
         let pq = dot(&p, &q);
         if pq.is_nan() || pq <= 0.0 {
             return if it == 1 {
-                Err("conjugate gradients met a non-positive curvature".into())
+                Err(LinearSolveError::NonPositiveCurvature)
             } else {
                 Ok(it - 1)
             };

@@ -91,8 +91,8 @@ fn check_range<R: Read + Seek>(
 }
 
 fn read_at<R: Read + Seek>(reader: &mut R, at: u64, buf: &mut [u8]) -> Result<(), BoxTreeError> {
-    reader.seek(SeekFrom::Start(at)).map_err(|e| format!("seeking to byte {at}: {e}"))?;
-    reader.read_exact(buf).map_err(|e| format!("reading {} bytes at byte {at}: {e}", buf.len()))
+    reader.seek(SeekFrom::Start(at)).map_err(|source| BoxTreeError::Seek { at, source })?;
+    reader.read_exact(buf).map_err(|source| BoxTreeError::Read { len: buf.len(), at, source })
 }
 
 #[cfg(test)]
