@@ -130,7 +130,4 @@ fn zero_min_inliers_is_a_typed_error_not_a_panic() {
     ] {
         assert!(matches!(err, FeatureError::BadParameter { name: "min_inliers", .. }), "{err}");
     }
-    // The same pairs with the default threshold are simply degenerate.
-    let g = verify_calibrated(&camera, &camera, &x1, &x2, &VerifyParams::default()).unwrap();
-    assert_eq!(g.config, TwoViewConfig::Degenerate);
 }

@@ -277,11 +277,7 @@ pub(crate) fn pcg(
         multiply(st, s, &p, &mut q);
         let pq = dot(&p, &q);
         if pq.is_nan() || pq <= 0.0 {
-            return if it == 1 {
-                Err(LinearSolveError::NonPositiveCurvature)
-            } else {
-                Ok(it - 1)
-            };
+            return if it == 1 { Err(LinearSolveError::NonPositiveCurvature) } else { Ok(it - 1) };
         }
         let alpha = rz / pq;
         x.iter_mut().zip(&p).for_each(|(xi, pi)| *xi += alpha * pi);

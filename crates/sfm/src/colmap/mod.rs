@@ -402,8 +402,14 @@ mod tests {
         assert_eq!(simple.principal_point(), (50.0, 40.0));
         assert_eq!(simple.model(), &CameraModel::Pinhole { distortion: [0.1, 0.0, 0.0, 0.0, 0.0] });
         let rational = c(6, vec![90.0, 90.0, 50.0, 40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.0]);
-        assert!(from_colmap_camera(&rational).unwrap_err().contains("rational"));
-        assert!(from_colmap_camera(&c(9, vec![1.0])).unwrap_err().contains("unsupported"));
+        assert_eq!(
+            from_colmap_camera(&rational).unwrap_err(),
+            ColmapCameraError::Rational { id: rational.id }
+        );
+        assert!(matches!(
+            from_colmap_camera(&c(9, vec![1.0])),
+            Err(ColmapCameraError::Model { model: 9, .. })
+        ));
     }
 
     #[test]
