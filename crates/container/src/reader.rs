@@ -58,7 +58,7 @@ impl<'a> Reader<'a> {
         item_size: usize,
         what: &'static str,
     ) -> Result<(), ContainerError> {
-        let needed = count.checked_mul(item_size).unwrap_or(usize::MAX);
+        let needed = count.saturating_mul(item_size);
         if needed > self.remaining() {
             return Err(ContainerError::CountTooLarge { what, needed, remaining: self.remaining() });
         }

@@ -6,7 +6,7 @@ mod common;
 use markerless_optim::{points_behind_cameras, solve, BalProblem, LinearSolver, Loss, SolverOptions};
 
 fn load(name: &str) -> BalProblem {
-    BalProblem::read(&common::shared_data(&format!("bal/{name}"))).unwrap()
+    BalProblem::read(common::shared_data(&format!("bal/{name}"))).unwrap()
 }
 
 fn solve_bal(bal: &BalProblem, loss: Loss, iterations: usize, solver: LinearSolver) -> f64 {
