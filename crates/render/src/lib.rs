@@ -16,19 +16,24 @@
 //! Frames: world coordinates in metres; the camera pose is `cam_from_world` (x_cam = R·X + t),
 //! camera x right, y down, z forward; pixel (0, 0) is the centre of the top-left pixel.
 
+mod fisheye;
+mod indoor;
 mod material;
 mod mesh;
 mod noise;
+mod obj;
 mod projection;
 mod raster;
 mod render;
 mod shade;
 mod shadow;
 
+pub use fisheye::{CubeRenderer, Fisheye};
 pub use material::Material;
 pub use mesh::{Mesh, MeshError};
 pub use noise::{value_noise, worley, WorleyCell};
+pub use obj::{parse_obj, ObjError};
 pub use projection::{resample, Pinhole, Projection, ProjectionError};
-pub use render::{render, Object, Scene};
-pub use shade::Lighting;
-pub use shadow::ShadowMap;
+pub use render::{render, render_detailed, Object, Rendered, Scene, NO_OBJECT};
+pub use shade::{Lighting, PointLight};
+pub use shadow::{CubeShadowMap, ShadowMap};

@@ -5,6 +5,7 @@
 
 use nalgebra::{Point3, Vector3};
 
+use crate::indoor;
 use crate::noise::{unit, value_noise, worley};
 
 /// How a surface's albedo varies over world space.
@@ -40,6 +41,42 @@ pub enum Material {
     },
     /// One uniform linear-RGB albedo.
     Solid([f32; 3]),
+    /// A light source surface: shows this linear-RGB radiance whatever the lighting (values
+    /// above 1 saturate the image); it casts no shadows of the lights inside it.
+    Emissive([f32; 3]),
+    /// Square tiles of `size` metres with grout lines.
+    Tiles {
+        /// Tile side (m).
+        size: f32,
+        /// Brightness factor of the tiles (1: light floor tiles; lower for a dark ceiling).
+        tone: f32,
+        /// Decorrelates textures.
+        seed: u32,
+    },
+    /// Wooden planks of `width` metres along world x with staggered joints.
+    Planks {
+        /// Plank width (m).
+        width: f32,
+        /// Decorrelates textures.
+        seed: u32,
+    },
+    /// Painted wall with framed posters between 0.9 m and 2.9 m height (world z).
+    Posters {
+        /// Decorrelates textures.
+        seed: u32,
+    },
+    /// Shelves of book spines, a board every 0.4 m of height (world z).
+    Books {
+        /// Decorrelates textures.
+        seed: u32,
+    },
+    /// A checked cloth with stripes `size` metres wide along world x and y.
+    Cloth {
+        /// Stripe width (m).
+        size: f32,
+        /// Decorrelates textures.
+        seed: u32,
+    },
 }
 
 /// One value-noise octave of wavelength `scale` (m) centred on 0 (in [−0.5, 0.5]), faded by
@@ -57,13 +94,13 @@ fn octave(p: &Point3<f32>, scale: f32, seed: u32, fp: f32) -> f32 {
 /// Weight in [0, 1] of a texture octave with wavelength `scale` (m) at pixel footprint `fp` (m):
 /// full contrast from three pixels per wavelength, none below one.
 #[inline]
-fn lod(scale: f32, fp: f32) -> f32 {
+pub(crate) fn lod(scale: f32, fp: f32) -> f32 {
     let t = ((scale / fp - 1.0) / 2.0).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
 #[inline]
-fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+pub(crate) fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
@@ -74,7 +111,7 @@ fn scaled(p: &Point3<f32>, s: f32) -> [f32; 3] {
 }
 
 #[inline]
-fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
+pub(crate) fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
     [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
 }
 
@@ -107,7 +144,8 @@ impl Material {
 
     /// Albedo (as [`Material::albedo`]) and shading normal at world point `p` on a surface with
     /// unit geometric `normal` (world): gravel tilts it over each rounded stone, so stones have a
-    /// lit and a shaded side; other materials keep it.
+    /// lit and a shaded side; other materials keep it. Indoor patterns (tiles, planks, posters,
+    /// books, cloth) are laid out in the two world axes most parallel to the surface.
     pub fn surface(
         &self,
         p: &Point3<f32>,
@@ -170,7 +208,16 @@ impl Material {
                     }
                 }
             }
-            Material::Solid(c) => c,
+            Material::Solid(c) | Material::Emissive(c) => c,
+            Material::Tiles { size, tone, seed } => {
+                indoor::tiles(&indoor::plane_coords(p, normal), size, seed, fp).map(|v| v * tone)
+            }
+            Material::Planks { width, seed } => {
+                indoor::planks(&indoor::plane_coords(p, normal), width, seed, fp)
+            }
+            Material::Posters { seed } => indoor::posters(&indoor::plane_coords(p, normal), seed, fp),
+            Material::Books { seed } => indoor::books(&indoor::plane_coords(p, normal), seed, fp),
+            Material::Cloth { size, seed } => indoor::cloth(&indoor::plane_coords(p, normal), size, seed, fp),
         };
         (albedo, shading_normal)
     }
@@ -200,6 +247,30 @@ mod tests {
         assert!(near_sd > 0.04, "near sd {near_sd}");
         assert!(far_sd < 0.01, "far sd {far_sd}");
         assert!((near_mean - far_mean).abs() < 0.06, "{near_mean} vs {far_mean}");
+    }
+
+    #[test]
+    fn indoor_materials_are_textured_near_and_stay_in_range() {
+        for m in [
+            Material::Tiles { size: 0.3, tone: 1.0, seed: 2 },
+            Material::Planks { width: 0.15, seed: 3 },
+            Material::Books { seed: 4 },
+            Material::Cloth { size: 0.08, seed: 5 },
+        ] {
+            let (_, near_sd) = stats(&m, 0.002);
+            assert!(near_sd > 0.03, "{m:?}: sd {near_sd}");
+        }
+        // Posters hang between 0.9 m and 2.9 m on a wall x = const.
+        let wall = Material::Posters { seed: 6 };
+        let v: Vec<f32> = (0..2000)
+            .map(|k| {
+                let p = Point3::new(4.0, (k % 50) as f32 * 0.1, 1.0 + (k / 50) as f32 * 0.04);
+                wall.surface(&p, &-Vector3::x(), 0.002).0[0]
+            })
+            .collect();
+        let mean = v.iter().sum::<f32>() / v.len() as f32;
+        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / v.len() as f32).sqrt();
+        assert!(sd > 0.05 && v.iter().all(|x| (0.0..=1.0).contains(x)), "posters sd {sd}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 use std::f32::consts::TAU;
 
-use nalgebra::{Point3, Rotation3, Vector3};
+use nalgebra::{Isometry3, Point3, Rotation3, Vector3};
 
 /// A mesh could not be built from the given arrays.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -104,6 +104,78 @@ impl Mesh {
             }
         }
         directed.iter().all(|(&(u, v), &n)| n == 1 && directed.get(&(v, u)) == Some(&1))
+    }
+
+    /// The mesh moved rigidly by `world_from_local` (positions and normals).
+    pub fn transformed(&self, world_from_local: &Isometry3<f32>) -> Self {
+        Self {
+            positions: self.positions.iter().map(|p| world_from_local * p).collect(),
+            normals: self.normals.iter().map(|n| world_from_local.rotation * n).collect(),
+            triangles: self.triangles.clone(),
+        }
+    }
+
+    /// Appends `other`'s vertices and triangles to this mesh.
+    pub fn append(&mut self, other: &Mesh) {
+        let base = self.positions.len() as u32;
+        self.positions.extend_from_slice(&other.positions);
+        self.normals.extend_from_slice(&other.normals);
+        self.triangles.extend(other.triangles.iter().map(|t| t.map(|i| i + base)));
+    }
+
+    /// A flat parallelogram from `corner` spanned by `edge_u` and `edge_v` (m), split into
+    /// `tiles_u × tiles_v` quads, facing `edge_u × edge_v`.
+    pub fn plane_grid(
+        corner: Point3<f32>,
+        edge_u: Vector3<f32>,
+        edge_v: Vector3<f32>,
+        tiles_u: usize,
+        tiles_v: usize,
+    ) -> Self {
+        let (nu, nv) = (tiles_u.max(1), tiles_v.max(1));
+        let normal = edge_u.cross(&edge_v).normalize();
+        let (du, dv) = (edge_u / nu as f32, edge_v / nv as f32);
+        let quads: Vec<_> = (0..nu * nv)
+            .map(|k| {
+                let o = corner + du * (k % nu) as f32 + dv * (k / nu) as f32;
+                ([o, o + du, o + du + dv, o + dv], normal)
+            })
+            .collect();
+        Self::from_quads(&quads)
+    }
+
+    /// A closed UV sphere of `radius` (m) around `centre` with `rings` latitude bands (at least
+    /// 3) and twice as many longitude segments, smooth-shaded (radial normals).
+    pub fn sphere(centre: Point3<f32>, radius: f32, rings: usize) -> Self {
+        let rings = rings.max(3);
+        let segments = 2 * rings;
+        let mut mesh = Self { positions: Vec::new(), normals: Vec::new(), triangles: Vec::new() };
+        for i in 0..=rings {
+            let polar = std::f32::consts::PI * i as f32 / rings as f32;
+            for j in 0..=segments {
+                let a = TAU * (j % segments) as f32 / segments as f32;
+                let d = match i {
+                    0 => Vector3::z(),
+                    _ if i == rings => -Vector3::z(),
+                    _ => Vector3::new(polar.sin() * a.cos(), polar.sin() * a.sin(), polar.cos()),
+                };
+                mesh.positions.push(centre + d * radius);
+                mesh.normals.push(d);
+            }
+        }
+        let row = segments as u32 + 1;
+        for i in 0..rings as u32 {
+            for j in 0..segments as u32 {
+                let (a, b, c, d) = (i * row + j, i * row + j + 1, (i + 1) * row + j + 1, (i + 1) * row + j);
+                if i > 0 {
+                    mesh.triangles.push([a, d, b]);
+                }
+                if i + 1 < rings as u32 {
+                    mesh.triangles.push([b, d, c]);
+                }
+            }
+        }
+        mesh
     }
 
     /// Appends flat quads given as corner loops (counter-clockwise from outside) with their normal.
@@ -215,6 +287,16 @@ mod tests {
         assert!(m.is_closed());
         let polygon_area = 0.5 * n as f64 * r * r * (std::f64::consts::TAU / n as f64).sin();
         assert!((m.signed_volume() - polygon_area * h).abs() < 1e-5);
+    }
+
+    #[test]
+    fn sphere_is_closed_and_close_to_its_volume() {
+        let m = Mesh::sphere(Point3::new(0.5, -1.0, 2.0), 0.3, 24);
+        assert!(m.is_closed());
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.027;
+        assert!((m.signed_volume() / exact - 1.0).abs() < 0.02, "{}", m.signed_volume());
+        let moved = m.transformed(&Isometry3::translation(1.0, 0.0, 0.0));
+        assert!((moved.signed_volume() - m.signed_volume()).abs() < 1e-5);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 
 /// Integer lattice hash (multiply–xorshift avalanche) of a cell and a seed.
 #[inline]
-fn hash(x: i32, y: i32, z: i32, seed: u32) -> u32 {
+pub(crate) fn hash(x: i32, y: i32, z: i32, seed: u32) -> u32 {
     let mut h = (x as u32).wrapping_mul(0x8da6_b343)
         ^ (y as u32).wrapping_mul(0xd816_3841)
         ^ (z as u32).wrapping_mul(0xcb1a_b31f)
@@ -25,7 +25,7 @@ pub(crate) fn unit(h: u32) -> f32 {
 
 /// Floor of a float as an integer (faster than `f32::floor`, which is a libm call without SSE4.1).
 #[inline]
-fn floor_i(x: f32) -> i32 {
+pub(crate) fn floor_i(x: f32) -> i32 {
     let i = x as i32;
     i - i32::from((i as f32) > x)
 }

@@ -53,9 +53,12 @@ impl RayCamera {
 
 /// Shades the ray through `(u, v)` against triangle `tri` of `object`: the hit point (clamped into
 /// the triangle, so samples near a silhouette stay on the surface) gives position, normal and
-/// footprint. Returns linear RGB.
-fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f32) -> [f32; 3] {
+/// footprint. Returns linear RGB and the shadow layers of point lights that darkened the point.
+fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f32) -> ([f32; 3], u32) {
     let obj = &scene.objects[object];
+    if let Material::Emissive(radiance) = obj.material {
+        return (radiance, 0);
+    }
     let [i0, i1, i2] = obj.mesh.triangles()[tri].map(|i| i as usize);
     let (pos, nrm) = (obj.mesh.positions(), obj.mesh.normals());
     let d = rc.dir(u, v);
@@ -92,11 +95,74 @@ fn shade(scene: &Scene, rc: &RayCamera, object: usize, tri: usize, u: f32, v: f3
         Some(map) if n.dot(&scene.lighting.sun_direction) > 0.0 => map.lit(&p),
         _ => 1.0,
     };
-    scene.lighting.haze(scene.lighting.lambert(albedo, &shading_normal, sun_visible), z * ray_len)
+    let mut colour = scene.lighting.lambert(albedo, &shading_normal, sun_visible);
+    let mut darkened = 0;
+    if !scene.lighting.point_lights.is_empty() {
+        let (e, bits) = scene.lighting.point_irradiance(&p, &n);
+        for c in 0..3 {
+            colour[c] += albedo[c] * e[c];
+        }
+        darkened = bits;
+    }
+    (scene.lighting.haze(colour, z * ray_len), darkened)
+}
+
+/// Object index of a sample that sees no object.
+pub const NO_OBJECT: u32 = u32::MAX;
+
+/// A render with what each pixel saw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rendered {
+    /// The sRGB image.
+    pub image: RgbImage,
+    /// Object index (into [`Scene::objects`]) seen by each of the 2×2 samples per pixel,
+    /// row-major over the doubled grid; [`NO_OBJECT`] for none.
+    pub sample_objects: Vec<u32>,
+    /// Per pixel, bit k set when point-light shadow layer k (see
+    /// [`crate::PointLight::shadows`]) took light away from a point shaded in it.
+    pub shadow_layers: Vec<u32>,
+}
+
+impl Rendered {
+    /// True when any sample of pixel `(x, y)` sees object `object`.
+    pub fn covers(&self, x: usize, y: usize, object: u32) -> bool {
+        let w = 2 * self.image.width();
+        let s = 2 * y * w + 2 * x;
+        [s, s + 1, s + w, s + w + 1].iter().any(|&k| self.sample_objects[k] == object)
+    }
+
+    /// The object seen by most samples of pixel `(x, y)` (the first one in sample order on a
+    /// tie), or [`NO_OBJECT`].
+    pub fn object_at(&self, x: usize, y: usize) -> u32 {
+        let w = 2 * self.image.width();
+        let s = 2 * y * w + 2 * x;
+        let ids = [s, s + 1, s + w, s + w + 1].map(|k| self.sample_objects[k]);
+        let count = |id: u32| ids.iter().filter(|&&i| i == id).count();
+        ids.iter()
+            .copied()
+            .max_by_key(|&id| (count(id), std::cmp::Reverse(ids.iter().position(|&i| i == id))))
+            .unwrap_or(NO_OBJECT)
+    }
 }
 
 /// Renders `scene` through a pinhole `camera` at pose `cam_from_world` into an sRGB image.
 pub fn render(scene: &Scene, camera: &Pinhole, cam_from_world: &Isometry3<f64>) -> RgbImage {
+    render_detailed(scene, camera, cam_from_world).image
+}
+
+/// [`render`] that also reports what every pixel saw: object per sample and darkening shadow
+/// layers per pixel.
+pub fn render_detailed(scene: &Scene, camera: &Pinhole, cam_from_world: &Isometry3<f64>) -> Rendered {
+    render_with_radiance(scene, camera, cam_from_world).0
+}
+
+/// [`render_detailed`] that also returns the unclamped linear RGB of every pixel (row-major),
+/// for resampling in linear light.
+pub(crate) fn render_with_radiance(
+    scene: &Scene,
+    camera: &Pinhole,
+    cam_from_world: &Isometry3<f64>,
+) -> (Rendered, Vec<[f32; 3]>) {
     let meshes: Vec<&Mesh> = scene.objects.iter().map(|o| &o.mesh).collect();
     let raster = Raster::new(&meshes, camera, SAMPLES, cam_from_world);
     let world_from_cam = cam_from_world.rotation.inverse();
@@ -107,51 +173,74 @@ pub fn render(scene: &Scene, camera: &Pinhole, cam_from_world: &Isometry3<f64>) 
     };
     let (w, h) = (camera.width, camera.height);
     let mut out = RgbImage::filled(w, h, [0, 0, 0]);
+    let mut sample_objects = vec![NO_OBJECT; raster.width * raster.height];
+    let mut shadow_layers = vec![0u32; w * h];
     let rows_per_band = BAND / SAMPLES;
-    out.as_mut_slice().par_chunks_mut(w * rows_per_band).enumerate().for_each(|(band, pixels)| {
-        let mut inv_depth = vec![0f32; raster.width * BAND];
-        let mut ids = vec![NONE; raster.width * BAND];
-        raster.rasterize_band(band, &mut inv_depth, &mut ids);
-        for (ly, row) in pixels.chunks_exact_mut(w).enumerate() {
-            let y = band * rows_per_band + ly;
-            for (x, px) in row.iter_mut().enumerate() {
-                // The 2×2 samples of this pixel and their offsets from its centre (px).
-                let s0 = 2 * ly * raster.width + 2 * x;
-                let sid = [ids[s0], ids[s0 + 1], ids[s0 + raster.width], ids[s0 + raster.width + 1]];
-                const OFF: [(f32, f32); 4] = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)];
-                let object_of = |id: u32| if id == NONE { NONE } else { raster.tris[id as usize].object };
-                let mut colour = [0f32; 3];
-                let mut done = [false; 4];
-                for k in 0..4 {
-                    if done[k] {
-                        continue;
-                    }
-                    // Group the samples that see the same object; shade once at their centroid.
-                    let obj = object_of(sid[k]);
-                    let (mut n, mut du, mut dv) = (0, 0.0, 0.0);
-                    for j in k..4 {
-                        if !done[j] && object_of(sid[j]) == obj {
-                            done[j] = true;
-                            n += 1;
-                            du += OFF[j].0;
-                            dv += OFF[j].1;
+    let mut radiance = vec![[0f32; 3]; w * h];
+    out.as_mut_slice()
+        .par_chunks_mut(w * rows_per_band)
+        .zip(sample_objects.par_chunks_mut(raster.width * BAND))
+        .zip(shadow_layers.par_chunks_mut(w * rows_per_band))
+        .zip(radiance.par_chunks_mut(w * rows_per_band))
+        .enumerate()
+        .for_each(|(band, (((pixels, band_objects), band_layers), band_radiance))| {
+            let mut inv_depth = vec![0f32; raster.width * BAND];
+            let mut ids = vec![NONE; raster.width * BAND];
+            raster.rasterize_band(band, &mut inv_depth, &mut ids);
+            let object_of = |id: u32| if id == NONE { NONE } else { raster.tris[id as usize].object };
+            for (o, &id) in band_objects.iter_mut().zip(&ids) {
+                *o = object_of(id);
+            }
+            for (ly, (row, row_layers)) in
+                pixels.chunks_exact_mut(w).zip(band_layers.chunks_exact_mut(w)).enumerate()
+            {
+                let y = band * rows_per_band + ly;
+                for (x, (px, layers)) in row.iter_mut().zip(row_layers.iter_mut()).enumerate() {
+                    // The 2×2 samples of this pixel and their offsets from its centre (px).
+                    let s0 = 2 * ly * raster.width + 2 * x;
+                    let sid = [ids[s0], ids[s0 + 1], ids[s0 + raster.width], ids[s0 + raster.width + 1]];
+                    const OFF: [(f32, f32); 4] = [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)];
+                    let mut colour = [0f32; 3];
+                    let mut done = [false; 4];
+                    for k in 0..4 {
+                        if done[k] {
+                            continue;
+                        }
+                        // Group the samples that see the same object; shade once at their centroid.
+                        let obj = object_of(sid[k]);
+                        let (mut n, mut du, mut dv) = (0, 0.0, 0.0);
+                        for j in k..4 {
+                            if !done[j] && object_of(sid[j]) == obj {
+                                done[j] = true;
+                                n += 1;
+                                du += OFF[j].0;
+                                dv += OFF[j].1;
+                            }
+                        }
+                        let (u, v) = (x as f32 + du / n as f32, y as f32 + dv / n as f32);
+                        let (c, bits) = if obj == NONE {
+                            (scene.lighting.sky(&rc.dir(u, v).normalize()), 0)
+                        } else {
+                            shade(
+                                scene,
+                                &rc,
+                                obj as usize,
+                                raster.tris[sid[k] as usize].triangle as usize,
+                                u,
+                                v,
+                            )
+                        };
+                        *layers |= bits;
+                        for ch in 0..3 {
+                            colour[ch] += c[ch] * n as f32 * 0.25;
                         }
                     }
-                    let (u, v) = (x as f32 + du / n as f32, y as f32 + dv / n as f32);
-                    let c = if obj == NONE {
-                        scene.lighting.sky(&rc.dir(u, v).normalize())
-                    } else {
-                        shade(scene, &rc, obj as usize, raster.tris[sid[k] as usize].triangle as usize, u, v)
-                    };
-                    for ch in 0..3 {
-                        colour[ch] += c[ch] * n as f32 * 0.25;
-                    }
+                    *px = colour.map(to_srgb8);
+                    band_radiance[ly * w + x] = colour;
                 }
-                *px = colour.map(to_srgb8);
             }
-        }
-    });
-    out
+        });
+    (Rendered { image: out, sample_objects, shadow_layers }, radiance)
 }
 
 #[cfg(test)]

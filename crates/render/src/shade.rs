@@ -1,10 +1,24 @@
 //! Lighting: Lambert sun plus hemispherical ambient, sky gradient, haze, sRGB encoding.
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 
-use crate::shadow::ShadowMap;
+use crate::shadow::{CubeShadowMap, ShadowMap};
+
+/// A point light (a small lamp): irradiance `intensity / d²` on a surface facing it at distance d
+/// (m), shadowed by each of its shadow layers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointLight {
+    /// Position (world, m).
+    pub position: Point3<f32>,
+    /// Linear-RGB intensity: the irradiance at 1 m.
+    pub intensity: [f32; 3],
+    /// Shadow layers, each an omnidirectional map of some of the scene's objects (e.g. static
+    /// room, a moving figure, a virtual object); light passes only where every layer lets it.
+    /// Renders report per pixel which layers darkened it.
+    pub shadows: Vec<Arc<CubeShadowMap>>,
+}
 
 /// Outdoor lighting and sky, all colours linear RGB.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,6 +40,8 @@ pub struct Lighting {
     /// Sun shadows, when built for the scene (see [`ShadowMap::sun`]); `None`: nothing casts
     /// shadows.
     pub sun_shadow: Option<ShadowMap>,
+    /// Point lights with their shadows (none outdoors).
+    pub point_lights: Vec<PointLight>,
 }
 
 impl Default for Lighting {
@@ -41,6 +57,7 @@ impl Default for Lighting {
             sky_horizon: [0.62, 0.7, 0.8],
             haze_distance: 600.0,
             sun_shadow: None,
+            point_lights: Vec::new(),
         }
     }
 }
@@ -55,6 +72,59 @@ impl Lighting {
         std::array::from_fn(|c| {
             albedo[c] * (self.sun[c] * sun + self.ambient_up[c] * up + self.ambient_down[c] * (1.0 - up))
         })
+    }
+
+    /// An indoor lighting with no sun or sky: uniform `ambient` irradiance from every direction
+    /// plus `lights`.
+    pub fn indoor(ambient: [f32; 3], lights: Vec<PointLight>) -> Self {
+        Self {
+            sun: [0.0; 3],
+            ambient_up: ambient,
+            ambient_down: ambient,
+            sky_zenith: [0.0; 3],
+            sky_horizon: [0.0; 3],
+            haze_distance: f32::INFINITY,
+            sun_shadow: None,
+            point_lights: lights,
+            ..Self::default()
+        }
+    }
+
+    /// Linear irradiance of the point lights on world point `p` with unit `normal`, and the bit
+    /// set of shadow layers (bit k = layer k of some light) that took light away from it.
+    #[inline]
+    pub(crate) fn point_irradiance(&self, p: &Point3<f32>, normal: &Vector3<f32>) -> ([f32; 3], u32) {
+        let mut e = [0f32; 3];
+        let mut darkened = 0u32;
+        for light in &self.point_lights {
+            let to_light = light.position - p;
+            let d2 = to_light.norm_squared().max(1e-6);
+            let cos = normal.dot(&to_light) / d2.sqrt();
+            if cos <= 0.0 {
+                continue;
+            }
+            let (mut visible, mut blocked, mut any_dark) = (1.0, 0, false);
+            for layer in &light.shadows {
+                let v = layer.lit(p, normal);
+                any_dark |= v < 1.0;
+                blocked += usize::from(v == 0.0);
+                visible *= v;
+            }
+            if any_dark {
+                // A layer counts only when the light would reach the point without it.
+                for (k, layer) in light.shadows.iter().enumerate() {
+                    let v = layer.lit(p, normal);
+                    if v < 1.0 && (blocked == 0 || (blocked == 1 && v == 0.0)) {
+                        darkened |= 1 << k.min(31);
+                    }
+                }
+            }
+            let w = cos * visible / d2;
+            for c in 0..3 {
+                e[c] += light.intensity[c] * w;
+            }
+        }
+        (e, darkened)
     }
 
     /// Sky radiance along a unit world direction.

@@ -74,6 +74,12 @@ impl ShadowMap {
     /// Fraction in [0, 1] of light reaching world point `p` (1 = fully lit; points outside the
     /// map are lit).
     pub fn lit(&self, p: &Point3<f32>) -> f32 {
+        self.lit_with_bias(p, self.bias)
+    }
+
+    /// [`ShadowMap::lit`] with an explicit depth tolerance `bias` (m): 2×2 percentage-closer
+    /// filtering, each tap's depth test weighted bilinearly.
+    fn lit_with_bias(&self, p: &Point3<f32>, bias: f32) -> f32 {
         let q = self.light_from_world * p;
         if q.z <= 0.0 {
             return 1.0;
@@ -87,11 +93,86 @@ impl ShadowMap {
         }
         let (x0, y0) = (u as usize, v as usize);
         let (ax, ay) = (u - x0 as f32, v - y0 as f32);
-        let at = |x: usize, y: usize| if q.z - self.bias > self.depth[y * c.width + x] { 0.0 } else { 1.0 };
+        let at = |x: usize, y: usize| if q.z - bias > self.depth[y * c.width + x] { 0.0 } else { 1.0 };
         let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax;
         let bottom = at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax;
         top * (1.0 - ay) + bottom * ay
     }
+}
+
+/// An omnidirectional shadow map of a point light: six 90°+ pinhole depth maps on the faces of a
+/// cube around the light, aligned with the world axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CubeShadowMap {
+    centre: Point3<f32>,
+    /// Faces in the order +x, −x, +y, −y, +z, −z.
+    faces: Vec<ShadowMap>,
+    /// Focal length of every face (px).
+    focal: f32,
+}
+
+/// Texels a face extends past its 90° square on each side, so that lookups near a cube edge
+/// have all four PCF taps inside the face.
+const FACE_MARGIN: f64 = 2.0;
+
+impl CubeShadowMap {
+    /// Depth of `objects` seen from a point light at `centre` (world, m), `resolution`² texels
+    /// per face. Objects that should not shadow this light (the lamp's own bulb) are left out by
+    /// the caller.
+    pub fn new(objects: &[Object], centre: &Point3<f64>, resolution: usize) -> Self {
+        let res = resolution.max(8);
+        let half = (res as f64 - 1.0) / 2.0;
+        let focal = half - FACE_MARGIN;
+        let camera = Pinhole::new(res, res, focal, focal, half, half).expect("face intrinsics are valid");
+        let faces = (0..6)
+            .into_par_iter()
+            .map(|k| {
+                let light_from_world = Isometry3::from_parts(Translation3::identity(), face_rotation(k))
+                    * Translation3::from(-centre.coords);
+                ShadowMap::new(objects, camera, &light_from_world, 0.0)
+            })
+            .collect();
+        Self { centre: centre.cast(), faces, focal: focal as f32 }
+    }
+
+    /// The light's position (world, m).
+    pub fn centre(&self) -> Point3<f32> {
+        self.centre
+    }
+
+    /// Fraction in [0, 1] of this light reaching world point `p` on a surface with unit
+    /// `normal` (world), 2×2 PCF. The point is pushed off the surface by a texel and compared
+    /// with a depth tolerance of two texels at its distance, against self-shadowing.
+    pub fn lit(&self, p: &Point3<f32>, normal: &Vector3<f32>) -> f32 {
+        let d = p - self.centre;
+        let dist = d.amax().max(1e-6);
+        let texel = dist / self.focal;
+        let q = p + normal * (1.5 * texel);
+        let d = q - self.centre;
+        let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
+        let face = if ax >= ay && ax >= az {
+            usize::from(d.x < 0.0)
+        } else if ay >= az {
+            2 + usize::from(d.y < 0.0)
+        } else {
+            4 + usize::from(d.z < 0.0)
+        };
+        self.faces[face].lit_with_bias(&q, 2.0 * texel)
+    }
+}
+
+/// `face_from_world` rotation of cube face `k` (+x, −x, +y, −y, +z, −z): its z axis along that
+/// direction, right-handed.
+pub(crate) fn face_rotation(k: usize) -> UnitQuaternion<f64> {
+    let axis = k / 2;
+    let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+    let mut z = Vector3::zeros();
+    z[axis] = sign;
+    let helper = if axis == 2 { Vector3::y() } else { Vector3::z() };
+    let x = helper.cross(&z).normalize();
+    let y = z.cross(&x);
+    let rows = nalgebra::Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(rows))
 }
 
 #[cfg(test)]
@@ -122,5 +203,67 @@ mod tests {
         assert_eq!(map.lit(&Point3::new(-0.5, 0.0, 0.5)), 0.0);
         // Outside the map: lit.
         assert_eq!(map.lit(&Point3::new(-30.0, 0.0, 0.0)), 1.0);
+    }
+
+    #[test]
+    fn a_point_light_shades_the_floor_under_a_box_in_every_direction() {
+        // A lamp 2 m above the floor, a 0.4 m cube standing 1 m to the +x side and one to the
+        // −y side: the floor straight behind each cube (as seen from the lamp) is dark, the
+        // floor beside it and straight under the lamp is lit, and so are the cubes' lamp-facing
+        // tops (all on the map's −z face). A box hovering at lamp height 2.5 m to the +x side
+        // shades a wall at x = 5 m (the +x face).
+        let objects = vec![
+            Object {
+                mesh: Mesh::plane_grid(
+                    Point3::new(5.0, -5.0, 0.0),
+                    Vector3::new(0.0, 10.0, 0.0),
+                    Vector3::new(0.0, 0.0, 4.0),
+                    2,
+                    2,
+                ),
+                material: Material::Solid([0.2; 3]),
+            },
+            Object {
+                mesh: Mesh::cuboid(Point3::new(2.5, 0.0, 1.8), Vector3::new(0.4, 0.4, 0.4), 0.0),
+                material: Material::Solid([0.2; 3]),
+            },
+            Object { mesh: Mesh::ground_grid(0.0, 0.0, 10.0, 0.0, 4), material: Material::Solid([0.2; 3]) },
+            Object {
+                mesh: Mesh::cuboid(Point3::new(1.0, 0.0, 0.0), Vector3::new(0.4, 0.4, 0.4), 0.0),
+                material: Material::Solid([0.2; 3]),
+            },
+            Object {
+                mesh: Mesh::cuboid(Point3::new(0.0, -1.0, 0.0), Vector3::new(0.4, 0.4, 0.4), 0.0),
+                material: Material::Solid([0.2; 3]),
+            },
+        ];
+        let lamp = Point3::new(0.0, 0.0, 2.0);
+        let map = CubeShadowMap::new(&objects, &lamp, 256);
+        let up = Vector3::z();
+        // The ray from the lamp over the far top edge of the +x cube (1.2, 0, 0.4) meets the
+        // floor at x = 1.2 · 2 / 1.6 = 1.5; behind the near edge (0.8, 0, 0.4) at x = 1.0.
+        assert_eq!(map.lit(&Point3::new(1.3, 0.0, 0.0), &up), 0.0);
+        assert_eq!(map.lit(&Point3::new(1.4, 0.05, 0.0), &up), 0.0);
+        assert_eq!(map.lit(&Point3::new(1.6, 0.0, 0.0), &up), 1.0);
+        assert_eq!(map.lit(&Point3::new(1.3, 0.5, 0.0), &up), 1.0);
+        assert_eq!(map.lit(&Point3::new(0.0, -1.3, 0.0), &up), 0.0);
+        assert_eq!(map.lit(&Point3::new(0.0, 0.0, 0.0), &up), 1.0);
+        assert_eq!(map.lit(&Point3::new(1.0, 0.0, 0.4), &up), 1.0);
+        assert_eq!(map.lit(&Point3::new(0.0, -1.0, 0.4), &up), 1.0);
+        let wall = -Vector3::x();
+        assert_eq!(map.lit(&Point3::new(5.0, 0.1, 2.05), &wall), 0.0);
+        assert_eq!(map.lit(&Point3::new(5.0, 1.0, 2.0), &wall), 1.0);
+        assert_eq!(map.centre(), lamp.cast());
+    }
+
+    #[test]
+    fn cube_faces_are_rotations_looking_along_their_axes() {
+        for k in 0..6 {
+            let r = face_rotation(k);
+            let forward = r.inverse() * Vector3::z();
+            let mut expect = Vector3::zeros();
+            expect[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
+            assert!((forward - expect).norm() < 1e-12, "face {k}: {forward:?}");
+        }
     }
 }
