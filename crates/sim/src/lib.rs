@@ -1,4 +1,5 @@
-//! Synthetic stockpile recordings with exact ground truth.
+//! Synthetic recordings with exact ground truth: stockpiles (below) and a TV studio
+//! ([`studio`]).
 //!
 //! A seeded generator builds an irregular gravel pile (5–40 m³) on the ground plane z = 0 (world
 //! +z up, metres), a 1 m ruler with red ends, grey distractor blocks, and a person's walk once
@@ -12,6 +13,7 @@ pub mod imu;
 mod jet;
 pub mod pile;
 pub mod scene;
+pub mod studio;
 pub mod walk;
 
 pub use dataset::{
