@@ -6,12 +6,16 @@
 //! pixel's ray against the stored world-space triangle, which gives exact perspective-correct
 //! positions and normals; materials are procedural textures evaluated in 3D world coordinates with
 //! a level of detail that fades octaves smaller than the pixel footprint (texture anti-aliasing).
-//! Lighting is a Lambert sun plus hemispherical ambient; pixels without geometry show the sky.
+//! Lighting is a Lambert sun plus hemispherical ambient and any number of [`PointLight`]s; pixels
+//! without geometry show the sky. [`Material::Emissive`] surfaces (lamp bulbs) ignore lighting.
 //!
 //! The rasterizer itself is pinhole (straight lines stay straight). Other projections implement
-//! [`Projection`] and are produced by [`resample`]ing a pinhole rendering: radial distortion now,
-//! fisheye (from a wide pinhole or cube faces) later. The depth pass is kept separate from shading:
-//! [`ShadowMap`] runs it from a light (the sun now; a point light is the same pinhole view).
+//! [`Projection`] and are produced by [`resample`]ing a pinhole rendering (radial distortion) or,
+//! for a [`Fisheye`], by [`CubeRenderer`] from cube faces resampled in linear light. The depth
+//! pass is kept separate from shading: [`ShadowMap`] runs it from the sun, [`CubeShadowMap`] on
+//! six faces around a point light; a light's shadows come in layers (e.g. static room, moving
+//! figure, virtual object) and [`render_detailed`] reports per pixel which layers darkened it and
+//! which object each sample saw (masks). [`parse_obj`] reads OBJ/MTL models.
 //!
 //! Frames: world coordinates in metres; the camera pose is `cam_from_world` (x_cam = R·X + t),
 //! camera x right, y down, z forward; pixel (0, 0) is the centre of the top-left pixel.

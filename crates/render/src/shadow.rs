@@ -109,6 +109,9 @@ pub struct CubeShadowMap {
     faces: Vec<ShadowMap>,
     /// Focal length of every face (px).
     focal: f32,
+    /// A sphere (centre, radius; world, m) holding every caster: light whose path misses it is
+    /// not looked up. `None`: no casters.
+    bound: Option<(Point3<f32>, f32)>,
 }
 
 /// Texels a face extends past its 90° square on each side, so that lookups near a cube edge
@@ -132,7 +135,15 @@ impl CubeShadowMap {
                 ShadowMap::new(objects, camera, &light_from_world, 0.0)
             })
             .collect();
-        Self { centre: centre.cast(), faces, focal: focal as f32 }
+        let points = || objects.iter().flat_map(|o| o.mesh.positions());
+        let (lo, hi) = points()
+            .fold((Vector3::repeat(f32::INFINITY), Vector3::repeat(f32::NEG_INFINITY)), |(lo, hi), p| {
+                (lo.inf(&p.coords), hi.sup(&p.coords))
+            });
+        let mid = Point3::from((lo + hi) / 2.0);
+        let radius = points().map(|p| (p - mid).norm()).fold(0.0, f32::max);
+        let bound = (lo.x <= hi.x).then_some((mid, radius * 1.01 + 1e-3));
+        Self { centre: centre.cast(), faces, focal: focal as f32, bound }
     }
 
     /// The light's position (world, m).
@@ -149,6 +160,12 @@ impl CubeShadowMap {
         let texel = dist / self.focal;
         let q = p + normal * (1.5 * texel);
         let d = q - self.centre;
+        // The light's path from the centre to q misses every caster: lit.
+        let Some((c, r)) = self.bound else { return 1.0 };
+        let s = ((c - self.centre).dot(&d) / d.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+        if (self.centre + d * s - c).norm_squared() > r * r {
+            return 1.0;
+        }
         let (ax, ay, az) = (d.x.abs(), d.y.abs(), d.z.abs());
         let face = if ax >= ay && ax >= az {
             usize::from(d.x < 0.0)

@@ -1,8 +1,9 @@
-//! `markerless simulate pile`: a synthetic recording with exact ground truth.
+//! `markerless simulate pile|studio`: a synthetic recording with exact ground truth.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use markerless_sim::studio::{FisheyeModel, StudioConfig, VideoSink};
 use markerless_sim::{Config, GroundTruth, PileSim};
 use markerless_video::Mp4Writer;
 use rayon::prelude::*;
@@ -15,6 +16,18 @@ use crate::output::Output;
 pub enum Scene {
     /// A gravel pile on flat ground, filmed walking once around it with a phone (video + IMU).
     Pile,
+    /// A TV studio filmed by a TV camera with an upward fisheye on it: `learn/` and `show/`
+    /// recordings and the show augmented with a virtual object.
+    Studio,
+}
+
+/// Fisheye lens of `simulate studio`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Lens {
+    /// r = f·θ.
+    Equidistant,
+    /// Kannala–Brandt with four coefficients.
+    KannalaBrandt,
 }
 
 /// Which image outputs to write.
@@ -45,21 +58,27 @@ pub struct Args {
     /// Image height, pixels.
     #[arg(long, default_value_t = 540)]
     height: usize,
-    /// Clip length, seconds.
+    /// Clip length, seconds (pile only).
     #[arg(long, default_value_t = 20.0)]
     seconds: f64,
-    /// Frame rate, Hz.
+    /// Frame rate, Hz (pile only).
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
-    /// Radial lens distortion `k1,k2` (OpenCV model); ideal pinhole when omitted.
+    /// Radial lens distortion `k1,k2` (OpenCV model); ideal pinhole when omitted (pile only).
     #[arg(long, value_delimiter = ',', num_args = 2, value_names = ["K1", "K2"], allow_hyphen_values = true)]
     distortion: Option<Vec<f64>>,
-    /// Standard deviation of Gaussian image noise, 8-bit grey levels.
+    /// Standard deviation of Gaussian image noise, 8-bit grey levels (pile only).
     #[arg(long, default_value_t = 1.0)]
     noise: f64,
-    /// Image outputs to write.
+    /// Image outputs to write (pile only).
     #[arg(long, value_enum, default_value_t = Format::Both)]
     format: Format,
+    /// Fisheye lens model (studio only).
+    #[arg(long, value_enum, default_value_t = Lens::Equidistant)]
+    fisheye_model: Lens,
+    /// Fisheye image side, pixels (studio only).
+    #[arg(long, default_value_t = 512)]
+    fisheye_size: usize,
 }
 
 impl Args {
@@ -95,7 +114,9 @@ pub struct Summary {
 
 /// Writes the recording and prints a summary.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let Scene::Pile = args.scene;
+    if let Scene::Studio = args.scene {
+        return run_studio(args, out);
+    }
     let (summary, _) = write_recording(&args.config(), &args.out, args.format, out)?;
     let human = format!(
         "wrote {} frames of a {:.2} m³ pile to {} ({})",
@@ -168,4 +189,70 @@ pub fn write_recording(
         files,
     };
     Ok((summary, truth))
+}
+
+/// What `simulate studio` wrote, as printed under `--json`.
+#[derive(Serialize)]
+pub struct StudioSummary {
+    /// The recording's folder.
+    pub out: PathBuf,
+    /// TV frames of `learn/` and `show/`.
+    pub tv_frames: [usize; 2],
+    /// Fisheye frames of `learn/` and `show/`.
+    pub fisheye_frames: [usize; 2],
+    /// True fisheye clock offsets of `learn/` and `show/`, s (t_tv = t_fisheye + offset).
+    pub fisheye_time_offsets_s: [f64; 2],
+}
+
+/// An MP4 file as the studio simulator's video sink.
+struct Mp4Sink(Mp4Writer);
+
+impl VideoSink for Mp4Sink {
+    fn write_frame(&mut self, image: &markerless_image::RgbImage) -> Result<(), String> {
+        self.0.write_frame(image).map_err(|e| e.to_string())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), String> {
+        self.0.finish().map(drop).map_err(|e| e.to_string())
+    }
+}
+
+/// `simulate studio`: writes the learn and show recordings with their ground truth.
+fn run_studio(args: &Args, out: &Output) -> anyhow::Result<()> {
+    let config = StudioConfig {
+        seed: args.seed,
+        tv_width: args.width,
+        tv_height: args.height,
+        fisheye_size: args.fisheye_size,
+        fisheye_model: match args.fisheye_model {
+            Lens::Equidistant => FisheyeModel::Equidistant,
+            Lens::KannalaBrandt => FisheyeModel::KannalaBrandt,
+        },
+        ..StudioConfig::default()
+    };
+    let bar = out.progress(0, "rendering");
+    let open = |path: &Path, w: usize, h: usize, fps: f64| -> Result<Box<dyn VideoSink>, String> {
+        Ok(Box::new(Mp4Sink(Mp4Writer::create(path, w, h, fps).map_err(|e| e.to_string())?)))
+    };
+    let truth = markerless_sim::studio::write_recording(&config, &args.out, &open, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    let [learn, show] = [&truth.learn, &truth.show];
+    let summary = StudioSummary {
+        out: args.out.clone(),
+        tv_frames: [learn.tv_frames.len(), show.tv_frames.len()],
+        fisheye_frames: [learn.fisheye_frames.len(), show.fisheye_frames.len()],
+        fisheye_time_offsets_s: [learn.fisheye_time_offset_s, show.fisheye_time_offset_s],
+    };
+    let human = format!(
+        "wrote a studio recording to {}: learn {} TV + {} fisheye frames, show {} + {} (with tv_augmented.mp4, aug_mask/), gt.json",
+        summary.out.display(),
+        summary.tv_frames[0],
+        summary.fisheye_frames[0],
+        summary.tv_frames[1],
+        summary.fisheye_frames[1]
+    );
+    out.emit(&summary, &human)
 }
