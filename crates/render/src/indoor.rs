@@ -128,7 +128,7 @@ pub(crate) fn posters(q: &PlanePoint, seed: u32, fp: f32) -> [f32; 3] {
     }
     let (u, v) = (q.a / cw - ci as f32, (q.b - 0.9) / ch - cj as f32);
     let margin = 0.12 + 0.1 * unit(h.rotate_left(5));
-    if u < margin || u > 1.0 - margin || v < 0.1 || v > 0.9 {
+    if u < margin || u > 1.0 - margin || !(0.1..=0.9).contains(&v) {
         return paint;
     }
     let (a, b) = (palette(h >> 3), palette((h >> 7).wrapping_add(1 + (h >> 11) % 7)));

@@ -120,8 +120,8 @@ impl Lighting {
                 }
             }
             let w = cos * visible / d2;
-            for c in 0..3 {
-                e[c] += light.intensity[c] * w;
+            for (e, i) in e.iter_mut().zip(&light.intensity) {
+                *e += i * w;
             }
         }
         (e, darkened)

@@ -182,7 +182,7 @@ impl CubeShadowMap {
 /// direction, right-handed.
 pub(crate) fn face_rotation(k: usize) -> UnitQuaternion<f64> {
     let axis = k / 2;
-    let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+    let sign = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
     let mut z = Vector3::zeros();
     z[axis] = sign;
     let helper = if axis == 2 { Vector3::y() } else { Vector3::z() };

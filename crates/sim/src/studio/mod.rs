@@ -143,7 +143,7 @@ fn invalid(field: &'static str, value: impl ToString, requirement: &'static str)
 }
 
 fn check_config(c: &StudioConfig) -> Result<(), StudioError> {
-    let even = |v: usize| v % 2 == 0;
+    let even = |v: usize| v.is_multiple_of(2);
     if !(16..=1920).contains(&c.tv_width) || !even(c.tv_width) {
         return Err(invalid("tv_width", c.tv_width, "must be even, 16 to 1920 pixels"));
     }
