@@ -4,6 +4,7 @@
 mod descriptor;
 mod extrema;
 mod orientation;
+mod select;
 
 use crate::error::{check_finite, check_param};
 use crate::scale_space::{Octave, ScaleSpace};
@@ -28,7 +29,8 @@ pub struct SiftParams {
     pub contrast_threshold: f32,
     /// Maximum ratio of the principal curvatures (Lowe's r).
     pub edge_threshold: f32,
-    /// Keep only this many keypoints of highest response (`None`: all).
+    /// Keep at most this many keypoints (`None`: all), the strongest by response spread over
+    /// the image (each cell of a grid of about `max / 8` cells gives its strongest first).
     pub max_features: Option<usize>,
     /// An image with fewer keypoint positions (extrema, each described once per dominant
     /// orientation) than this at `contrast_threshold` gets `min_contrast_threshold` instead
@@ -169,11 +171,9 @@ pub fn sift(img: &GrayF32Image, params: &SiftParams) -> Result<SiftFeatures, Fea
     let mut found = features(&space, &unit, params);
     if let Some(max) = params.max_features {
         if found.len() > max {
-            let mut order: Vec<usize> = (0..found.len()).collect();
-            order.sort_by(|&a, &b| found[b].0.response.total_cmp(&found[a].0.response).then(a.cmp(&b)));
-            order.truncate(max);
-            order.sort_unstable();
-            found = order.into_iter().map(|i| found[i]).collect();
+            let keypoints: Vec<Keypoint> = found.iter().map(|f| f.0).collect();
+            let kept = select::spread_strongest(&keypoints, max, img.width(), img.height());
+            found = kept.into_iter().map(|i| found[i]).collect();
         }
     }
     let mut out = SiftFeatures {
