@@ -2,19 +2,25 @@
 //! (RootSIFT) per photo, pair selection, matching and geometric verification, tracks from the
 //! correspondence graph, then the incremental mapper in next-best-view order.
 
+mod camera_prior;
 mod extract;
 mod graph;
 mod matching;
+mod shrink;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use markerless_features::{FeatureError, MatchParams, SiftParams, VerifyParams};
-use markerless_geom::Camera;
+use markerless_geom::{Camera, CameraError};
 use markerless_image::{image_files, CodecError};
 use nalgebra::Vector2;
 use serde::Serialize;
 
+pub use camera_prior::{
+    camera_prior, declared_calibrated, distortion_change_px, exif_focal_px, CameraPrior, FocalSource,
+    PRIOR_FOCAL_FACTOR,
+};
 pub use extract::{extract, PhotoFeatures};
 pub use graph::{build_tracks, same_position, GraphTracks, PairMatches};
 pub use matching::{match_pairs, select_pairs};
@@ -28,8 +34,12 @@ pub struct PhotoSetOptions {
     /// Detector and descriptor: RootSIFT, contrast threshold 0.02 (COLMAP's peak threshold
     /// 0.02 / 3 scales, half OpenCV's default: wide baselines need the weaker features too),
     /// lowered down to 0.005 for a photo with fewer than 500 keypoint positions (a weakly
-    /// textured object: its few strong corners alone rarely chain through three photos).
+    /// textured object: its few strong corners alone rarely chain through three photos); at
+    /// most 8192 keypoints per photo (COLMAP's cap), the strongest spread over the photo.
     pub sift: SiftParams,
+    /// SIFT runs on photos shrunk so that their larger side is at most this many pixels
+    /// (COLMAP's 3200; 0: never shrunk); keypoints are in full-resolution pixels.
+    pub max_image_size: usize,
     /// Descriptor matching (ratio 0.8 and mutual test by default).
     pub matching: MatchParams,
     /// Two-view verification (no relative-pose polish by default); its seed is replaced per
@@ -59,8 +69,10 @@ impl Default for PhotoSetOptions {
                 contrast_threshold: 0.02,
                 min_features: 500,
                 min_contrast_threshold: 0.005,
+                max_features: Some(8192),
                 ..SiftParams::default()
             },
+            max_image_size: 3200,
             matching: MatchParams::default(),
             // The mapper estimates its own initial pose: the pairs' poses are not needed.
             verify: VerifyParams { refine_pose: false, ..VerifyParams::default() },
@@ -155,6 +167,33 @@ pub enum PhotoSetError {
         /// The camera's height, pixels.
         camera_height: u32,
     },
+    /// The photos differ in size (one camera per set this round).
+    #[error(
+        "{path}: image is {width}x{height} but {first} is {first_width}x{first_height}; photos of different sizes need one camera each, which is not supported yet: reconstruct each size in its own folder"
+    )]
+    MixedSizes {
+        /// The photo of another size.
+        path: PathBuf,
+        /// Its width, pixels.
+        width: u32,
+        /// Its height, pixels.
+        height: u32,
+        /// The first photo.
+        first: PathBuf,
+        /// Its width, pixels.
+        first_width: u32,
+        /// Its height, pixels.
+        first_height: u32,
+    },
+    /// No camera could be made from a photo's size and focal length.
+    #[error("{path}: no camera from its size and EXIF focal length: {source}")]
+    Prior {
+        /// The photo.
+        path: PathBuf,
+        /// What the camera model said.
+        #[source]
+        source: CameraError,
+    },
     /// Feature extraction failed.
     #[error("{path}: features: {source}")]
     Features {
@@ -231,7 +270,7 @@ pub fn reconstruct(
         _ => {}
     }
     let clock = Instant::now();
-    let photos = extract(paths, camera, &opts.sift)?;
+    let photos = extract(paths, camera, &opts.sift, opts.max_image_size)?;
     let features = clock.elapsed().as_secs_f64();
 
     let clock = Instant::now();
