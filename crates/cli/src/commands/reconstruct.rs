@@ -24,12 +24,15 @@ pub struct Args {
     /// The video: an MP4/MOV file or a folder of frames (sorted by name), tracked with KLT.
     #[arg(long)]
     video: Option<PathBuf>,
-    /// A folder of unordered photos (`.png`/`.jpg`), matched with SIFT; all taken with `--camera`.
+    /// A folder of unordered photos (`.png`/`.jpg`, one size), matched with SIFT; all taken with
+    /// `--camera`, or without it with a camera from the first photo's EXIF focal length (else
+    /// 1.2 × its larger side), refined.
     #[arg(long)]
     images: Option<PathBuf>,
     /// Camera intrinsics (`camera.json`); its width and height must match the frames' or photos'.
-    #[arg(long)]
-    camera: PathBuf,
+    /// Required for a video; optional for photos.
+    #[arg(long, required_unless_present = "images")]
+    camera: Option<PathBuf>,
     /// Frame timestamps of the video (`frames.csv`, header `frame,t`).
     #[arg(long, conflicts_with = "images")]
     frames: Option<PathBuf>,
@@ -45,10 +48,18 @@ pub struct Args {
     /// Also register every frame that is not a keyframe (P3P against the finished model; video).
     #[arg(long, conflicts_with = "images")]
     all_frames: bool,
-    /// Intrinsics the global bundle adjustments refine, comma-separated (pinhole cameras; fixed
-    /// by default): the refined values are in the model's cameras.txt and the summary.
+    /// Intrinsics the global bundle adjustments refine, comma-separated (pinhole cameras), or
+    /// `none`: the refined values are in the model's cameras.txt and the summary. Default: fixed
+    /// for a video and for a camera.json with `"calibrated": true`, else (photos) `focal,distortion`.
     #[arg(long, value_enum, value_delimiter = ',')]
     refine_intrinsics: Vec<Intrinsic>,
+    /// Most SIFT keypoints kept per photo, the strongest spread over the photo.
+    #[arg(long, default_value_t = 8192, conflicts_with = "video")]
+    max_features: usize,
+    /// SIFT runs on photos shrunk to at most this many pixels on their larger side (0: never);
+    /// keypoints and the model stay in full-resolution pixels.
+    #[arg(long, default_value_t = 3200, conflicts_with = "video")]
+    max_image_size: usize,
 }
 
 /// A group of intrinsics `--refine-intrinsics` can free.
@@ -60,12 +71,24 @@ enum Intrinsic {
     PrincipalPoint,
     /// `k1, k2, p1, p2, k3`.
     Distortion,
+    /// Nothing (all intrinsics fixed).
+    None,
 }
 
+/// Refined distortion moving a pixel more than this from where the given camera.json's
+/// distortion puts it (pixels, anywhere in the image) is reported as a warning.
+const DISTORTION_WARNING_PX: f64 = 4.0;
+
 impl Args {
-    /// The mapper options of these arguments on top of `base`.
-    fn mapper(&self, base: MapperOptions) -> MapperOptions {
-        let has = |i| self.refine_intrinsics.contains(&i);
+    /// The mapper options of these arguments on top of `base`; `calibrated`: whether the
+    /// camera is known calibrated (else photos refine focal and distortion by default).
+    fn mapper(&self, base: MapperOptions, calibrated: bool) -> MapperOptions {
+        let by_default = [Intrinsic::Focal, Intrinsic::Distortion];
+        let chosen = match self.refine_intrinsics.as_slice() {
+            [] if !calibrated => by_default.as_slice(),
+            list => list,
+        };
+        let has = |i| chosen.contains(&i);
         let refine_intrinsics = RefineIntrinsics {
             focal: has(Intrinsic::Focal),
             principal_point: has(Intrinsic::PrincipalPoint),
@@ -89,6 +112,20 @@ struct Timings {
     sfm: f64,
 }
 
+/// The camera photos were matched with before refinement.
+#[derive(Serialize)]
+struct InitialCamera {
+    /// `file` (`--camera`), `exif_35mm`, `exif_sensor` or `prior`.
+    source: String,
+    /// Whether it was taken as calibrated (intrinsics fixed by default).
+    calibrated: bool,
+    /// `[fx, fy, cx, cy, distortion…]` before mapping.
+    intrinsics: Vec<f64>,
+    /// Largest pixel shift of the refined distortion against this camera's (refined runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    distortion_change_px: Option<f64>,
+}
+
 /// What `reconstruct` prints (`--json`).
 #[derive(Serialize)]
 struct Summary {
@@ -105,6 +142,11 @@ struct Summary {
     /// `[fx, fy, cx, cy, distortion…]` after mapping (refined with `--refine-intrinsics`).
     intrinsics: Vec<f64>,
     timings_s: Timings,
+    /// Photos: the camera before refinement.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    initial_camera: Option<InitialCamera>,
+    /// Things the user should check (e.g. a given distortion far from the refined one).
+    warnings: Vec<String>,
     sparse: PathBuf,
 }
 
@@ -115,12 +157,17 @@ struct Mapped {
     timings: Timings,
     /// Image name per scene frame (photos), for the failure lines.
     names: Option<Vec<String>>,
+    /// Photos: the camera before refinement.
+    initial_camera: Option<InitialCamera>,
+    /// Whether intrinsics were refined.
+    refined: bool,
 }
 
 /// Tracks the video and maps its keyframes.
-fn from_video(args: &Args, video: &Path, camera: &Camera, out: &Output) -> anyhow::Result<Mapped> {
-    let input =
-        VideoArgs { video: video.to_owned(), camera: args.camera.clone(), frames: args.frames.clone() };
+fn from_video(args: &Args, video: &Path, out: &Output) -> anyhow::Result<Mapped> {
+    let camera_file = args.camera.clone().context("--camera is required with --video")?;
+    let camera = &Camera::from_json_file(&camera_file)?;
+    let input = VideoArgs { video: video.to_owned(), camera: camera_file, frames: args.frames.clone() };
     let Tracked { tracks, keyframe_images, seconds: track_seconds, .. } =
         track_video(&input, args.max_corners, out)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
@@ -128,7 +175,7 @@ fn from_video(args: &Args, video: &Path, camera: &Camera, out: &Output) -> anyho
 
     let bar = out.progress(0, "mapping keyframes");
     let start = Instant::now();
-    let options = args.mapper(MapperOptions::default());
+    let options = args.mapper(MapperOptions::default(), true);
     let mapped = map_tracks(&tracks, camera, Some(&keyframe_images), &options);
     bar.finish_and_clear();
     let (scene, report) = mapped.with_context(|| format!("{}: mapping failed", video.display()))?;
@@ -139,18 +186,41 @@ fn from_video(args: &Args, video: &Path, camera: &Camera, out: &Output) -> anyho
         tracks: None,
         sfm: start.elapsed().as_secs_f64(),
     };
-    Ok(Mapped { scene, report, timings, names: None })
+    let refined = options.refine_intrinsics.any();
+    Ok(Mapped { scene, report, timings, names: None, initial_camera: None, refined })
+}
+
+/// The camera of the photos `photos`: `--camera` (calibrated when it says so) or one from the
+/// first photo's EXIF (not calibrated).
+fn photo_camera(args: &Args, photos: &[PathBuf]) -> anyhow::Result<(Camera, String, bool)> {
+    match &args.camera {
+        Some(file) => {
+            let text =
+                std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+            let camera = Camera::from_json_file(file)?;
+            Ok((camera, "file".into(), photoset::declared_calibrated(&text)))
+        }
+        None => {
+            let prior = photoset::camera_prior(photos)?;
+            let source = serde_json::to_value(prior.source)?.as_str().unwrap_or("prior").to_owned();
+            Ok((prior.camera, source, false))
+        }
+    }
 }
 
 /// Matches the photos of `dir` and maps them.
-fn from_photos(args: &Args, dir: &Path, camera: &Camera, out: &Output) -> anyhow::Result<Mapped> {
+fn from_photos(args: &Args, dir: &Path, out: &Output) -> anyhow::Result<Mapped> {
     let photos = photoset::list_photos(dir)?;
+    let (camera, source, calibrated) = photo_camera(args, &photos)?;
     let bar = out.progress(0, &format!("matching and mapping {} photos", photos.len()));
-    let options = PhotoSetOptions {
-        mapper: args.mapper(PhotoSetOptions::default().mapper),
-        ..PhotoSetOptions::default()
+    let base = PhotoSetOptions::default();
+    let mut options = PhotoSetOptions {
+        mapper: args.mapper(base.mapper.clone(), calibrated),
+        max_image_size: args.max_image_size,
+        ..base
     };
-    let result = photoset::reconstruct(&photos, camera, &options);
+    options.sift.max_features = Some(args.max_features);
+    let result = photoset::reconstruct(&photos, &camera, &options);
     bar.finish_and_clear();
     let (scene, report) = result.with_context(|| format!("{}: reconstruction failed", dir.display()))?;
     let t = report.timings_s;
@@ -161,15 +231,27 @@ fn from_photos(args: &Args, dir: &Path, camera: &Camera, out: &Output) -> anyhow
         tracks: Some(t.tracks),
         sfm: t.mapping,
     };
-    Ok(Mapped { scene, report: report.map, timings, names: Some(report.images) })
+    let refined = options.mapper.refine_intrinsics.any();
+    let distortion_change_px =
+        refined.then(|| photoset::distortion_change_px(&camera, &report.map.intrinsics)).flatten();
+    let initial_camera =
+        InitialCamera { source, calibrated, intrinsics: camera.params(), distortion_change_px };
+    Ok(Mapped {
+        scene,
+        report: report.map,
+        timings,
+        names: Some(report.images),
+        initial_camera: Some(initial_camera),
+        refined,
+    })
 }
 
 /// Builds the model from the video or the photos and writes the workspace.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let camera = Camera::from_json_file(&args.camera)?;
-    let Mapped { scene, report, timings, names } = match (&args.video, &args.images) {
-        (Some(video), None) => from_video(args, video, &camera, out)?,
-        (None, Some(dir)) => from_photos(args, dir, &camera, out)?,
+    let Mapped { scene, report, timings, names, initial_camera, refined } = match (&args.video, &args.images)
+    {
+        (Some(video), None) => from_video(args, video, out)?,
+        (None, Some(dir)) => from_photos(args, dir, out)?,
         _ => anyhow::bail!("pass exactly one of --video and --images"),
     };
 
@@ -203,6 +285,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         merged_models: report.merged_models,
         intrinsics: report.intrinsics,
         timings_s: timings,
+        warnings: distortion_warning(initial_camera.as_ref()).into_iter().collect(),
+        initial_camera,
         sparse,
     };
     let unit = if names.is_some() { "photos" } else { "keyframes" };
@@ -230,7 +314,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     if args.all_frames {
         human.push_str(&format!("; {} other frames registered", summary.non_keyframes_registered));
     }
-    if !args.refine_intrinsics.is_empty() {
+    if refined {
         let k = &summary.intrinsics;
         human.push_str(&format!(
             "; refined fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2} px",
@@ -240,6 +324,12 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
             human.push_str(&format!(", distortion {:?}", &k[4..]));
         }
     }
+    if let Some(c) = &summary.initial_camera {
+        human.push_str(&format!("; initial fx {:.1} px ({})", c.intrinsics[0], c.source));
+    }
+    for w in &summary.warnings {
+        human.push_str(&format!("\n  warning: {w}"));
+    }
     for f in &summary.failures {
         match names.as_ref().and_then(|n| n.get(f.frame as usize)) {
             Some(name) => human.push_str(&format!("\n  photo {name} not registered: {}", f.reason)),
@@ -247,4 +337,13 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         }
     }
     out.emit(&summary, &human)
+}
+
+/// The warning for a camera file whose distortion the refinement moved far.
+fn distortion_warning(camera: Option<&InitialCamera>) -> Option<String> {
+    let c = camera.filter(|c| c.source == "file")?;
+    let shift = c.distortion_change_px.filter(|&s| s > DISTORTION_WARNING_PX)?;
+    Some(format!(
+        "the refined distortion moves pixels up to {shift:.1} px from where the camera file's distortion puts them: the camera file's lens model looks wrong (calibrate it, or leave distortion refined)"
+    ))
 }
