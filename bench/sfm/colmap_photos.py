@@ -1,10 +1,12 @@
 """COLMAP (pycolmap) on a folder of images: SIFT extraction, exhaustive or sequential matching
 (COLMAP's default overlap of 10 with quadratic overlap; no vocabulary-tree loop detection) with
-geometric verification and incremental mapping, with known intrinsics as a fixed PINHOLE camera.
+geometric verification and incremental mapping, with known intrinsics as a fixed PINHOLE camera,
+or with `exif` for the intrinsics: one OPENCV camera from COLMAP's EXIF focal (else its prior),
+focal length and distortion refined (principal point fixed, COLMAP's default).
 Writes the largest model as COLMAP text to OUT/sparse and prints one JSON line with the stage
 times.
 
-Usage: colmap_photos.py IMAGES FX,FY,CX,CY OUT THREADS exhaustive|sequential
+Usage: colmap_photos.py IMAGES FX,FY,CX,CY|exif OUT THREADS exhaustive|sequential
 """
 import json
 import shutil
@@ -27,17 +29,21 @@ def main():
     names = sorted(p.name for p in images.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
 
     reader = pycolmap.ImageReaderOptions()
-    reader.camera_model = "PINHOLE"
-    reader.camera_params = intrinsics
+    from_exif = intrinsics == "exif"
+    if from_exif:
+        reader.camera_model = "OPENCV"
+    else:
+        reader.camera_model = "PINHOLE"
+        reader.camera_params = intrinsics
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.num_threads = threads
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = threads
     mapping = pycolmap.IncrementalPipelineOptions()
     mapping.num_threads = threads
-    mapping.ba_refine_focal_length = False
+    mapping.ba_refine_focal_length = from_exif
     mapping.ba_refine_principal_point = False
-    mapping.ba_refine_extra_params = False
+    mapping.ba_refine_extra_params = from_exif
     mapping.random_seed = 0
 
     t0 = time.perf_counter()
