@@ -34,7 +34,7 @@ for set in templeSparseRing/templeSR dinoSparseRing/dinoSR; do
   par="$DATA/${set}_par.txt"
   name=$(basename "$(dirname "$set")")
   # camera.json from the published K (identical for every photo of a ring).
-  awk 'NR==2 {printf "{\"model\": \"pinhole\", \"width\": 640, \"height\": 480, \"fx\": %s, \"fy\": %s, \"cx\": %s, \"cy\": %s}\n", $2, $6, $4, $7}' \
+  awk 'NR==2 {printf "{\"model\": \"pinhole\", \"calibrated\": true, \"width\": 640, \"height\": 480, \"fx\": %s, \"fy\": %s, \"cx\": %s, \"cy\": %s}\n", $2, $6, $4, $7}' \
     "$par" > "$OUT/$name.camera.json"
   intrinsics=$(awk 'NR==2 {printf "%s,%s,%s,%s", $2, $6, $4, $7}' "$par")
   for rep in $(seq "$REPS"); do
