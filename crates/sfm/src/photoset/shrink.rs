@@ -63,17 +63,33 @@ mod tests {
 
     #[test]
     fn area_shrink_keeps_means_and_maps_centres() {
-        // A linear ramp stays a ramp: the area mean of a linear function is its value at the
-        // output pixel's centre, mapped back by `to_full_resolution`'s formula.
-        let img = GrayF32Image::from_fn(403, 302, |x, y| 2.0 * x as f32 + 0.5 * y as f32);
+        let ramp = |x: usize, y: usize| 2.0 * x as f32 + 0.5 * y as f32;
+        // By 2: each output pixel is the mean of 2 x 2 input pixels, exactly the ramp at the
+        // mapped centre `(i + 0.5) · 2 − 0.5`.
+        let img = GrayF32Image::from_fn(400, 300, ramp);
+        assert_eq!(shrunk_size(400, 300, 200), Some((200, 150)));
+        let small = shrink_area(&img, 200, 150);
+        for (x, y) in [(0usize, 0usize), (10, 100), (199, 149)] {
+            let expect = 2.0 * (2.0 * x as f32 + 0.5) + 0.5 * (2.0 * y as f32 + 0.5);
+            assert!((small.get(x, y) - expect).abs() < 1e-3, "({x}, {y}): {} vs {expect}", small.get(x, y));
+        }
+        // By 403 / 320: the image mean is kept, and every value is within half an input pixel
+        // of the ramp at the mapped centre (the input is piecewise constant).
+        let img = GrayF32Image::from_fn(403, 302, ramp);
         let (w, h) = shrunk_size(403, 302, 320).unwrap();
         assert_eq!((w, h), (320, 240));
         let small = shrink_area(&img, w, h);
+        let mean = |i: &GrayF32Image| {
+            i.as_slice().iter().map(|&v| v as f64).sum::<f64>() / i.as_slice().len() as f64
+        };
+        assert!((mean(&small) - mean(&img)).abs() < 1e-2, "{} vs {}", mean(&small), mean(&img));
         let (fx, fy) = (403.0 / 320.0, 302.0 / 240.0);
-        for (x, y) in [(0usize, 0usize), (10, 200), (319, 239), (160, 120)] {
-            let (gx, gy) = ((x as f32 + 0.5) * fx - 0.5, (y as f32 + 0.5) * fy - 0.5);
-            let expect = 2.0 * gx + 0.5 * gy;
-            assert!((small.get(x, y) - expect).abs() < 1e-2, "({x}, {y}): {} vs {expect}", small.get(x, y));
+        for y in 0..h {
+            for x in 0..w {
+                let (gx, gy) = ((x as f32 + 0.5) * fx - 0.5, (y as f32 + 0.5) * fy - 0.5);
+                let expect = 2.0 * gx + 0.5 * gy;
+                assert!((small.get(x, y) - expect).abs() <= 0.5 * (2.0 + 0.5) + 1e-3, "({x}, {y})");
+            }
         }
         assert_eq!(shrunk_size(3200, 2400, 3200), None);
     }
