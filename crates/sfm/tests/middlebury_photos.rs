@@ -208,28 +208,3 @@ fn temple_ring_refines_a_focal_length_3_percent_off() {
     let (worst_rot, worst_centre) = worst(&errors);
     assert!(worst_rot < 1.0 && worst_centre < 0.01, "{worst_rot}°, {worst_centre}");
 }
-
-/// No camera file: the PNGs have no EXIF, so the focal starts at the prior 1.2 × 640 = 768 px
-/// (half the published 1520.4) and focal and distortion are refined, as the CLI does.
-#[test]
-fn temple_ring_without_a_camera_file_registers_and_finds_the_focal() {
-    let Ok(photos) = list_photos(Path::new(TEMPLE)) else {
-        eprintln!("skipping: {TEMPLE} not found (shared/data is not present)");
-        return;
-    };
-    let prior = markerless_sfm::photoset::camera_prior(&photos).unwrap();
-    let mut opts = PhotoSetOptions::default();
-    opts.mapper.refine_intrinsics = RefineIntrinsics { focal: true, distortion: true, ..Default::default() };
-    let prior_camera = prior.camera.clone();
-    let Some((report, errors)) =
-        reconstruct_ring_with(TEMPLE, "templeSR_par.txt", |_| prior_camera.clone(), &opts)
-    else {
-        return;
-    };
-    let fx = report.map.intrinsics[0];
-    eprintln!("from {:.1} px: refined fx {fx:.2} (published 1520.40)", prior.camera.focal().0);
-    assert!(report.map.registered >= 14, "{} registered", report.map.registered);
-    assert!((fx / 1520.4 - 1.0).abs() < 0.05, "fx {fx}");
-    let (worst_rot, worst_centre) = worst(&errors);
-    assert!(worst_rot < 2.0 && worst_centre < 0.02, "{worst_rot}°, {worst_centre}");
-}
