@@ -1,49 +1,9 @@
 //! Every command as a user runs it: one success on small input, checked against what is known
 //! about that input, and one bad input that must give one clear error line naming it.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn markerless(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_markerless")).args(args).output().expect("the binary runs")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Runs a `--json` command that must succeed and parses its stdout.
-fn json(args: &[&str]) -> serde_json::Value {
-    let mut all = vec!["--json"];
-    all.extend(args);
-    let out = markerless(&all);
-    assert!(out.status.success(), "markerless {args:?} failed: {}", stderr(&out));
-    serde_json::from_slice(&out.stdout).expect("--json prints one JSON object")
-}
-
-/// Runs a command that must fail with exit code 1 and one `error:` line containing `needle`.
-fn refused(args: &[&str], needle: &str) {
-    let out = markerless(args);
-    let message = stderr(&out);
-    assert_eq!(out.status.code(), Some(1), "markerless {args:?}: {message}");
-    assert!(message.starts_with("error: ") && message.contains(needle), "markerless {args:?}: {message}");
-    assert_eq!(message.trim_end().lines().count(), 1, "markerless {args:?}: {message}");
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("UTF-8 temporary path")
-}
-
-/// The project's shared real data (beside the repository).
-fn shared(rel: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel);
-    assert!(
-        p.exists(),
-        "{} missing: these tests need the project's shared data folder beside the repository (CI has it)",
-        p.display()
-    );
-    p
-}
+use common::{json, markerless, path, refused, shared, stderr};
 
 /// simulate → imu-check → track → reconstruct → scale → export on one small walk.
 #[test]

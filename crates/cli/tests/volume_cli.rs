@@ -2,27 +2,9 @@
 //! `--region` and with the published `--method carve-threshold` baseline, without any scale
 //! source, and with bad arguments.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn markerless(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_markerless")).args(args).output().expect("the binary runs")
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Runs a `--json` command that must succeed and parses its stdout.
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = markerless(args);
-    assert!(out.status.success(), "markerless {args:?} failed: {}", stderr(&out));
-    serde_json::from_slice(&out.stdout).expect("--json prints one JSON object")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("UTF-8 temporary path")
-}
+use common::{json, markerless, path, stderr};
 
 #[test]
 fn a_small_walk_is_measured_and_the_baseline_and_refusals_are_reported() {
@@ -57,7 +39,7 @@ fn a_small_walk_is_measured_and_the_baseline_and_refusals_are_reported() {
     // The shipped method, with the pile picked by --region (gt.json's frame is the metric
     // frame up to the estimated similarity, so the true centroid lies on the pile).
     let ws = dir.path().join("ws");
-    let mut args = vec!["--json", "volume"];
+    let mut args = vec!["volume"];
     args.extend(common);
     args.extend(["--region", &region, "--out", path(&ws)]);
     let report = json(&args);
@@ -73,7 +55,7 @@ fn a_small_walk_is_measured_and_the_baseline_and_refusals_are_reported() {
 
     // The published colour-threshold carving on the same walk.
     let ws = dir.path().join("carve");
-    let mut args = vec!["--json", "volume"];
+    let mut args = vec!["volume"];
     args.extend(common);
     args.extend(["--method", "carve-threshold", "--out", path(&ws)]);
     let carved = json(&args);

@@ -1,0 +1,50 @@
+//! Running the `markerless` binary from tests.
+
+#![allow(dead_code)] // each test file uses its own part
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs the binary with `args`.
+pub fn markerless(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_markerless")).args(args).output().expect("the binary runs")
+}
+
+/// What the run printed on stderr.
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs a command with `--json` that must succeed and parses its stdout.
+pub fn json(args: &[&str]) -> serde_json::Value {
+    let mut all = vec!["--json"];
+    all.extend(args);
+    let out = markerless(&all);
+    assert!(out.status.success(), "markerless {args:?} failed: {}", stderr(&out));
+    serde_json::from_slice(&out.stdout).expect("--json prints one JSON object")
+}
+
+/// Runs a command that must fail with exit code 1 and one `error:` line containing `needle`.
+pub fn refused(args: &[&str], needle: &str) {
+    let out = markerless(args);
+    let message = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "markerless {args:?}: {message}");
+    assert!(message.starts_with("error: ") && message.contains(needle), "markerless {args:?}: {message}");
+    assert_eq!(message.trim_end().lines().count(), 1, "markerless {args:?}: {message}");
+}
+
+/// A temporary path as a command-line argument.
+pub fn path(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 temporary path")
+}
+
+/// The project's shared real data (beside the repository); fails clearly when it is missing.
+pub fn shared(rel: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(rel);
+    assert!(
+        p.exists(),
+        "{} missing: these tests need the project's shared data folder beside the repository (CI has it)",
+        p.display()
+    );
+    p
+}
