@@ -231,8 +231,7 @@ fn from_photos(args: &Args, dir: &Path, out: &Output) -> anyhow::Result<Mapped> 
 
 /// Builds the model from the video or the photos and writes the workspace.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let Mapped { report, timings, names, initial_camera, refined } = match (&args.video, &args.images)
-    {
+    let Mapped { report, timings, names, initial_camera, refined } = match (&args.video, &args.images) {
         (Some(video), None) => from_video(args, video, out)?,
         (None, Some(dir)) => from_photos(args, dir, out)?,
         _ => anyhow::bail!("pass exactly one of --video and --images"),
