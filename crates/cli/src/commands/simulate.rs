@@ -1,6 +1,6 @@
 //! `markerless simulate pile|studio`: a synthetic recording with exact ground truth.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use markerless_sim::studio::{FisheyeModel, StudioConfig, VideoSink};
 use markerless_sim::{write_recording, Config, ImageFormat};
