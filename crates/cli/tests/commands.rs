@@ -137,5 +137,10 @@ fn demo_names_an_output_folder_it_cannot_create() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("a-file");
     std::fs::write(&file, "").unwrap();
-    refused(&["demo", "--out", path(&file.join("demo"))], "a-file");
+    // demo says what it is doing before it starts; the error is its last line.
+    let out = markerless(&["demo", "--out", path(&file.join("demo"))]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    let message = stderr(&out);
+    let last = message.trim_end().lines().last().unwrap_or_default();
+    assert!(last.starts_with("error: ") && last.contains("a-file"), "{message}");
 }
