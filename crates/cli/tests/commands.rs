@@ -3,31 +3,14 @@
 
 mod common;
 
-use common::{json, markerless, path, refused, shared, stderr};
+use common::{json, markerless, path, refused, shared, small_walk, stderr};
 
 /// simulate → imu-check → track → reconstruct → scale → export on one small walk.
 #[test]
 fn the_video_commands_run_one_after_another_on_a_small_walk() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("recording");
-    let sim = json(&[
-        "simulate",
-        "pile",
-        "--seed",
-        "3",
-        "--width",
-        "480",
-        "--height",
-        "270",
-        "--seconds",
-        "16",
-        "--fps",
-        "10",
-        "--format",
-        "mp4",
-        "--out",
-        path(&rec),
-    ]);
+    let sim = small_walk(&rec);
     assert_eq!(sim["frames"], 160);
     let (video, camera, imu) = (rec.join("video.mp4"), rec.join("camera.json"), rec.join("imu.csv"));
     refused(&["simulate", "pile", "--width", "0", "--out", path(&dir.path().join("bad"))], "width");

@@ -4,31 +4,13 @@
 
 mod common;
 
-use common::{json, markerless, path, stderr};
+use common::{json, markerless, path, small_walk, stderr};
 
 #[test]
 fn a_small_walk_is_measured_and_the_baseline_and_refusals_are_reported() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("recording");
-    let out = markerless(&[
-        "simulate",
-        "pile",
-        "--seed",
-        "3",
-        "--width",
-        "480",
-        "--height",
-        "270",
-        "--seconds",
-        "16",
-        "--fps",
-        "10",
-        "--format",
-        "mp4",
-        "--out",
-        path(&rec),
-    ]);
-    assert!(out.status.success(), "simulate failed: {}", stderr(&out));
+    small_walk(&rec);
     let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(rec.join("gt.json")).unwrap()).unwrap();
     let truth = gt["volume_m3"].as_f64().unwrap();
     let centroid = &gt["pile"]["centroid"];

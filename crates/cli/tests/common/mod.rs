@@ -33,6 +33,15 @@ pub fn refused(args: &[&str], needle: &str) {
     assert_eq!(message.trim_end().lines().count(), 1, "markerless {args:?}: {message}");
 }
 
+/// Simulates the small walk the tests share (seed 3, 480×270, 16 s at 10 fps, MP4) into `dir`;
+/// returns what `simulate` printed.
+pub fn small_walk(dir: &Path) -> serde_json::Value {
+    let args = ["simulate", "pile", "--seed", "3", "--width", "480", "--height", "270", "--seconds", "16"];
+    let mut all = args.to_vec();
+    all.extend(["--fps", "10", "--format", "mp4", "--out", path(dir)]);
+    json(&all)
+}
+
 /// A temporary path as a command-line argument.
 pub fn path(p: &Path) -> &str {
     p.to_str().expect("UTF-8 temporary path")
