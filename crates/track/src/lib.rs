@@ -17,6 +17,6 @@ mod video;
 pub use epipolar::{epipolar_inliers, MIN_MATCHES};
 pub use keyframe::{KeyframePolicy, KeyframePolicyError};
 pub use lk::{track_points, track_points_fb, LkParams, LkParamsError};
-pub use tracker::{FrameStats, TrackError, Tracker, TrackerConfig};
+pub use tracker::{FrameStats, ImageCircle, TrackError, Tracker, TrackerConfig};
 pub use tracks::{Observation, Track, Tracks, TracksCorruption, TracksFileError, TracksRuleError};
 pub use video::{track_video, TrackVideoError, TrackedVideo};

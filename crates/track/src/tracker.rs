@@ -49,6 +49,28 @@ pub struct TrackerConfig {
     /// fails end). Without it tracks drift by up to pixels where the
     /// image of the surface deforms. Default on.
     pub anchor_refinement: bool,
+    /// The image circle of a fisheye lens (pixels): corners start only where their tracking
+    /// window lies inside it, and a track that leaves it ends. `None`: the whole frame.
+    pub image_circle: Option<ImageCircle>,
+}
+
+/// The part of a fisheye frame that holds the picture: a disc, pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageCircle {
+    /// Centre column, pixels.
+    pub cx: f32,
+    /// Centre row, pixels.
+    pub cy: f32,
+    /// Radius, pixels.
+    pub radius: f32,
+}
+
+impl ImageCircle {
+    /// Whether a square window of half-size `margin` pixels around `p` lies inside the circle.
+    pub fn holds(&self, p: [f32; 2], margin: f32) -> bool {
+        let reach = self.radius - margin * std::f32::consts::SQRT_2;
+        (p[0] - self.cx).hypot(p[1] - self.cy) <= reach
+    }
 }
 
 impl Default for TrackerConfig {
@@ -62,6 +84,7 @@ impl Default for TrackerConfig {
             epipolar_threshold: Some(1.0),
             seed: 0,
             anchor_refinement: true,
+            image_circle: None,
         }
     }
 }
@@ -178,6 +201,13 @@ impl Tracker {
                 )));
             }
         }
+        if let Some(c) = config.image_circle {
+            if !(c.cx.is_finite() && c.cy.is_finite() && c.radius.is_finite() && c.radius > 0.0) {
+                return Err(TrackError::Config(format!(
+                    "image_circle must have a finite centre and a radius > 0 pixels, got {c:?}"
+                )));
+            }
+        }
         if config.grid.0 == 0 || config.grid.1 == 0 {
             return Err(TrackError::Config(format!(
                 "grid must have at least 1x1 cells, got {:?}",
@@ -289,7 +319,12 @@ impl Tracker {
     /// Tracks the live points into `next`; returns (followed, lost).
     fn follow(&mut self, prev: &Pyramid, next: &Pyramid, frame: usize) -> (usize, usize) {
         let points: Vec<[f32; 2]> = self.live.iter().map(|l| l.pos).collect();
-        let moved = track_points_fb(prev, next, &points, None, &self.config.lk, self.config.fb_threshold);
+        let mut moved =
+            track_points_fb(prev, next, &points, None, &self.config.lk, self.config.fb_threshold);
+        if let Some(circle) = self.config.image_circle {
+            let margin = (self.config.lk.window / 2) as f32;
+            moved.iter_mut().filter(|q| q.is_some_and(|q| !circle.holds(q, margin))).for_each(|q| *q = None);
+        }
         let before = self.live.len();
         let mut kept = Vec::with_capacity(before);
         for (l, q) in std::mem::take(&mut self.live).into_iter().zip(moved) {
@@ -387,8 +422,13 @@ impl Tracker {
         let (w, h) = img.size();
         // Corners whose tracking window would touch the border are lost at once: skip them.
         let margin = (self.config.lk.window / 2 + 2) as f32;
+        let circle = self.config.image_circle;
         let trackable = |c: &&Corner| {
-            c.x >= margin && c.y >= margin && c.x <= w as f32 - 1.0 - margin && c.y <= h as f32 - 1.0 - margin
+            c.x >= margin
+                && c.y >= margin
+                && c.x <= w as f32 - 1.0 - margin
+                && c.y <= h as f32 - 1.0 - margin
+                && circle.is_none_or(|circle| circle.holds([c.x, c.y], margin))
         };
         let (cols, rows) = self.config.grid;
         let cell_of = |p: [f32; 2]| {

@@ -4,7 +4,7 @@ mod common;
 
 use common::{dist, render, Affine, Texture};
 use markerless_image::{GoodFeaturesParams, GrayF32Image, Image};
-use markerless_track::{KeyframePolicy, TrackError, Tracker, TrackerConfig, Tracks};
+use markerless_track::{ImageCircle, KeyframePolicy, TrackError, Tracker, TrackerConfig, Tracks};
 
 const W: usize = 320;
 const H: usize = 240;
@@ -300,4 +300,37 @@ fn tracks_on_an_independently_moving_object_fail_the_epipolar_check() {
         let t = &tracks.tracks[*id as usize];
         assert!(t.observations.iter().all(|o| o.frame == 0), "track {id}: {:?}", t.observations);
     }
+}
+
+#[test]
+fn fisheye_tracks_stay_inside_the_image_circle() {
+    // A pan seen through a disc of radius 90 px with black around it, as a fisheye frame: corners
+    // on the disc's rim and tracks carried out of it must not survive.
+    let tex = Texture::new(5);
+    let circle = ImageCircle { cx: 160.0, cy: 120.0, radius: 90.0 };
+    let run = |image_circle: Option<ImageCircle>| {
+        let mut tracker = Tracker::new(TrackerConfig { image_circle, ..small_config() }).unwrap();
+        for i in 0..15 {
+            let mut img = pan_frame(&tex, i, [2.0, 0.5]);
+            for (y, row) in img.rows_mut().enumerate() {
+                for (x, v) in row.iter_mut().enumerate() {
+                    if (x as f32 - circle.cx).hypot(y as f32 - circle.cy) > circle.radius {
+                        *v = 0.0;
+                    }
+                }
+            }
+            tracker.push(&img, i as f64 / 30.0).unwrap();
+        }
+        tracker.into_tracks()
+    };
+    let margin = (small_config().lk.window / 2) as f32;
+    let outside = |tracks: &Tracks| {
+        tracks.tracks.iter().flat_map(|t| &t.observations).filter(|o| !circle.holds([o.x, o.y], margin)).count()
+    };
+    let masked = run(Some(circle));
+    assert!(masked.tracks.len() > 30, "only {} tracks", masked.tracks.len());
+    assert_eq!(outside(&masked), 0);
+    assert!(outside(&run(None)) > 0, "without the circle, tracks start on the rim");
+    let bad = ImageCircle { radius: 0.0, ..circle };
+    assert!(Tracker::new(TrackerConfig { image_circle: Some(bad), ..small_config() }).is_err());
 }
