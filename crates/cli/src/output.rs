@@ -59,22 +59,50 @@ pub struct Bars<'a> {
     bar: RefCell<Option<ProgressBar>>,
 }
 
-impl Progress for Bars<'_> {
-    fn begin(&self, stage: Stage, steps: Option<u64>) {
-        self.end();
-        *self.bar.borrow_mut() = Some(self.out.progress(steps.unwrap_or(0), stage.name()));
+impl Bars<'_> {
+    fn start(&self, name: &str, steps: Option<u64>) {
+        self.finish();
+        *self.bar.borrow_mut() = Some(self.out.progress(steps.unwrap_or(0), name));
     }
 
-    fn step(&self, status: &str) {
+    fn advance(&self, status: &str) {
         if let Some(bar) = self.bar.borrow().as_ref() {
             bar.inc(1);
             bar.set_message(status.to_owned());
         }
     }
 
-    fn end(&self) {
+    fn finish(&self) {
         if let Some(bar) = self.bar.borrow_mut().take() {
             bar.finish_and_clear();
         }
+    }
+}
+
+impl Progress for Bars<'_> {
+    fn begin(&self, stage: Stage, steps: Option<u64>) {
+        self.start(stage.name(), steps)
+    }
+
+    fn step(&self, status: &str) {
+        self.advance(status)
+    }
+
+    fn end(&self) {
+        self.finish()
+    }
+}
+
+impl markerless_studio::Progress for Bars<'_> {
+    fn begin(&self, stage: markerless_studio::Stage, steps: Option<u64>) {
+        self.start(stage.name(), steps)
+    }
+
+    fn step(&self, status: &str) {
+        self.advance(status)
+    }
+
+    fn end(&self) {
+        self.finish()
     }
 }

@@ -94,6 +94,35 @@ impl Scene {
         self.frames.iter().filter(|f| f.registered).count()
     }
 
+    /// The registered frames that `keep` accepts, with the points they still see from two or
+    /// more of them (observations in other frames dropped, keypoints kept).
+    pub fn subset(&self, keep: impl Fn(&Frame) -> bool) -> Scene {
+        let mut new_index = vec![None; self.frames.len()];
+        let mut frames = Vec::new();
+        for (i, f) in self.frames.iter().enumerate().filter(|(_, f)| f.registered && keep(f)) {
+            new_index[i] = Some(frames.len() as u32);
+            let mut frame = f.clone();
+            frame.keypoints.iter_mut().for_each(|k| k.point = None);
+            frames.push(frame);
+        }
+        let mut points = Vec::new();
+        for p in &self.points {
+            let track: Vec<TrackElement> = p
+                .track
+                .iter()
+                .filter_map(|e| Some(TrackElement { frame: new_index[e.frame as usize]?, keypoint: e.keypoint }))
+                .collect();
+            if track.len() < 2 {
+                continue;
+            }
+            for e in &track {
+                frames[e.frame as usize].keypoints[e.keypoint as usize].point = Some(points.len() as u32);
+            }
+            points.push(Point3D { xyz: p.xyz, colour: p.colour, track });
+        }
+        Scene { cameras: self.cameras.clone(), frames, points }
+    }
+
     /// Mean number of observations per point (0 without points).
     pub fn mean_track_length(&self) -> f64 {
         if self.points.is_empty() {
@@ -271,6 +300,19 @@ pub(crate) mod tests {
         assert!(stats.rmse_px < 1e-9, "{stats:?}");
         assert_eq!(scene.num_registered(), 2);
         assert!((scene.mean_track_length() - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_subset_keeps_the_points_seen_twice_in_it() {
+        let scene = sample_scene();
+        let both = scene.subset(|_| true);
+        assert_eq!((both.frames.len(), both.points.len()), (2, 12), "the unregistered frame goes");
+        both.validate().unwrap();
+        assert_eq!(both.points[3].xyz, scene.points[3].xyz);
+        let one = scene.subset(|f| f.index == 0);
+        assert_eq!((one.frames.len(), one.points.len()), (1, 0));
+        one.validate().unwrap();
+        assert!(one.frames[0].keypoints.iter().all(|k| k.point.is_none()));
     }
 
     #[test]

@@ -5,6 +5,7 @@ mod calibrate;
 mod demo;
 mod export;
 mod imu_check;
+mod learn;
 mod reconstruct;
 mod scale;
 mod simulate;
@@ -38,6 +39,9 @@ pub enum Command {
     ImuCheck(imu_check::Args),
     /// Track features through a video (KLT, keyframes) and write DIR/tracks.bin.
     Track(track::Args),
+    /// Learn a studio from a TV camera's video and its upward fisheye's: both reconstructions,
+    /// time offset, rig and lamps, into the map folder MAP/.
+    Learn(learn::Args),
 }
 
 /// Runs one subcommand.
@@ -53,5 +57,6 @@ pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
         Command::Reconstruct(args) => reconstruct::run(args, out),
         Command::ImuCheck(args) => imu_check::run(args, out),
         Command::Track(args) => track::run(args, out),
+        Command::Learn(args) => learn::run(args, out),
     }
 }

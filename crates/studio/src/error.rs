@@ -1,0 +1,77 @@
+//! What can go wrong while learning a studio; every message names the file or stream and says
+//! what to do.
+
+use std::path::PathBuf;
+
+use markerless_container::ContainerError;
+use markerless_geom::CameraFileError;
+use markerless_sfm::{MapError, ModelFileError};
+use markerless_track::TrackVideoError;
+use markerless_video::VideoError;
+
+/// Why the studio job stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum StudioError {
+    /// A camera file is missing or malformed.
+    #[error(transparent)]
+    Camera(#[from] CameraFileError),
+    /// A camera and its video differ in size.
+    #[error(
+        "{}: camera is {}x{} but {} is {}x{}; pass the camera file of this video",
+        camera.display(), camera_size.0, camera_size.1, video.display(), video_size.0, video_size.1
+    )]
+    CameraSize {
+        /// The camera file.
+        camera: PathBuf,
+        /// Its width and height, pixels.
+        camera_size: (u32, u32),
+        /// The video.
+        video: PathBuf,
+        /// Its width and height, pixels.
+        video_size: (usize, usize),
+    },
+    /// A video or frame CSV could not be read.
+    #[error(transparent)]
+    Video(#[from] VideoError),
+    /// Tracking stopped.
+    #[error("{}: {source}", video.display())]
+    Track {
+        /// The video.
+        video: PathBuf,
+        /// Why.
+        source: TrackVideoError,
+    },
+    /// Mapping found no model.
+    #[error("{}: reconstruction failed: {source}", video.display())]
+    Map {
+        /// The video.
+        video: PathBuf,
+        /// Why.
+        source: MapError,
+    },
+    /// The two streams could not be aligned in time.
+    #[error("time alignment of the TV and fisheye streams: {0}")]
+    TimeAlignment(String),
+    /// The rig between the two cameras could not be found.
+    #[error("rig between the TV camera and the fisheye: {0}")]
+    Rig(String),
+    /// A model file could not be read or written.
+    #[error(transparent)]
+    Model(#[from] ModelFileError),
+    /// A map file could not be read or written.
+    #[error("{}: {reason}", path.display())]
+    MapFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// The binary map file is damaged or of another version.
+    #[error("{}: {source}", path.display())]
+    MapContainer {
+        /// The file.
+        path: PathBuf,
+        /// Why it cannot be read.
+        source: ContainerError,
+    },
+}

@@ -1,0 +1,26 @@
+//! The studio AR job as a library. Before the show, [`learn`] turns a learn sequence — a TV
+//! camera's video and the video of an upward 180° fisheye rigidly mounted on it, each with its
+//! own clock — into a [`StudioMap`]: both reconstructions (every frame posed), the offset
+//! between the clocks, the rig between the cameras, the lamps triangulated from the fisheye and
+//! the TV landmarks with descriptors; [`MapFolder`] saves and reloads it exactly.
+//!
+//! Frames and units: the map frame is the TV reconstruction's (up to scale until a known length
+//! is given); poses are `cam_from_world` ([`markerless_geom::Se3`]); times are seconds on each
+//! stream's own clock with `t_tv = t_fisheye + offset`.
+
+mod error;
+pub mod lamps;
+mod learn;
+mod map;
+mod progress;
+pub mod rig;
+mod stream;
+pub mod time_align;
+mod trajectory;
+
+pub use error::StudioError;
+pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
+pub use map::{describe_landmarks, Landmark, MapFolder, StudioMap};
+pub use progress::{Progress, Silent, Stage};
+pub use stream::{image_circle, reconstruct_stream, StreamInput, StreamModel};
+pub use trajectory::{interpolate, PosedFrame, Trajectory};

@@ -1,0 +1,137 @@
+//! The learned studio map and its folder: `map.json` (time offset, rig, lamps; the contract
+//! fields), `map.bin` (landmarks with descriptors and every frame's pose, in the project's
+//! binary container), `tv/` and `fisheye/` (each reconstruction's keyframes as a COLMAP text
+//! model and `scene.bin`), and `tv_poses.csv` / `fisheye_poses.csv` for people and other tools.
+
+mod bin;
+mod json;
+mod landmarks;
+
+use std::path::{Path, PathBuf};
+
+use markerless_sfm::{colmap, Scene};
+
+pub use landmarks::{describe_landmarks, Landmark};
+
+use crate::error::StudioError;
+use crate::lamps::Lamp;
+use crate::rig::Rig;
+use crate::time_align::TimeAlignment;
+use crate::trajectory::Trajectory;
+
+/// What `learn` knows about a studio.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudioMap {
+    /// Metres per map unit once a known length made the map metric (`None` before).
+    pub metres_per_unit: Option<f64>,
+    /// `t_tv = t_fisheye + offset` and its fit.
+    pub time: TimeAlignment,
+    /// The rig between the two cameras.
+    pub rig: Rig,
+    /// The lamps, map frame.
+    pub lamps: Vec<Lamp>,
+    /// The TV keyframes and their points (the map frame).
+    pub tv: Scene,
+    /// The fisheye keyframes and their points (the fisheye reconstruction's own frame).
+    pub fisheye: Scene,
+    /// Every posed TV frame (TV clock, map frame).
+    pub tv_trajectory: Trajectory,
+    /// Every posed fisheye frame (fisheye clock, fisheye reconstruction frame).
+    pub fisheye_trajectory: Trajectory,
+    /// TV points with ORB descriptors for relocalisation.
+    pub landmarks: Vec<Landmark>,
+}
+
+/// The files of a map folder.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MapFolder {
+    dir: PathBuf,
+}
+
+impl MapFolder {
+    /// The map folder at `dir`.
+    pub fn at(dir: &Path) -> Self {
+        Self { dir: dir.to_owned() }
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// `map.json`.
+    pub fn json_file(&self) -> PathBuf {
+        self.dir.join("map.json")
+    }
+
+    /// `map.bin`.
+    pub fn bin_file(&self) -> PathBuf {
+        self.dir.join("map.bin")
+    }
+
+    /// `tv/` or `fisheye/`.
+    pub fn model_dir(&self, stream: &str) -> PathBuf {
+        self.dir.join(stream)
+    }
+
+    /// Writes every file of `map` (folders created as needed).
+    pub fn save(&self, map: &StudioMap) -> Result<(), StudioError> {
+        let io = |path: &Path, e: std::io::Error| StudioError::MapFile {
+            path: path.to_owned(),
+            reason: format!("{e}; check that the folder is writable"),
+        };
+        std::fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
+        for (name, scene, trajectory) in
+            [("tv", &map.tv, &map.tv_trajectory), ("fisheye", &map.fisheye, &map.fisheye_trajectory)]
+        {
+            let dir = self.model_dir(name);
+            colmap::export(scene, &dir, colmap::Format::Text)?;
+            scene.save(&dir.join("scene.bin"))?;
+            let csv = self.dir.join(format!("{name}_poses.csv"));
+            std::fs::write(&csv, poses_csv(trajectory)).map_err(|e| io(&csv, e))?;
+        }
+        let bin = self.bin_file();
+        std::fs::write(&bin, bin::encode(map)).map_err(|e| io(&bin, e))?;
+        let json = self.json_file();
+        std::fs::write(&json, json::encode(map)).map_err(|e| io(&json, e))
+    }
+
+    /// Reads a map written by [`MapFolder::save`].
+    pub fn load(&self) -> Result<StudioMap, StudioError> {
+        let read = |path: PathBuf| {
+            std::fs::read(&path).map_err(|e| StudioError::MapFile {
+                reason: format!("{e}; pass a folder written by `markerless learn`"),
+                path,
+            })
+        };
+        let scene = |name: &str| Scene::load(&self.model_dir(name).join("scene.bin"));
+        let json_path = self.json_file();
+        let text = read(json_path.clone())?;
+        let header = json::decode(&text).map_err(|reason| StudioError::MapFile { path: json_path, reason })?;
+        let bin_path = self.bin_file();
+        let bytes = read(bin_path.clone())?;
+        let body = bin::decode(&bytes, &bin_path)?;
+        Ok(StudioMap {
+            metres_per_unit: header.metres_per_unit,
+            time: header.time,
+            rig: header.rig,
+            lamps: header.lamps,
+            tv: scene("tv")?,
+            fisheye: scene("fisheye")?,
+            tv_trajectory: body.tv_trajectory,
+            fisheye_trajectory: body.fisheye_trajectory,
+            landmarks: body.landmarks,
+        })
+    }
+}
+
+/// `frame,t,qw,qx,qy,qz,cx,cy,cz`: world_from_camera quaternion and camera centre per frame.
+fn poses_csv(trajectory: &Trajectory) -> String {
+    let mut out = String::from("frame,t,qw,qx,qy,qz,cx,cy,cz\n");
+    for f in trajectory.frames() {
+        let q = f.cam_from_world.rotation.inverse();
+        let c = f.cam_from_world.centre();
+        out += &format!("{},{},{},{},{},{},{},{},{}\n", f.frame, f.t, q.w, q.i, q.j, q.k, c.x, c.y, c.z);
+    }
+    out
+}

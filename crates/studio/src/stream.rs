@@ -1,0 +1,117 @@
+//! One camera stream reconstructed on its own: KLT tracks (inside the image circle for a
+//! fisheye), the incremental mapper on the keyframes, then every other frame posed against the
+//! model, so that the whole stream has a [`Trajectory`].
+
+use std::path::PathBuf;
+
+use markerless_geom::{Camera, CameraModel};
+use markerless_image::GrayImage;
+use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
+use markerless_track::{track_video, ImageCircle, TrackerConfig};
+use markerless_video::OpenOptions;
+use nalgebra::Vector3;
+
+use crate::error::StudioError;
+use crate::progress::{Progress, Stage};
+use crate::trajectory::{PosedFrame, Trajectory};
+
+/// Where one stream's recording is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StreamInput {
+    /// An MP4/MOV file or a folder of images.
+    pub video: PathBuf,
+    /// The camera file it was read from (for messages).
+    pub camera_path: PathBuf,
+    /// Its intrinsics; width and height must match the video's.
+    pub camera: Camera,
+    /// `frame,t` CSV on the stream's own clock (seconds) replacing the video's times.
+    pub frames: Option<PathBuf>,
+}
+
+/// A stream's model, the pose of every frame it could place, and the keyframe pictures.
+#[derive(Clone, Debug)]
+pub struct StreamModel {
+    /// Keyframes, other registered frames and points (the stream's own frame and scale).
+    pub scene: Scene,
+    /// What the mapper did.
+    pub report: MapReport,
+    /// Every registered frame, on the stream's clock.
+    pub trajectory: Trajectory,
+    /// Frames in the video.
+    pub frame_count: usize,
+    /// Grey picture of each keyframe, keyed by frame index.
+    pub keyframe_gray: Vec<(u32, GrayImage)>,
+}
+
+/// The image circle of a fisheye camera: the disc of rays up to 90° from the axis (or the
+/// model's limit), or `None` for a pinhole camera.
+pub fn image_circle(camera: &Camera) -> Option<ImageCircle> {
+    if matches!(camera.model(), CameraModel::Pinhole { .. }) {
+        return None;
+    }
+    let (cx, cy) = camera.principal_point();
+    let radius = (0..180)
+        .map(|i| (90.0 - 0.5 * i as f64).to_radians())
+        .find_map(|theta| camera.project(&Vector3::new(theta.sin(), 0.0, theta.cos())))
+        .map(|px| (px.x - cx).hypot(px.y - cy))?;
+    Some(ImageCircle { cx: cx as f32, cy: cy as f32, radius: radius as f32 })
+}
+
+/// Tracks and maps `input`, then poses every frame; `stage` names it in progress reports.
+pub fn reconstruct_stream(
+    input: &StreamInput,
+    stage: Stage,
+    seed: u64,
+    progress: &dyn Progress,
+) -> Result<StreamModel, StudioError> {
+    let camera = &input.camera;
+    let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
+    let source = markerless_video::open(&input.video, &options)?;
+    let info = source.info().clone();
+    if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
+        return Err(StudioError::CameraSize {
+            camera: input.camera_path.clone(),
+            camera_size: (camera.width(), camera.height()),
+            video: input.video.clone(),
+            video_size: (info.width, info.height),
+        });
+    }
+    let circle = image_circle(camera);
+    let config = TrackerConfig {
+        image_circle: circle,
+        // A fundamental matrix does not hold between fisheye pixels; the mapper's robust
+        // registration on bearings rejects the outliers instead.
+        epipolar_threshold: circle.is_none().then_some(1.0),
+        seed,
+        ..TrackerConfig::default()
+    };
+    progress.begin(stage, info.frame_count.map(|n| n as u64));
+    let tracked = track_video(source, config, &mut |stats| {
+        progress.step(&format!("{} tracks", stats.tracked + stats.started))
+    });
+    progress.end();
+    let tracked = tracked.map_err(|source| StudioError::Track { video: input.video.clone(), source })?;
+    let mapper = MapperOptions { seed, register_non_keyframes: true, ..MapperOptions::default() };
+    let (scene, report) = map_tracks(&tracked.tracks, camera, Some(&tracked.keyframe_gray), &mapper)
+        .map_err(|source| StudioError::Map { video: input.video.clone(), source })?;
+    let times = &tracked.tracks.timestamps;
+    let trajectory = Trajectory::new(
+        scene
+            .frames
+            .iter()
+            .filter(|f| f.registered)
+            .map(|f| PosedFrame { frame: f.index, t: times[f.index as usize], cam_from_world: f.cam_from_world })
+            .collect(),
+    );
+    tracing::info!(
+        video = %input.video.display(),
+        keyframes = report.keyframes,
+        registered = report.registered + report.non_keyframes_registered,
+        frames = times.len(),
+        rmse_px = report.reprojection_rmse_px,
+        "reconstructed"
+    );
+    let keyframe_gray = tracked.tracks.keyframes.iter().copied().zip(tracked.keyframe_gray).collect();
+    Ok(StreamModel { scene, report, trajectory, frame_count: times.len(), keyframe_gray })
+}
+
