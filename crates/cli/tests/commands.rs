@@ -127,3 +127,33 @@ fn demo_names_an_output_folder_it_cannot_create() {
     let last = message.trim_end().lines().last().unwrap_or_default();
     assert!(last.starts_with("error: ") && last.contains("a-file"), "{message}");
 }
+
+#[test]
+fn learn_refuses_a_fisheye_camera_that_does_not_fit_its_video() {
+    // The small walk's video stands in for both streams: a 512×512 fisheye camera cannot be its.
+    let dir = tempfile::tempdir().unwrap();
+    small_walk(dir.path());
+    let (video, camera) = (dir.path().join("video.mp4"), dir.path().join("camera.json"));
+    let fisheye = dir.path().join("fisheye.json");
+    let lens = r#"{"model": "fisheye_equidistant", "width": 512, "height": 512, "fx": 160, "fy": 160, "cx": 255.5, "cy": 255.5}"#;
+    std::fs::write(&fisheye, lens).unwrap();
+    let map = dir.path().join("map");
+    let missing = dir.path().join("missing.json");
+    for (fisheye_camera, needle) in [(&missing, "missing.json"), (&fisheye, "fisheye.json")] {
+        let args = [
+            "learn",
+            "--tv",
+            path(&video),
+            "--tv-camera",
+            path(&camera),
+            "--fisheye",
+            path(&video),
+            "--fisheye-camera",
+            path(fisheye_camera),
+            "--out",
+            path(&map),
+        ];
+        refused(&args, needle);
+    }
+    assert!(!map.exists(), "nothing is written");
+}

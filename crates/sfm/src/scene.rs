@@ -110,7 +110,9 @@ impl Scene {
             let track: Vec<TrackElement> = p
                 .track
                 .iter()
-                .filter_map(|e| Some(TrackElement { frame: new_index[e.frame as usize]?, keypoint: e.keypoint }))
+                .filter_map(|e| {
+                    Some(TrackElement { frame: new_index[e.frame as usize]?, keypoint: e.keypoint })
+                })
                 .collect();
             if track.len() < 2 {
                 continue;

@@ -4,7 +4,6 @@
 use std::time::Instant;
 
 use markerless_geom::Se3;
-use markerless_video::OpenOptions;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -13,7 +12,7 @@ use crate::lamps::{detect_spots, triangulate_lamps, DetectOptions, LampOptions, 
 use crate::map::{describe_landmarks, StudioMap};
 use crate::progress::{Progress, Stage};
 use crate::rig::{calibrate_rig, Rig, RigOptions};
-use crate::stream::{image_circle, reconstruct_stream, StreamInput, StreamModel};
+use crate::stream::{image_circle, open_checked, reconstruct_stream, StreamInput, StreamModel};
 use crate::time_align::{align_time, TimeAlignOptions};
 
 /// The two recordings of a learn sequence.
@@ -104,6 +103,9 @@ pub fn learn(
     progress: &dyn Progress,
 ) -> Result<(StudioMap, LearnReport), StudioError> {
     let clock = Instant::now();
+    // Both recordings are checked before the long work starts.
+    open_checked(&inputs.tv)?;
+    open_checked(&inputs.fisheye)?;
     let tv = reconstruct_stream(&inputs.tv, Stage::Tv, options.seed, progress)?;
     let tv_seconds = clock.elapsed().as_secs_f64();
     let fisheye = reconstruct_stream(&inputs.fisheye, Stage::Fisheye, options.seed, progress)?;
@@ -118,13 +120,21 @@ pub fn learn(
         &RigOptions { seed: options.seed, ..RigOptions::default() },
     )?;
     let rays = lamp_rays(&inputs.fisheye, &fisheye, &rig, &options.spots)?;
-    let views: Vec<Se3> =
-        fisheye.trajectory.frames().iter().map(|f| rig.map_from_fisheye_world.transform_pose(&f.cam_from_world)).collect();
-    let lamps = triangulate_lamps(&rays, &views, &LampOptions { seed: options.seed, ..options.lamps });
+    let views: Vec<Se3> = fisheye
+        .trajectory
+        .frames()
+        .iter()
+        .map(|f| rig.map_from_fisheye_world.transform_pose(&f.cam_from_world))
+        .collect();
+    let surface: Vec<nalgebra::Vector3<f64>> =
+        fisheye.scene.points.iter().map(|p| rig.map_from_fisheye_world.act(&p.xyz)).collect();
+    let lamps =
+        triangulate_lamps(&rays, &views, &surface, &LampOptions { seed: options.seed, ..options.lamps });
     let tv_keyframes: std::collections::HashSet<u32> = tv.keyframe_gray.iter().map(|(k, _)| *k).collect();
     let tv_scene = tv.scene.subset(|f| tv_keyframes.contains(&f.index));
     let landmarks = describe_landmarks(&tv_scene, &tv.keyframe_gray);
-    let fisheye_keyframes: std::collections::HashSet<u32> = fisheye.keyframe_gray.iter().map(|(k, _)| *k).collect();
+    let fisheye_keyframes: std::collections::HashSet<u32> =
+        fisheye.keyframe_gray.iter().map(|(k, _)| *k).collect();
     progress.end();
     let mut warnings: Vec<String> = time.warning().into_iter().collect();
     if lamps.is_empty() {
@@ -173,12 +183,11 @@ fn lamp_rays(
     rig: &Rig,
     spots: &DetectOptions,
 ) -> Result<Vec<Ray>, StudioError> {
-    let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
     let circle = image_circle(&input.camera);
     let posed: std::collections::HashMap<u32, Se3> =
         model.trajectory.frames().iter().map(|f| (f.frame, f.cam_from_world)).collect();
     let mut frames = Vec::new();
-    for frame in markerless_video::open(&input.video, &options)? {
+    for frame in open_checked(input)? {
         let frame = frame?;
         if let Some(pose) = posed.get(&(frame.index as u32)) {
             frames.push((frame.index as u32, *pose, frame.image));

@@ -143,8 +143,9 @@ pub fn calibrate_rig(
         ))
     })?;
     let x = found.model;
-    let rotation_rms =
-        (found.inliers.iter().map(|&i| estimator.residual(&x, i)).sum::<f64>() / found.inliers.len() as f64).sqrt();
+    let rotation_rms = (found.inliers.iter().map(|&i| estimator.residual(&x, i)).sum::<f64>()
+        / found.inliers.len() as f64)
+        .sqrt();
 
     // world_tv_from_world_fisheye rotation: R_tvᵀ X R_fish for every sample, averaged.
     let sum: Matrix3<f64> = samples
@@ -217,12 +218,13 @@ fn centres_fit(
         }
         let ata = a.transpose() * &a;
         let inverse = ata.clone().try_inverse().ok_or_else(|| {
-            StudioError::Rig("the camera centres do not determine scale and lever arm (the rig hardly moved)".into())
+            StudioError::Rig(
+                "the camera centres do not determine scale and lever arm (the rig hardly moved)".into(),
+            )
         })?;
         let x = &inverse * (a.transpose() * &b);
         let residual = &a * &x - &b;
-        let per_sample: Vec<f64> =
-            (0..n).map(|k| residual.rows(3 * k, 3).norm()).collect();
+        let per_sample: Vec<f64> = (0..n).map(|k| residual.rows(3 * k, 3).norm()).collect();
         let dof = (3 * n).saturating_sub(7).max(1) as f64;
         let sigma2 = residual.norm_squared() / dof;
         let std = [4, 5, 6].map(|i| (sigma2 * inverse[(i, i)]).sqrt());
@@ -272,7 +274,11 @@ mod tests {
 
     /// A handheld-like path: the TV camera's `cam_from_world` at time `t`.
     fn tv_pose(t: f64) -> Se3 {
-        let r = UnitQuaternion::from_euler_angles(0.3 * (1.3 * t).sin(), 0.5 * (0.7 * t).sin() + 0.1 * t, 0.2 * (2.1 * t).cos());
+        let r = UnitQuaternion::from_euler_angles(
+            0.3 * (1.3 * t).sin(),
+            0.5 * (0.7 * t).sin() + 0.1 * t,
+            0.2 * (2.1 * t).cos(),
+        );
         let c = Vector3::new(2.0 * (0.3 * t).cos(), 1.5 * (0.3 * t).sin(), 0.2 * (0.9 * t).sin());
         Se3::new(r, -(r * c))
     }
@@ -283,17 +289,22 @@ mod tests {
         let lever = Vector3::new(0.02, -0.06, -0.03);
         let tv_from_fish = Se3::new(x, lever);
         // The fisheye reconstruction: another world frame, at a scale of 1 / 2.5.
-        let world = Sim3::new(UnitQuaternion::from_euler_angles(0.4, -0.2, 1.0), Vector3::new(1.0, 2.0, 3.0), 2.5);
+        let world =
+            Sim3::new(UnitQuaternion::from_euler_angles(0.4, -0.2, 1.0), Vector3::new(1.0, 2.0, 3.0), 2.5);
         let (tv, fish): (Vec<_>, Vec<_>) = (0..150)
             .map(|i| {
                 let t = i as f64 / 10.0;
                 let tv = tv_pose(t);
                 let fish_in_map = tv_from_fish.inverse() * tv;
                 let fish = world.inverse().transform_pose(&fish_in_map);
-                (PosedFrame { frame: i, t, cam_from_world: tv }, PosedFrame { frame: i, t, cam_from_world: fish })
+                (
+                    PosedFrame { frame: i, t, cam_from_world: tv },
+                    PosedFrame { frame: i, t, cam_from_world: fish },
+                )
             })
             .unzip();
-        let rig = calibrate_rig(&Trajectory::new(tv), &Trajectory::new(fish), 0.0, &RigOptions::default()).unwrap();
+        let rig =
+            calibrate_rig(&Trajectory::new(tv), &Trajectory::new(fish), 0.0, &RigOptions::default()).unwrap();
         assert!(rotation_distance(&rig.tv_from_fisheye.rotation, &x) < 1e-9, "{rig:?}");
         assert!((rig.tv_from_fisheye.translation - lever).norm() < 1e-9, "{rig:?}");
         assert!((rig.fisheye_scale - 2.5).abs() < 1e-9, "{rig:?}");

@@ -8,7 +8,7 @@ use markerless_geom::{Camera, CameraModel};
 use markerless_image::GrayImage;
 use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
 use markerless_track::{track_video, ImageCircle, TrackerConfig};
-use markerless_video::OpenOptions;
+use markerless_video::{FrameSource, OpenOptions};
 use nalgebra::Vector3;
 
 use crate::error::StudioError;
@@ -57,17 +57,12 @@ pub fn image_circle(camera: &Camera) -> Option<ImageCircle> {
     Some(ImageCircle { cx: cx as f32, cy: cy as f32, radius: radius as f32 })
 }
 
-/// Tracks and maps `input`, then poses every frame; `stage` names it in progress reports.
-pub fn reconstruct_stream(
-    input: &StreamInput,
-    stage: Stage,
-    seed: u64,
-    progress: &dyn Progress,
-) -> Result<StreamModel, StudioError> {
+/// Opens the video of `input` (with its frame CSV) and checks that the camera fits it.
+pub fn open_checked(input: &StreamInput) -> Result<FrameSource, StudioError> {
     let camera = &input.camera;
     let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
     let source = markerless_video::open(&input.video, &options)?;
-    let info = source.info().clone();
+    let info = source.info();
     if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
         return Err(StudioError::CameraSize {
             camera: input.camera_path.clone(),
@@ -76,6 +71,19 @@ pub fn reconstruct_stream(
             video_size: (info.width, info.height),
         });
     }
+    Ok(source)
+}
+
+/// Tracks and maps `input`, then poses every frame; `stage` names it in progress reports.
+pub fn reconstruct_stream(
+    input: &StreamInput,
+    stage: Stage,
+    seed: u64,
+    progress: &dyn Progress,
+) -> Result<StreamModel, StudioError> {
+    let camera = &input.camera;
+    let source = open_checked(input)?;
+    let info = source.info().clone();
     let circle = image_circle(camera);
     let config = TrackerConfig {
         image_circle: circle,
@@ -100,7 +108,11 @@ pub fn reconstruct_stream(
             .frames
             .iter()
             .filter(|f| f.registered)
-            .map(|f| PosedFrame { frame: f.index, t: times[f.index as usize], cam_from_world: f.cam_from_world })
+            .map(|f| PosedFrame {
+                frame: f.index,
+                t: times[f.index as usize],
+                cam_from_world: f.cam_from_world,
+            })
             .collect(),
     );
     tracing::info!(
@@ -114,4 +126,3 @@ pub fn reconstruct_stream(
     let keyframe_gray = tracked.tracks.keyframes.iter().copied().zip(tracked.keyframe_gray).collect();
     Ok(StreamModel { scene, report, trajectory, frame_count: times.len(), keyframe_gray })
 }
-

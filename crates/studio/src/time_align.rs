@@ -179,7 +179,11 @@ mod tests {
 
     /// A rig turning irregularly: the TV camera's orientation at time `t` (s, TV clock).
     fn orientation(t: f64) -> UnitQuaternion<f64> {
-        UnitQuaternion::from_euler_angles(0.3 * (1.3 * t).sin(), 0.5 * (0.7 * t).sin() + 0.1 * t, 0.2 * (2.1 * t).cos())
+        UnitQuaternion::from_euler_angles(
+            0.3 * (1.3 * t).sin(),
+            0.5 * (0.7 * t).sin() + 0.1 * t,
+            0.2 * (2.1 * t).cos(),
+        )
     }
 
     fn trajectory(rate: f64, seconds: f64, start: f64, mount: UnitQuaternion<f64>) -> Trajectory {
@@ -214,7 +218,11 @@ mod tests {
                     .map(|i| {
                         let t = i as f64 / rate + start;
                         let r = UnitQuaternion::from_euler_angles(0.0, 0.2 * t, 0.0);
-                        PosedFrame { frame: i, t: i as f64 / rate, cam_from_world: Se3::new(r, Vector3::zeros()) }
+                        PosedFrame {
+                            frame: i,
+                            t: i as f64 / rate,
+                            cam_from_world: Se3::new(r, Vector3::zeros()),
+                        }
                     })
                     .collect(),
             )

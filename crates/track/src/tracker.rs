@@ -319,8 +319,7 @@ impl Tracker {
     /// Tracks the live points into `next`; returns (followed, lost).
     fn follow(&mut self, prev: &Pyramid, next: &Pyramid, frame: usize) -> (usize, usize) {
         let points: Vec<[f32; 2]> = self.live.iter().map(|l| l.pos).collect();
-        let mut moved =
-            track_points_fb(prev, next, &points, None, &self.config.lk, self.config.fb_threshold);
+        let mut moved = track_points_fb(prev, next, &points, None, &self.config.lk, self.config.fb_threshold);
         if let Some(circle) = self.config.image_circle {
             let margin = (self.config.lk.window / 2) as f32;
             moved.iter_mut().filter(|q| q.is_some_and(|q| !circle.holds(q, margin))).for_each(|q| *q = None);

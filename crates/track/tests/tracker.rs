@@ -325,7 +325,12 @@ fn fisheye_tracks_stay_inside_the_image_circle() {
     };
     let margin = (small_config().lk.window / 2) as f32;
     let outside = |tracks: &Tracks| {
-        tracks.tracks.iter().flat_map(|t| &t.observations).filter(|o| !circle.holds([o.x, o.y], margin)).count()
+        tracks
+            .tracks
+            .iter()
+            .flat_map(|t| &t.observations)
+            .filter(|o| !circle.holds([o.x, o.y], margin))
+            .count()
     };
     let masked = run(Some(circle));
     assert!(masked.tracks.len() > 30, "only {} tracks", masked.tracks.len());

@@ -1,10 +1,9 @@
 //! `markerless simulate pile|studio`: a synthetic recording with exact ground truth.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use markerless_sim::studio::{FisheyeModel, StudioConfig, VideoSink};
+use markerless_sim::studio::{mp4_video, FisheyeModel, StudioConfig};
 use markerless_sim::{write_recording, Config, ImageFormat};
-use markerless_video::Mp4Writer;
 use serde::Serialize;
 
 use crate::output::Output;
@@ -161,19 +160,6 @@ pub struct StudioSummary {
     pub fisheye_time_offsets_s: [f64; 2],
 }
 
-/// An MP4 file as the studio simulator's video sink.
-struct Mp4Sink(Mp4Writer);
-
-impl VideoSink for Mp4Sink {
-    fn write_frame(&mut self, image: &markerless_image::RgbImage) -> Result<(), String> {
-        self.0.write_frame(image).map_err(|e| e.to_string())
-    }
-
-    fn finish(self: Box<Self>) -> Result<(), String> {
-        self.0.finish().map(drop).map_err(|e| e.to_string())
-    }
-}
-
 /// `simulate studio`: writes the learn and show recordings with their ground truth.
 fn run_studio(args: &Args, out: &Output) -> anyhow::Result<()> {
     let config = StudioConfig {
@@ -188,10 +174,7 @@ fn run_studio(args: &Args, out: &Output) -> anyhow::Result<()> {
         ..StudioConfig::default()
     };
     let bar = out.progress(0, "rendering");
-    let open = |path: &Path, w: usize, h: usize, fps: f64| -> Result<Box<dyn VideoSink>, String> {
-        Ok(Box::new(Mp4Sink(Mp4Writer::create(path, w, h, fps).map_err(|e| e.to_string())?)))
-    };
-    let truth = markerless_sim::studio::write_recording(&config, &args.out, &open, &|done, total| {
+    let truth = markerless_sim::studio::write_recording(&config, &args.out, &mp4_video, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;

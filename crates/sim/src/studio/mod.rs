@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 pub use clock::{tick_time, Rig, Timeline, FISHEYE_TICKS, MASTER_HZ, TV_TICKS};
 pub use figure::figure_objects;
 pub use paths::{CameraPath, FigurePath, Move};
-pub use record::{write_recording, VideoOpener, VideoSink};
+pub use record::{mp4_video, write_recording, VideoOpener, VideoSink};
 pub use room::{Lamp, Room, ROOM, TABLE_HEIGHT, TABLE_SIZE, TABLE_TOP_OBJECT};
 pub use truth::{
     FigureSample, FigureTruth, LampTruth, ObjectTruth, PlaneTruth, PoseTruth, RigTruth, SequenceTruth,

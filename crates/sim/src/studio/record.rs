@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use markerless_geom::quat_to_wxyz;
 use markerless_image::{save_gray, RgbImage};
+use markerless_video::Mp4Writer;
 use nalgebra::Isometry3;
 use rayon::prelude::*;
 
@@ -25,6 +26,21 @@ pub trait VideoSink {
 
 /// Opens a video at a path for frames of (width, height) pixels at a frame rate (Hz).
 pub type VideoOpener<'a> = dyn Fn(&Path, usize, usize, f64) -> Result<Box<dyn VideoSink>, String> + 'a;
+
+impl VideoSink for Mp4Writer {
+    fn write_frame(&mut self, image: &RgbImage) -> Result<(), String> {
+        Mp4Writer::write_frame(self, image).map_err(|e| e.to_string())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), String> {
+        Mp4Writer::finish(*self).map(drop).map_err(|e| e.to_string())
+    }
+}
+
+/// A [`VideoOpener`] writing H.264 MP4 files.
+pub fn mp4_video(path: &Path, width: usize, height: usize, fps: f64) -> Result<Box<dyn VideoSink>, String> {
+    Ok(Box::new(Mp4Writer::create(path, width, height, fps).map_err(|e| e.to_string())?))
+}
 
 /// Frames rendered in parallel before they are written in order.
 const BATCH: usize = 8;

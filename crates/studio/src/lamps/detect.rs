@@ -107,7 +107,9 @@ pub fn detect_spots(img: &RgbImage, circle: Option<ImageCircle>, options: &Detec
 
 /// The 4-neighbours of `(x, y)` inside a `w × h` image.
 fn neighbours(x: usize, y: usize, w: usize, h: usize) -> impl Iterator<Item = (usize, usize)> {
-    [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)].into_iter().filter(move |&(a, b)| a < w && b < h)
+    [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)]
+        .into_iter()
+        .filter(move |&(a, b)| a < w && b < h)
 }
 
 /// Pixels 4-adjacent to `region` (labelled `id`) that are not in it.

@@ -54,13 +54,25 @@ pub struct LampOptions {
     pub min_seen_share: f64,
     /// Half field of view counted for `min_seen_share`, degrees from the optical axis.
     pub field_deg: f64,
+    /// A lamp hangs in front of the surfaces behind it: the reconstructed points seen around
+    /// its direction must lie at least this share farther than the lamp, or it is a bright spot
+    /// on a surface (a lit patch of wall, a white poster).
+    pub min_depth_gap: f64,
     /// Seed of the RANSAC.
     pub seed: u64,
 }
 
 impl Default for LampOptions {
     fn default() -> Self {
-        Self { threshold_deg: 0.5, min_views: 8, min_parallax_deg: 3.0, min_seen_share: 0.5, field_deg: 89.0, seed: 0 }
+        Self {
+            threshold_deg: 0.5,
+            min_views: 8,
+            min_parallax_deg: 3.0,
+            min_seen_share: 0.5,
+            field_deg: 89.0,
+            min_depth_gap: 0.1,
+            seed: 0,
+        }
     }
 }
 
@@ -84,7 +96,9 @@ impl Estimator for RaysEstimator<'_> {
     fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Self::Model>) {
         let (a, b) = (&self.rays[sample[0]], &self.rays[sample[1]]);
         if a.frame != b.frame {
-            models.extend(triangulate_midpoint(&a.cam_from_world, &a.bearing, &b.cam_from_world, &b.bearing).ok());
+            models.extend(
+                triangulate_midpoint(&a.cam_from_world, &a.bearing, &b.cam_from_world, &b.bearing).ok(),
+            );
         }
     }
 
@@ -104,8 +118,14 @@ impl Estimator for RaysEstimator<'_> {
 }
 
 /// The lamps the `rays` agree on, most observed first; `views` are the `cam_from_world` poses
-/// of every frame searched for spots.
-pub fn triangulate_lamps(rays: &[Ray], views: &[Se3], options: &LampOptions) -> Vec<Lamp> {
+/// of every frame searched for spots and `surface` the reconstructed points those frames see
+/// (all in the map frame).
+pub fn triangulate_lamps(
+    rays: &[Ray],
+    views: &[Se3],
+    surface: &[Vector3<f64>],
+    options: &LampOptions,
+) -> Vec<Lamp> {
     let cos_field = options.field_deg.to_radians().cos();
     let facing = |x: &Vector3<f64>| views.iter().filter(|v| v.act(x).normalize().z >= cos_field).count();
     let mut left: Vec<Ray> = rays.to_vec();
@@ -128,7 +148,11 @@ pub fn triangulate_lamps(rays: &[Ray], views: &[Se3], options: &LampOptions) -> 
         let x = found.model;
         let seen_share = used.len() as f64 / facing(&x).max(1) as f64;
         tracing::debug!(?x, views = used.len(), seen_share, "lamp candidate");
-        if parallax(&used, &x) >= options.min_parallax_deg.to_radians() && seen_share >= options.min_seen_share {
+        let on_surface = depth_gap(&used, surface, &x).is_some_and(|gap| gap < options.min_depth_gap);
+        if parallax(&used, &x) >= options.min_parallax_deg.to_radians()
+            && seen_share >= options.min_seen_share
+            && !on_surface
+        {
             lamps.push(Lamp { seen_share, ..lamp(&used, &x) });
         }
         let mut taken = vec![false; left.len()];
@@ -154,6 +178,39 @@ fn one_per_frame(estimator: &RaysEstimator, x: &Vector3<f64>, inliers: &[usize])
     let mut kept: Vec<usize> = best.into_values().map(|(i, _)| i).collect();
     kept.sort_unstable();
     kept
+}
+
+/// How much farther than `x` the surfaces around it lie, as a share of its distance: per ray
+/// (up to 12 of them), the median over the surface points seen between 4° and 10° from its
+/// direction (outside a bulb's own outline, inside the patch of wall a lit spot would lie on),
+/// then the median over the rays; `None` when no surface point lies in those directions.
+fn depth_gap(rays: &[Ray], surface: &[Vector3<f64>], x: &Vector3<f64>) -> Option<f64> {
+    let (cos_inner, cos_outer) = (4f64.to_radians().cos(), 10f64.to_radians().cos());
+    let step = rays.len().div_ceil(12).max(1);
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let gaps: Vec<f64> = rays
+        .iter()
+        .step_by(step)
+        .filter_map(|r| {
+            let c = r.cam_from_world.centre();
+            let (dir, range) = ((x - c).normalize(), (x - c).norm());
+            median(
+                surface
+                    .iter()
+                    .map(|p| p - c)
+                    .filter(|v| {
+                        let cos = v.dot(&dir) / v.norm();
+                        cos <= cos_inner && cos >= cos_outer
+                    })
+                    .map(|v| v.norm() / range - 1.0)
+                    .collect(),
+            )
+        })
+        .collect();
+    median(gaps)
 }
 
 /// Largest angle at `x` between two of the rays' camera centres, radians.
@@ -187,7 +244,13 @@ fn lamp(rays: &[Ray], x: &Vector3<f64>) -> Lamp {
         .try_inverse()
         .map(|c| (sigma2 * c.symmetric_eigenvalues().max()).sqrt())
         .unwrap_or(f64::INFINITY);
-    Lamp { position: [x.x, x.y, x.z], observations: rays.len(), std, rms_deg: rms.to_degrees(), seen_share: 1.0 }
+    Lamp {
+        position: [x.x, x.y, x.z],
+        observations: rays.len(),
+        std,
+        rms_deg: rms.to_degrees(),
+        seen_share: 1.0,
+    }
 }
 
 #[cfg(test)]
@@ -198,7 +261,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     #[test]
-    fn two_lamps_among_wandering_reflections_are_found_to_a_millimetre() {
+    fn two_lamps_among_glints_and_a_lit_wall_are_found_to_a_millimetre() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let lamps = [Vector3::new(1.0, 0.5, 2.5), Vector3::new(-1.5, 1.0, 2.7)];
         let noise = 0.05f64.to_radians();
@@ -210,15 +273,28 @@ mod tests {
             let pose = Se3::new(r, -(r * c));
             let mut see = |x: Vector3<f64>| {
                 let b = pose.act(&x).normalize();
-                let jitter = Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+                let jitter = Vector3::new(
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                );
                 rays.push(Ray { frame, cam_from_world: pose, bearing: (b + jitter * noise).normalize() });
             };
             lamps.iter().for_each(|&l| see(l));
             // A glint on a curved shiny surface above: it slides as the camera moves.
             see(Vector3::new(0.3 * c.y, -0.4 * c.x, 2.0));
+            // A saturated patch of the wall x = 3: a fixed point, but on a surface.
+            see(Vector3::new(3.0, 0.5, 2.0));
         }
-        let views: Vec<Se3> = rays.iter().step_by(3).map(|r| r.cam_from_world).collect();
-        let found = triangulate_lamps(&rays, &views, &LampOptions::default());
+        // The reconstructed ceiling (z = 3.5) and wall (x = 3) on a 10-cm grid.
+        let grid =
+            || (0..60).flat_map(|i| (0..60).map(move |j| (-3.0 + 0.1 * i as f64, -3.0 + 0.1 * j as f64)));
+        let surface: Vec<Vector3<f64>> = grid()
+            .map(|(a, b)| Vector3::new(a, b, 3.5))
+            .chain(grid().map(|(a, b)| Vector3::new(3.0, a, b + 3.0)))
+            .collect();
+        let views: Vec<Se3> = rays.iter().step_by(4).map(|r| r.cam_from_world).collect();
+        let found = triangulate_lamps(&rays, &views, &surface, &LampOptions::default());
         assert_eq!(found.len(), 2, "{found:?}");
         for l in &found {
             let p = Vector3::from(l.position);

@@ -15,12 +15,8 @@ use crate::error::StudioError;
 use crate::trajectory::{PosedFrame, Trajectory};
 
 /// The `map.bin` format.
-pub const FORMAT: Format = Format {
-    name: "map.bin",
-    magic: b"MLSTUDIO",
-    version: 1,
-    remedy: "re-run `markerless learn`",
-};
+pub const FORMAT: Format =
+    Format { name: "map.bin", magic: b"MLSTUDIO", version: 1, remedy: "re-run `markerless learn`" };
 
 /// Bytes of one trajectory frame.
 const FRAME_BYTES: usize = 4 + 8 + 8 * 7;
@@ -65,18 +61,25 @@ fn write_trajectory(w: &mut Writer, trajectory: &Trajectory) {
 
 /// Decodes `map.bin` bytes read from `path`.
 pub fn decode(bytes: &[u8], path: &Path) -> Result<Body, StudioError> {
-    let body = decode_body(bytes).map_err(|source| StudioError::MapContainer { path: path.to_owned(), source })?;
-    let bad_pose = [&body.tv_trajectory, &body.fisheye_trajectory].into_iter().flat_map(|t| t.frames()).find(|f| {
-        let q = f.cam_from_world.rotation.into_inner();
-        !((q.norm() - 1.0).abs() < 1e-9 && f.cam_from_world.translation.iter().all(|v| v.is_finite()))
-    });
+    let body =
+        decode_body(bytes).map_err(|source| StudioError::MapContainer { path: path.to_owned(), source })?;
+    let bad_pose =
+        [&body.tv_trajectory, &body.fisheye_trajectory].into_iter().flat_map(|t| t.frames()).find(|f| {
+            let q = f.cam_from_world.rotation.into_inner();
+            !((q.norm() - 1.0).abs() < 1e-9 && f.cam_from_world.translation.iter().all(|v| v.is_finite()))
+        });
     let bad_point = body.landmarks.iter().find(|l| !l.xyz.iter().all(|v| v.is_finite()));
     let reason = match (bad_pose, bad_point) {
-        (Some(f), _) => format!("frame {} has an invalid pose (not a unit quaternion or not finite)", f.frame),
+        (Some(f), _) => {
+            format!("frame {} has an invalid pose (not a unit quaternion or not finite)", f.frame)
+        }
         (_, Some(l)) => format!("landmark of point {} is not finite", l.point),
         _ => return Ok(body),
     };
-    Err(StudioError::MapFile { path: path.to_owned(), reason: format!("{reason}; re-run `markerless learn`") })
+    Err(StudioError::MapFile {
+        path: path.to_owned(),
+        reason: format!("{reason}; re-run `markerless learn`"),
+    })
 }
 
 fn decode_body(bytes: &[u8]) -> Result<Body, ContainerError> {
@@ -90,7 +93,9 @@ fn decode_body(bytes: &[u8]) -> Result<Body, ContainerError> {
         let xyz = [r.f64("landmark x")?, r.f64("landmark y")?, r.f64("landmark z")?];
         let count = r.count_u32(32, "descriptor count")?;
         let descriptors = (0..count)
-            .map(|_| Ok([r.u64("descriptor")?, r.u64("descriptor")?, r.u64("descriptor")?, r.u64("descriptor")?]))
+            .map(|_| {
+                Ok([r.u64("descriptor")?, r.u64("descriptor")?, r.u64("descriptor")?, r.u64("descriptor")?])
+            })
             .collect::<Result<Vec<_>, ContainerError>>()?;
         landmarks.push(Landmark { point, xyz, descriptors });
     }

@@ -94,7 +94,8 @@ pub fn encode(map: &StudioMap) -> String {
 
 /// The fields of `map.json` text, or what is wrong with it.
 pub fn decode(text: &[u8]) -> Result<Header, String> {
-    let json: MapJson = serde_json::from_slice(text).map_err(|e| format!("{e}; see docs/FORMATS.md, \"Studio map\""))?;
+    let json: MapJson =
+        serde_json::from_slice(text).map_err(|e| format!("{e}; see docs/FORMATS.md, \"Studio map\""))?;
     if json.version != VERSION {
         return Err(format!(
             "version {} (this build reads version {VERSION}); re-run `markerless learn`",
@@ -108,7 +109,11 @@ pub fn decode(text: &[u8]) -> Result<Header, String> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(format!("rig.fisheye_scale = {scale} must be finite and positive"));
     }
-    let world = Sim3::new(quat(&r.q_map_fisheye_world, "q_map_fisheye_world")?, Vector3::from(r.t_map_fisheye_world), scale);
+    let world = Sim3::new(
+        quat(&r.q_map_fisheye_world, "q_map_fisheye_world")?,
+        Vector3::from(r.t_map_fisheye_world),
+        scale,
+    );
     let rig = Rig {
         tv_from_fisheye,
         fisheye_scale: scale,
@@ -139,5 +144,9 @@ fn unit_quaternion(q: &[f64; 4]) -> Result<UnitQuaternion<f64>, String> {
     if !(norm.is_finite() && (norm - 1.0).abs() < 1e-3) {
         return Err(format!("{q:?} is not a unit quaternion [w, x, y, z]"));
     }
-    Ok(if (norm - 1.0).abs() < 1e-12 { UnitQuaternion::new_unchecked(quat) } else { UnitQuaternion::new_normalize(quat) })
+    Ok(if (norm - 1.0).abs() < 1e-12 {
+        UnitQuaternion::new_unchecked(quat)
+    } else {
+        UnitQuaternion::new_normalize(quat)
+    })
 }

@@ -28,11 +28,8 @@ pub fn describe_landmarks(scene: &Scene, keyframes: &[(u32, GrayImage)]) -> Vec<
     for frame in &scene.frames {
         let Some((_, img)) = keyframes.iter().find(|(k, _)| *k == frame.index) else { continue };
         let Ok(features) = orb(&img.to_f32(), &params) else { continue };
-        let observed: Vec<(f32, f32, u32)> = frame
-            .keypoints
-            .iter()
-            .filter_map(|k| Some((k.xy.x as f32, k.xy.y as f32, k.point?)))
-            .collect();
+        let observed: Vec<(f32, f32, u32)> =
+            frame.keypoints.iter().filter_map(|k| Some((k.xy.x as f32, k.xy.y as f32, k.point?))).collect();
         for (kp, d) in features.keypoints.iter().zip(&features.descriptors) {
             let nearest = observed
                 .iter()

@@ -107,7 +107,8 @@ impl MapFolder {
         let scene = |name: &str| Scene::load(&self.model_dir(name).join("scene.bin"));
         let json_path = self.json_file();
         let text = read(json_path.clone())?;
-        let header = json::decode(&text).map_err(|reason| StudioError::MapFile { path: json_path, reason })?;
+        let header =
+            json::decode(&text).map_err(|reason| StudioError::MapFile { path: json_path, reason })?;
         let bin_path = self.bin_file();
         let bytes = read(bin_path.clone())?;
         let body = bin::decode(&bytes, &bin_path)?;

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# `markerless learn` on simulated studios (960×540 TV at 25 fps, 512-px equidistant fisheye at
+# 10 fps, 15 s learn sequence) against their exact ground truth, and the rig rotation against
+# OpenCV's calibrateHandEye (Tsai, Park, Daniilidis; opencv-python from PyPI) on the same poses
+# (bench/studio/hand_eye.py). Writes bench/out/studio/seed<N>/{map,compare.json,hand_eye.json}.
+# Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+OUT=bench/out/studio
+VENV=bench/.venv
+SEEDS=${*:-1 2 3}
+mkdir -p "$OUT"
+if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install -q opencv-python-headless numpy
+fi
+PY="$VENV/bin/python"
+cargo build --release -q -p markerless
+BIN=target/release/markerless
+for seed in $SEEDS; do
+  dir="$OUT/seed$seed"
+  rec="$dir/recording"
+  mkdir -p "$dir"
+  [ -f "$rec/gt.json" ] || "$BIN" simulate studio --out "$rec" --seed "$seed"
+  /usr/bin/time -f "%e s wall, %U s user, %M KB peak" -o "$dir/time.txt" \
+    "$BIN" learn --tv "$rec/learn/tv.mp4" --tv-camera "$rec/tv.json" --tv-frames "$rec/learn/tv_frames.csv" \
+      --fisheye "$rec/learn/fisheye.mp4" --fisheye-camera "$rec/fisheye.json" \
+      --fisheye-frames "$rec/learn/fisheye_frames.csv" --out "$dir/map" --json > "$dir/learn.json"
+  "$PY" bench/studio/compare.py "$dir/map" "$rec" > "$dir/compare.json"
+  "$PY" bench/studio/hand_eye.py "$dir/map" "$rec" > "$dir/hand_eye.json"
+  echo "seed $seed: $(cat "$dir/time.txt")"
+  "$PY" - "$dir" <<'PYEOF'
+import json, sys
+d = sys.argv[1]
+c = json.load(open(f"{d}/compare.json")); h = json.load(open(f"{d}/hand_eye.json"))
+print(f"  offset {c['offset_error_ms']:+.2f} ms, rig {c['rig_rotation_error_deg']:.4f}° (OpenCV " +
+      ", ".join(f"{k} {v:.4f}°" for k, v in h['opencv_rotation_error_deg'].items()) + ")")
+print(f"  scale ratio {c['scale_ratio_error_pct']:+.3f} %, lever arm {c['lever_arm_error_cm']:.2f} cm, "
+      f"TV rotation median/max {c['tv_rotation_error_deg']['median']:.4f}/{c['tv_rotation_error_deg']['max']:.4f}°, "
+      f"centre median/max {c['tv_centre_error_pct_of_path']['median']:.4f}/{c['tv_centre_error_pct_of_path']['max']:.4f} % of path")
+print("  lamps (cm): " + ", ".join(f"{l['nearest_cm']:.2f}" for l in c['lamps']) + f" of {c['lamps_true']} true")
+PYEOF
+done
