@@ -14,6 +14,7 @@ pub mod lie;
 mod linalg;
 mod poly;
 pub mod robust;
+mod search;
 pub mod triangulate;
 pub mod two_view;
 
@@ -22,3 +23,4 @@ pub use bearing::angle_between;
 pub use camera::{Camera, CameraError, CameraFileError, CameraModel, ProjectionJacobians};
 pub use error::GeomError;
 pub use lie::{quat_from_wxyz, quat_to_wxyz, rotation_distance, so3_exp, so3_log, Se3, Sim3};
+pub use search::golden_section;

@@ -9,6 +9,7 @@
 //! Once the camera–IMU rotation is known, [`refine_time_offset`] sharpens it by comparing the
 //! whole rotation of each interval, axis included, with the gyroscope's, its bias solved for.
 
+use markerless_geom::golden_section;
 use markerless_geom::lie::so3_log;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 
@@ -112,26 +113,7 @@ fn minimise(cost: impl Fn(f64) -> Option<f64>, min: f64, max: f64, step: f64) ->
             cost(x).map(|c| (x, c))
         })
         .min_by(|a, b| a.1.total_cmp(&b.1))?;
-    Some(golden_section(|x| cost(x).unwrap_or(f64::INFINITY), best.0 - step, best.0 + step))
-}
-
-/// Minimiser of `f` on `[a, b]` by golden-section search, to 10 µs (`f` unimodal there).
-fn golden_section(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
-    let phi = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut c, mut d) = (b - phi * (b - a), a + phi * (b - a));
-    let (mut fc, mut fd) = (f(c), f(d));
-    while b - a > 1e-5 {
-        if fc < fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - phi * (b - a);
-            fc = f(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + phi * (b - a);
-            fd = f(d);
-        }
-    }
-    0.5 * (a + b)
+    Some(golden_section(|x| cost(x).unwrap_or(f64::INFINITY), best.0 - step, best.0 + step, 1e-5))
 }
 
 /// Grid step of [`refine_time_offset`]'s search, s.

@@ -107,7 +107,10 @@ pub fn calibrate_rig(
     options: &RigOptions,
 ) -> Result<Rig, StudioError> {
     let fail = |s: String| Err(StudioError::Rig(s));
-    let tv_gap = 2.5 * median_period(tv);
+    let Some(tv_dt) = tv.median_period() else {
+        return fail("the TV stream has fewer than two posed frames".into());
+    };
+    let tv_gap = 2.5 * tv_dt;
     let samples: Vec<Sample> = fisheye
         .frames()
         .iter()
@@ -178,13 +181,6 @@ pub fn calibrate_rig(
         "rig"
     );
     Ok(rig)
-}
-
-/// Median frame spacing of a trajectory, seconds.
-fn median_period(traj: &Trajectory) -> f64 {
-    let mut dt: Vec<f64> = traj.frames().windows(2).map(|w| w[1].t - w[0].t).collect();
-    dt.sort_by(f64::total_cmp);
-    dt.get(dt.len() / 2).copied().unwrap_or(0.0)
 }
 
 /// Scale `s`, translation `t_w` and lever arm `l` from the camera centres: the fisheye centre in

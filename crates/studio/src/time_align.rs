@@ -4,7 +4,7 @@
 //! interpolated at the shifted times) is minimised over every offset of the overlap, then
 //! refined below a frame.
 
-use markerless_geom::rotation_distance;
+use markerless_geom::{golden_section, rotation_distance};
 use serde::Serialize;
 
 use crate::error::StudioError;
@@ -63,13 +63,6 @@ struct Pair {
     angle: f64,
 }
 
-/// Typical spacing of the frames, seconds (median).
-fn frame_period(traj: &Trajectory) -> Option<f64> {
-    let mut dt: Vec<f64> = traj.frames().windows(2).map(|w| w[1].t - w[0].t).collect();
-    dt.sort_by(f64::total_cmp);
-    dt.get(dt.len() / 2).copied().filter(|d| *d > 0.0)
-}
-
 /// Finds `t_tv = t_fisheye + offset` from the two trajectories (each on its own clock).
 pub fn align_time(
     tv: &Trajectory,
@@ -77,7 +70,7 @@ pub fn align_time(
     options: &TimeAlignOptions,
 ) -> Result<TimeAlignment, StudioError> {
     let fail = |s: String| Err(StudioError::TimeAlignment(s));
-    let (Some(tv_dt), Some(fish_dt)) = (frame_period(tv), frame_period(fisheye)) else {
+    let (Some(tv_dt), Some(fish_dt)) = (tv.median_period(), fisheye.median_period()) else {
         return fail("a stream has fewer than two posed frames".into());
     };
     let pairs: Vec<Pair> = fisheye
@@ -149,25 +142,6 @@ pub fn align_time(
         "fisheye time offset"
     );
     Ok(alignment)
-}
-
-/// The minimiser of `f` on `[a, b]` to within `tol` by golden-section search.
-fn golden_section(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> f64 {
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (f(c), f(d));
-    while b - a > tol {
-        if fc <= fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - g * (b - a);
-            fc = f(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + g * (b - a);
-            fd = f(d);
-        }
-    }
-    0.5 * (a + b)
 }
 
 #[cfg(test)]

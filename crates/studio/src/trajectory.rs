@@ -40,6 +40,13 @@ impl Trajectory {
         Some((self.frames.first()?.t, self.frames.last()?.t))
     }
 
+    /// Median spacing of the posed frames, seconds; `None` with fewer than two.
+    pub fn median_period(&self) -> Option<f64> {
+        let mut dt: Vec<f64> = self.frames.windows(2).map(|w| w[1].t - w[0].t).collect();
+        dt.sort_by(f64::total_cmp);
+        dt.get(dt.len() / 2).copied()
+    }
+
     /// `cam_from_world` at time `t` (s), interpolated between the posed frames around it;
     /// `None` outside the span or across a gap longer than `max_gap` seconds.
     pub fn at(&self, t: f64, max_gap: f64) -> Option<Se3> {
