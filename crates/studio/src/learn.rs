@@ -112,13 +112,15 @@ pub fn learn(
     let fisheye_seconds = clock.elapsed().as_secs_f64() - tv_seconds;
 
     progress.begin(Stage::Align, None);
-    let time = align_time(&tv.trajectory, &fisheye.trajectory, &options.time)?;
-    let rig = calibrate_rig(
+    let coarse = align_time(&tv.trajectory, &fisheye.trajectory, &options.time)?;
+    let (rig, offset_s) = calibrate_rig(
         &tv.trajectory,
         &fisheye.trajectory,
-        time.offset_s,
+        coarse.offset_s,
         &RigOptions { seed: options.seed, ..RigOptions::default() },
     )?;
+    // The rig fit refines the offset on whole rotations, not just their angles.
+    let time = coarse.moved_to(offset_s, &tv.trajectory, &fisheye.trajectory);
     let rays = lamp_rays(&inputs.fisheye, &fisheye, &rig, &options.spots)?;
     let views: Vec<Se3> = fisheye
         .trajectory

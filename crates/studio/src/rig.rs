@@ -6,7 +6,7 @@
 
 use markerless_geom::lie::nearest_rotation;
 use markerless_geom::robust::{ransac, Estimator, RansacOptions};
-use markerless_geom::{hand_eye_rotation, kabsch, rotation_distance, Se3, Sim3};
+use markerless_geom::{hand_eye_rotation, kabsch, rotation_distance, so3_exp, so3_log, Se3, Sim3};
 use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -59,12 +59,96 @@ impl Default for RigOptions {
     }
 }
 
-/// Paired fisheye and TV poses at one fisheye frame's time (each `cam_from_world` in its own
-/// reconstruction).
+/// Paired fisheye and TV poses at one fisheye frame's time `t` (fisheye clock; each
+/// `cam_from_world` in its own reconstruction).
 #[derive(Clone, Copy, Debug)]
 struct Sample {
+    t: f64,
     tv: Se3,
     fisheye: Se3,
+}
+
+/// The rotations of both cameras between two fisheye frames at times `t` (fisheye clock):
+/// `a` of the TV camera, `b` of the fisheye, with `a X = X b` for the rig rotation `X`.
+#[derive(Clone, Copy, Debug)]
+struct MotionPair {
+    t: [f64; 2],
+    a: UnitQuaternion<f64>,
+    b: UnitQuaternion<f64>,
+}
+
+impl MotionPair {
+    /// `log(A⁻¹ X B X⁻¹)` with `A` from the TV poses interpolated at the frame times shifted
+    /// by `offset` (radians); `None` where the TV has no pose.
+    fn residual(
+        &self,
+        tv: &Trajectory,
+        gap: f64,
+        offset: f64,
+        x: &UnitQuaternion<f64>,
+    ) -> Option<Vector3<f64>> {
+        let (i, j) = (tv.at(self.t[0] + offset, gap)?, tv.at(self.t[1] + offset, gap)?);
+        let a = j.rotation * i.rotation.inverse();
+        Some(so3_log(&(a.inverse() * x * self.b * x.inverse())))
+    }
+}
+
+/// Gauss–Newton on the clock offset and the rig rotation together: the rotation residuals of
+/// the motion `pairs` (numeric Jacobian; 4 unknowns), from `offset` (s) and `x`; the offset
+/// moves by at most `reach` seconds, over which every pair used has TV poses.
+fn refine_offset_and_rotation(
+    tv: &Trajectory,
+    gap: f64,
+    reach: f64,
+    pairs: &[MotionPair],
+    mut offset: f64,
+    mut x: UnitQuaternion<f64>,
+) -> (f64, UnitQuaternion<f64>) {
+    let start = offset;
+    let pairs: Vec<MotionPair> = pairs
+        .iter()
+        .copied()
+        .filter(|p| [-1.0, 1.0].iter().all(|s| p.residual(tv, gap, start + s * 1.01 * reach, &x).is_some()))
+        .collect();
+    // Parameters: a rotation increment on the left of X (radians) and the offset (seconds).
+    let stack = |offset: f64, x: &UnitQuaternion<f64>| -> Option<DVector<f64>> {
+        let mut r = Vec::with_capacity(3 * pairs.len());
+        for p in &pairs {
+            r.extend(p.residual(tv, gap, offset, x)?.iter());
+        }
+        Some(DVector::from_vec(r))
+    };
+    let apply = |offset: f64, x: &UnitQuaternion<f64>, d: &[f64]| {
+        (offset + d[3], so3_exp(&Vector3::new(d[0], d[1], d[2])) * x)
+    };
+    for _ in 0..10 {
+        let Some(r0) = stack(offset, &x) else { break };
+        let mut jac = DMatrix::<f64>::zeros(r0.len(), 4);
+        let steps = [1e-6, 1e-6, 1e-6, 1e-5];
+        for (k, h) in steps.iter().enumerate() {
+            let mut d = [0.0; 4];
+            d[k] = *h;
+            let (o, q) = apply(offset, &x, &d);
+            let Some(r) = stack(o, &q) else { return (offset, x) };
+            jac.set_column(k, &((r - &r0) / *h));
+        }
+        let Some(delta) = (jac.transpose() * &jac).try_inverse().map(|m| -(m * (jac.transpose() * &r0)))
+        else {
+            break;
+        };
+        let (o, q) = apply(offset, &x, delta.as_slice());
+        if (o - start).abs() > reach {
+            break;
+        }
+        match stack(o, &q) {
+            Some(r) if r.norm_squared() < r0.norm_squared() => (offset, x) = (o, q),
+            _ => break,
+        }
+        if delta.norm() < 1e-9 {
+            break;
+        }
+    }
+    (offset, x)
 }
 
 /// Hand–eye rotation from motion pairs `(A, B)` with `A X = X B`; residual: the angle between
@@ -99,40 +183,49 @@ impl Estimator for HandEyeEstimator {
     }
 }
 
-/// Fits the rig to the TV and fisheye trajectories, with `t_tv = t_fisheye + offset_s`.
+/// Fits the rig to the TV and fisheye trajectories starting from `t_tv = t_fisheye +
+/// offset_s`; returns it with the offset refined together with the rig rotation (seconds).
 pub fn calibrate_rig(
     tv: &Trajectory,
     fisheye: &Trajectory,
     offset_s: f64,
     options: &RigOptions,
-) -> Result<Rig, StudioError> {
+) -> Result<(Rig, f64), StudioError> {
     let fail = |s: String| Err(StudioError::Rig(s));
     let Some(tv_dt) = tv.median_period() else {
         return fail("the TV stream has fewer than two posed frames".into());
     };
     let tv_gap = 2.5 * tv_dt;
-    let samples: Vec<Sample> = fisheye
-        .frames()
-        .iter()
-        .filter_map(|f| Some(Sample { tv: tv.at(f.t + offset_s, tv_gap)?, fisheye: f.cam_from_world }))
-        .collect();
+    let samples_at = |offset: f64| -> Vec<Sample> {
+        fisheye
+            .frames()
+            .iter()
+            .filter_map(|f| {
+                Some(Sample { t: f.t, tv: tv.at(f.t + offset, tv_gap)?, fisheye: f.cam_from_world })
+            })
+            .collect()
+    };
+    let samples = samples_at(offset_s);
     if samples.len() < 10 {
         return fail(format!("only {} fisheye frames have a TV pose at their time (need 10)", samples.len()));
     }
     // Motion pairs over several spans, so that slow turns count too.
     let min_motion = options.min_motion_deg.to_radians();
-    let mut pairs = Vec::new();
-    for span in [1, 2, 4, 8] {
+    let mut spans = Vec::new();
+    for span in [1, 2] {
         for w in samples.windows(span + 1) {
             let (i, j) = (&w[0], &w[span]);
             let a = j.tv.rotation * i.tv.rotation.inverse();
-            let b = j.fisheye.rotation * i.fisheye.rotation.inverse();
             if a.angle() >= min_motion {
-                pairs.push((a, b));
+                spans.push(MotionPair {
+                    t: [i.t, j.t],
+                    a,
+                    b: j.fisheye.rotation * i.fisheye.rotation.inverse(),
+                });
             }
         }
     }
-    let estimator = HandEyeEstimator { pairs };
+    let estimator = HandEyeEstimator { pairs: spans.iter().map(|p| (p.a, p.b)).collect() };
     let ransac_options = RansacOptions {
         threshold: options.threshold_deg.to_radians(),
         seed: options.seed,
@@ -145,10 +238,16 @@ pub fn calibrate_rig(
             options.min_motion_deg
         ))
     })?;
-    let x = found.model;
-    let rotation_rms = (found.inliers.iter().map(|&i| estimator.residual(&x, i)).sum::<f64>()
-        / found.inliers.len() as f64)
+    let inliers: Vec<MotionPair> = found.inliers.iter().map(|&i| spans[i]).collect();
+    let (offset_s, x) = refine_offset_and_rotation(tv, tv_gap, tv_dt, &inliers, offset_s, found.model);
+    let rotation_rms = (inliers
+        .iter()
+        .filter_map(|p| p.residual(tv, tv_gap, offset_s, &x))
+        .map(|r| r.norm_squared())
+        .sum::<f64>()
+        / inliers.len() as f64)
         .sqrt();
+    let samples = samples_at(offset_s);
 
     // world_tv_from_world_fisheye rotation: R_tvᵀ X R_fish for every sample, averaged.
     let sum: Matrix3<f64> = samples
@@ -180,7 +279,7 @@ pub fn calibrate_rig(
         epipole_check_deg = rig.epipole_check_deg,
         "rig"
     );
-    Ok(rig)
+    Ok((rig, offset_s))
 }
 
 /// Scale `s`, translation `t_w` and lever arm `l` from the camera centres: the fisheye centre in
@@ -299,8 +398,10 @@ mod tests {
                 )
             })
             .unzip();
-        let rig =
-            calibrate_rig(&Trajectory::new(tv), &Trajectory::new(fish), 0.0, &RigOptions::default()).unwrap();
+        let (rig, offset) =
+            calibrate_rig(&Trajectory::new(tv), &Trajectory::new(fish), 0.002, &RigOptions::default())
+                .unwrap();
+        assert!(offset.abs() < 1e-6, "the offset moves from 2 ms to {offset} s, not to 0");
         assert!(rotation_distance(&rig.tv_from_fisheye.rotation, &x) < 1e-9, "{rig:?}");
         assert!((rig.tv_from_fisheye.translation - lever).norm() < 1e-9, "{rig:?}");
         assert!((rig.fisheye_scale - 2.5).abs() < 1e-9, "{rig:?}");

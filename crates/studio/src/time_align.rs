@@ -63,6 +63,46 @@ struct Pair {
     angle: f64,
 }
 
+/// The rotation angle of each pair of consecutive fisheye frames (at most `1.5 period` apart).
+fn angle_pairs(fisheye: &Trajectory, period: f64) -> Vec<Pair> {
+    fisheye
+        .frames()
+        .windows(2)
+        .filter(|w| w[1].t - w[0].t <= 1.5 * period)
+        .map(|w| Pair {
+            t0: w[0].t,
+            t1: w[1].t,
+            angle: rotation_distance(&w[0].cam_from_world.rotation, &w[1].cam_from_world.rotation),
+        })
+        .collect()
+}
+
+/// Mean |angle difference| between the fisheye `pairs` and the TV camera over the same
+/// intervals shifted by `offset` (TV poses interpolated across gaps up to `tv_gap`), and the
+/// number of pairs compared.
+fn mean_difference(tv: &Trajectory, pairs: &[Pair], offset: f64, tv_gap: f64) -> (f64, usize) {
+    let (mut sum, mut n) = (0.0, 0);
+    for p in pairs {
+        if let (Some(a), Some(b)) = (tv.at(p.t0 + offset, tv_gap), tv.at(p.t1 + offset, tv_gap)) {
+            sum += (rotation_distance(&a.rotation, &b.rotation) - p.angle).abs();
+            n += 1;
+        }
+    }
+    (if n > 0 { sum / n as f64 } else { f64::INFINITY }, n)
+}
+
+impl TimeAlignment {
+    /// The same alignment moved to `offset_s` (refined by other means), with its residual
+    /// there.
+    pub fn moved_to(&self, offset_s: f64, tv: &Trajectory, fisheye: &Trajectory) -> TimeAlignment {
+        let (Some(tv_dt), Some(fish_dt)) = (tv.median_period(), fisheye.median_period()) else {
+            return *self;
+        };
+        let (residual, pairs) = mean_difference(tv, &angle_pairs(fisheye, fish_dt), offset_s, 2.5 * tv_dt);
+        TimeAlignment { offset_s, residual_deg: residual.to_degrees(), pairs, ..*self }
+    }
+}
+
 /// Finds `t_tv = t_fisheye + offset` from the two trajectories (each on its own clock).
 pub fn align_time(
     tv: &Trajectory,
@@ -73,28 +113,8 @@ pub fn align_time(
     let (Some(tv_dt), Some(fish_dt)) = (tv.median_period(), fisheye.median_period()) else {
         return fail("a stream has fewer than two posed frames".into());
     };
-    let pairs: Vec<Pair> = fisheye
-        .frames()
-        .windows(2)
-        .filter(|w| w[1].t - w[0].t <= 1.5 * fish_dt)
-        .map(|w| Pair {
-            t0: w[0].t,
-            t1: w[1].t,
-            angle: rotation_distance(&w[0].cam_from_world.rotation, &w[1].cam_from_world.rotation),
-        })
-        .collect();
-    let tv_gap = 2.5 * tv_dt;
-    // Mean |angle difference| and the number of pairs compared at `offset`.
-    let cost = |offset: f64| -> (f64, usize) {
-        let (mut sum, mut n) = (0.0, 0);
-        for p in &pairs {
-            if let (Some(a), Some(b)) = (tv.at(p.t0 + offset, tv_gap), tv.at(p.t1 + offset, tv_gap)) {
-                sum += (rotation_distance(&a.rotation, &b.rotation) - p.angle).abs();
-                n += 1;
-            }
-        }
-        (if n > 0 { sum / n as f64 } else { f64::INFINITY }, n)
-    };
+    let pairs = angle_pairs(fisheye, fish_dt);
+    let cost = |offset: f64| mean_difference(tv, &pairs, offset, 2.5 * tv_dt);
     let (Some((tv0, tv1)), Some((f0, f1))) = (tv.span(), fisheye.span()) else {
         return fail("a stream has no posed frame".into());
     };
