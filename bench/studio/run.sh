@@ -3,12 +3,15 @@
 # 10 fps, 15 s learn sequence) against their exact ground truth, and the rig rotation against
 # OpenCV's calibrateHandEye (Tsai, Park, Daniilidis; opencv-python from PyPI) on the same poses
 # (bench/studio/hand_eye.py). Writes bench/out/studio/seed<N>/{map,compare.json,hand_eye.json}.
-# Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3)
+# Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3); ROUTE=virtual-perspective for the
+# published fisheye route (maps into map-virtual-perspective/, results *-virtual-perspective.json).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 OUT=bench/out/studio
 VENV=bench/.venv
 SEEDS=${*:-1 2 3}
+ROUTE=${ROUTE:-native}
+SUFFIX=$([ "$ROUTE" = native ] && echo "" || echo "-$ROUTE")
 mkdir -p "$OUT"
 if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
   python3 -m venv "$VENV"
@@ -22,17 +25,18 @@ for seed in $SEEDS; do
   rec="$dir/recording"
   mkdir -p "$dir"
   [ -f "$rec/gt.json" ] || "$BIN" simulate studio --out "$rec" --seed "$seed"
-  /usr/bin/time -f "%e s wall, %U s user, %M KB peak" -o "$dir/time.txt" \
+  /usr/bin/time -f "%e s wall, %U s user, %M KB peak" -o "$dir/time$SUFFIX.txt" \
     "$BIN" learn --tv "$rec/learn/tv.mp4" --tv-camera "$rec/tv.json" --tv-frames "$rec/learn/tv_frames.csv" \
       --fisheye "$rec/learn/fisheye.mp4" --fisheye-camera "$rec/fisheye.json" \
-      --fisheye-frames "$rec/learn/fisheye_frames.csv" --out "$dir/map" --json > "$dir/learn.json"
-  "$PY" bench/studio/compare.py "$dir/map" "$rec" > "$dir/compare.json"
-  "$PY" bench/studio/hand_eye.py "$dir/map" "$rec" > "$dir/hand_eye.json"
-  echo "seed $seed: $(cat "$dir/time.txt")"
-  "$PY" - "$dir" <<'PYEOF'
+      --fisheye-frames "$rec/learn/fisheye_frames.csv" --fisheye-route "$ROUTE" \
+      --out "$dir/map$SUFFIX" --json > "$dir/learn$SUFFIX.json"
+  "$PY" bench/studio/compare.py "$dir/map$SUFFIX" "$rec" > "$dir/compare$SUFFIX.json"
+  "$PY" bench/studio/hand_eye.py "$dir/map$SUFFIX" "$rec" > "$dir/hand_eye$SUFFIX.json"
+  echo "seed $seed ($ROUTE): $(cat "$dir/time$SUFFIX.txt")"
+  "$PY" - "$dir" "$SUFFIX" <<'PYEOF'
 import json, sys
-d = sys.argv[1]
-c = json.load(open(f"{d}/compare.json")); h = json.load(open(f"{d}/hand_eye.json"))
+d, s = sys.argv[1], sys.argv[2]
+c = json.load(open(f"{d}/compare{s}.json")); h = json.load(open(f"{d}/hand_eye{s}.json"))
 print(f"  offset {c['offset_error_ms']:+.2f} ms, rig {c['rig_rotation_error_deg']:.4f}° (OpenCV " +
       ", ".join(f"{k} {v:.4f}°" for k, v in h['opencv_rotation_error_deg'].items()) + ")")
 print(f"  scale ratio {c['scale_ratio_error_pct']:+.3f} %, lever arm {c['lever_arm_error_cm']:.2f} cm, "

@@ -49,6 +49,9 @@ pub enum StudioError {
         /// Why.
         source: MapError,
     },
+    /// The options do not fit the input.
+    #[error("options: {0}")]
+    Options(String),
     /// The two streams could not be aligned in time.
     #[error("time alignment of the TV and fisheye streams: {0}")]
     TimeAlignment(String),

@@ -12,7 +12,7 @@ use crate::lamps::{detect_spots, triangulate_lamps, DetectOptions, LampOptions, 
 use crate::map::{describe_landmarks, StudioMap};
 use crate::progress::{Progress, Stage};
 use crate::rig::{calibrate_rig, Rig, RigOptions};
-use crate::stream::{image_circle, open_checked, reconstruct_stream, StreamInput, StreamModel};
+use crate::stream::{image_circle, open_checked, reconstruct_stream, FisheyeRoute, StreamInput, StreamModel};
 use crate::time_align::{align_time, TimeAlignOptions};
 
 /// The two recordings of a learn sequence.
@@ -35,6 +35,8 @@ pub struct LearnOptions {
     pub spots: DetectOptions,
     /// Lamp triangulation.
     pub lamps: LampOptions,
+    /// How the fisheye stream is reconstructed.
+    pub fisheye_route: FisheyeRoute,
 }
 
 /// What `learn` did, as `learn --json` prints it.
@@ -106,9 +108,10 @@ pub fn learn(
     // Both recordings are checked before the long work starts.
     open_checked(&inputs.tv)?;
     open_checked(&inputs.fisheye)?;
-    let tv = reconstruct_stream(&inputs.tv, Stage::Tv, options.seed, progress)?;
+    let tv = reconstruct_stream(&inputs.tv, FisheyeRoute::Native, Stage::Tv, options.seed, progress)?;
     let tv_seconds = clock.elapsed().as_secs_f64();
-    let fisheye = reconstruct_stream(&inputs.fisheye, Stage::Fisheye, options.seed, progress)?;
+    let fisheye =
+        reconstruct_stream(&inputs.fisheye, options.fisheye_route, Stage::Fisheye, options.seed, progress)?;
     let fisheye_seconds = clock.elapsed().as_secs_f64() - tv_seconds;
 
     progress.begin(Stage::Align, None);

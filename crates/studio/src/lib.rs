@@ -22,5 +22,5 @@ pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use map::{describe_landmarks, Landmark, MapFolder, StudioMap};
 pub use progress::{Progress, Silent, Stage};
-pub use stream::{image_circle, reconstruct_stream, StreamInput, StreamModel};
+pub use stream::{image_circle, reconstruct_stream, FisheyeRoute, StreamInput, StreamModel};
 pub use trajectory::{interpolate, PosedFrame, Trajectory};

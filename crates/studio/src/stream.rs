@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+use markerless_geom::camera::VirtualPerspective;
 use markerless_geom::{Camera, CameraModel};
 use markerless_image::GrayImage;
 use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
@@ -74,16 +75,46 @@ pub fn open_checked(input: &StreamInput) -> Result<FrameSource, StudioError> {
     Ok(source)
 }
 
-/// Tracks and maps `input`, then poses every frame; `stage` names it in progress reports.
+/// How the fisheye stream is reconstructed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum FisheyeRoute {
+    /// On the fisheye images themselves, with bearings (the whole 180° view).
+    #[default]
+    Native,
+    /// On a virtual perspective view of each frame (the published route): a pinhole camera
+    /// of this horizontal field of view (radians) on the fisheye's axis, the frame's size.
+    VirtualPerspective(f64),
+}
+
+/// Tracks and maps `input`, then poses every frame; `stage` names it in progress reports. A
+/// fisheye stream goes by `route`.
 pub fn reconstruct_stream(
     input: &StreamInput,
+    route: FisheyeRoute,
     stage: Stage,
     seed: u64,
     progress: &dyn Progress,
 ) -> Result<StreamModel, StudioError> {
-    let camera = &input.camera;
     let source = open_checked(input)?;
     let info = source.info().clone();
+    let view = match route {
+        FisheyeRoute::VirtualPerspective(fov) if image_circle(&input.camera).is_some() => {
+            let view =
+                VirtualPerspective::new(input.camera.clone(), info.width as u32, info.height as u32, fov)
+                    .map_err(|e| StudioError::Options(format!("virtual perspective view: {e}")))?;
+            Some((view.camera().clone(), view.remap_table()))
+        }
+        _ => None,
+    };
+    let camera = view.as_ref().map_or(&input.camera, |(c, _)| c);
+    let source = source.map(|frame| {
+        frame.map(|mut f| {
+            if let Some((_, table)) = &view {
+                f.image = table.apply(&f.image, [0, 0, 0]);
+            }
+            f
+        })
+    });
     let circle = image_circle(camera);
     let config = TrackerConfig {
         image_circle: circle,

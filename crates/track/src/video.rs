@@ -2,7 +2,7 @@
 //! frames ahead of the tracker, and the pictures of the keyframes are kept for later stages.
 
 use markerless_image::{GrayF32Image, GrayImage, RgbImage};
-use markerless_video::{FrameSource, VideoError};
+use markerless_video::{Frame, VideoError};
 
 use crate::{FrameStats, TrackError, Tracker, TrackerConfig, Tracks};
 
@@ -52,10 +52,11 @@ struct Prepared {
     gray_f32: GrayF32Image,
 }
 
-/// Tracks every frame of `source` (times as the source gives them); `on_frame` sees each frame's
-/// statistics as it is tracked.
+/// Tracks every frame of `source` (a [`markerless_video::FrameSource`] or any other stream of
+/// decoded frames; times as it gives them); `on_frame` sees each frame's statistics as it is
+/// tracked.
 pub fn track_video(
-    source: FrameSource,
+    source: impl Iterator<Item = Result<Frame, VideoError>> + Send,
     config: TrackerConfig,
     on_frame: &mut dyn FnMut(&FrameStats),
 ) -> Result<TrackedVideo, TrackVideoError> {

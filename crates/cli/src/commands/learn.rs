@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use markerless_geom::Camera;
-use markerless_studio::{learn, LearnInputs, LearnOptions, MapFolder, StreamInput};
+use markerless_studio::{learn, FisheyeRoute, LearnInputs, LearnOptions, MapFolder, StreamInput};
 
 use crate::output::Output;
 
@@ -36,6 +36,22 @@ pub struct Args {
     /// Seed of the robust estimators.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// How the fisheye video is reconstructed: on its own images with the fisheye model, or on a
+    /// virtual perspective view of each frame (the published route; see `--virtual-fov`).
+    #[arg(long, value_enum, default_value_t = Route::Native)]
+    fisheye_route: Route,
+    /// Horizontal field of view of the virtual perspective view, degrees (below 170).
+    #[arg(long, default_value_t = 160.0)]
+    virtual_fov: f64,
+}
+
+/// `--fisheye-route`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Route {
+    /// The fisheye images with the fisheye model (all 180°).
+    Native,
+    /// A virtual perspective camera rendered from each fisheye frame.
+    VirtualPerspective,
 }
 
 fn stream(video: &Path, camera: &Path, frames: &Option<PathBuf>) -> anyhow::Result<StreamInput> {
@@ -53,7 +69,11 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         tv: stream(&args.tv, &args.tv_camera, &args.tv_frames)?,
         fisheye: stream(&args.fisheye, &args.fisheye_camera, &args.fisheye_frames)?,
     };
-    let options = LearnOptions { seed: args.seed, ..LearnOptions::default() };
+    let fisheye_route = match args.fisheye_route {
+        Route::Native => FisheyeRoute::Native,
+        Route::VirtualPerspective => FisheyeRoute::VirtualPerspective(args.virtual_fov.to_radians()),
+    };
+    let options = LearnOptions { seed: args.seed, fisheye_route, ..LearnOptions::default() };
     let (map, report) = learn(&inputs, &options, &out.bars())?;
     MapFolder::at(&args.out).save(&map)?;
     let rig = &report.rig;
