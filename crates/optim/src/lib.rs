@@ -27,4 +27,6 @@ pub use error::OptimError;
 pub use linear::{LinearSolveError, LinearSolver};
 pub use loss::Loss;
 pub use problem::{BlockId, Problem, MAX_POINT_SIZE};
-pub use solver::{points_behind_cameras, solve, PhaseTimes, SolverOptions, Summary, Termination};
+pub use solver::{
+    points_behind_cameras, solve, usable_threads, PhaseTimes, SolverOptions, Summary, Termination,
+};

@@ -40,7 +40,7 @@ pub struct SolverOptions {
     pub eta: f64,
     /// Iteration cap of the iterative solver.
     pub max_linear_iterations: usize,
-    /// Worker threads (0: all cores).
+    /// Worker threads (0: all cores); more than the machine's cores are clamped to them.
     pub num_threads: usize,
     /// Refuse to start when a variable point is behind every camera observing it.
     pub check_cheirality: bool,
@@ -202,12 +202,22 @@ fn behind(problem: &Problem, st: &Structure) -> Vec<BlockId> {
         .collect()
 }
 
+/// `requested` worker threads (0: all) bounded by the machine's cores.
+pub fn usable_threads(requested: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if requested == 0 {
+        cores
+    } else {
+        requested.min(cores)
+    }
+}
+
 /// Minimises the problem in place with Levenberg–Marquardt and returns the summary.
 pub fn solve(problem: &mut Problem, options: &SolverOptions) -> Result<Summary, OptimError> {
     validate(options)?;
     // A problem that fits one work item has nothing to split: solve it on this thread alone.
     let small = problem.residuals.len() <= crate::structure::RESIDUAL_CHUNK;
-    let threads = if small { 1 } else { options.num_threads };
+    let threads = if small { 1 } else { usable_threads(options.num_threads) };
     // The calling thread joins the pool (one spawn fewer) unless it already is a pool worker.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use markerless_optim::{
-    points_behind_cameras, solve, BalProblem, LinearSolver, Loss, SolverOptions, Summary,
+    points_behind_cameras, solve, usable_threads, BalProblem, LinearSolver, Loss, SolverOptions, Summary,
 };
 use serde::Serialize;
 
@@ -50,7 +50,7 @@ pub struct Args {
     /// Maximum number of Levenberg–Marquardt steps.
     #[arg(long, default_value_t = 50)]
     max_iterations: usize,
-    /// Worker threads (0: all cores).
+    /// Worker threads (0: all cores); more than the machine's cores are clamped to them.
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Solver for the reduced camera system.
@@ -76,6 +76,13 @@ struct Report {
 /// Reads the BAL file, solves it and prints costs, iterations, termination and time.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let bal = BalProblem::read(&args.bal)?;
+    let threads = usable_threads(args.threads);
+    if args.threads > threads {
+        eprintln!(
+            "note: --threads {} is more than the machine's {threads} cores; using {threads}",
+            args.threads
+        );
+    }
     let start = std::time::Instant::now();
     let loss = match args.loss {
         LossArg::None => Loss::Trivial,
@@ -87,7 +94,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let behind = points_behind_cameras(&setup.problem)?.len();
     let options = SolverOptions {
         max_iterations: args.max_iterations,
-        num_threads: args.threads,
+        num_threads: threads,
         linear_solver: match args.linear_solver {
             SolverArg::Auto => LinearSolver::Auto,
             SolverArg::Dense => LinearSolver::DenseSchur,
