@@ -43,11 +43,13 @@ struct Tokens<'a> {
     path: &'a str,
     lines: std::iter::Enumerate<std::str::Lines<'a>>,
     current: Option<(usize, std::str::SplitWhitespace<'a>)>,
+    /// 1-based number of the last line read.
+    last_line: usize,
 }
 
 impl<'a> Tokens<'a> {
     fn new(path: &'a str, text: &'a str) -> Self {
-        Self { path, lines: text.lines().enumerate(), current: None }
+        Self { path, lines: text.lines().enumerate(), current: None, last_line: 0 }
     }
 
     fn error(&self, line: usize, field: &str, message: String) -> OptimError {
@@ -62,16 +64,36 @@ impl<'a> Tokens<'a> {
                 }
             }
             match self.lines.next() {
-                Some((i, l)) => self.current = Some((i + 1, l.split_whitespace())),
+                Some((i, l)) => {
+                    self.last_line = i + 1;
+                    self.current = Some((i + 1, l.split_whitespace()));
+                }
                 None => {
                     return Err(self.error(
-                        0,
+                        self.last_line,
                         &field(),
-                        "the file ended early: it is truncated or its header counts are wrong".into(),
+                        "the file ended early: it is truncated or its header counts are too large".into(),
                     ))
                 }
             }
         }
+    }
+
+    /// Fails when any value is left: the header counts are smaller than the data.
+    fn finish(&mut self, counts: [usize; 3]) -> Result<(), OptimError> {
+        let Ok((line, word)) = self.next(&String::new) else { return Ok(()) };
+        let mut left = 1;
+        while self.next(&String::new).is_ok() {
+            left += 1;
+        }
+        let [nc, np, no] = counts;
+        Err(self.error(
+            line,
+            "end of file",
+            format!(
+                "{left} values ({word:?} first) remain after the last point: the header's counts ({nc} cameras, {np} points, {no} observations) are smaller than the file's data, or data follows it; fix the header or remove the trailing data"
+            ),
+        ))
     }
 
     fn count(&mut self, field: &dyn Fn() -> String, limit: usize) -> Result<usize, OptimError> {
@@ -126,6 +148,7 @@ impl BalProblem {
             }
             points.push(x);
         }
+        t.finish([nc, np, no])?;
         Ok(Self { cameras, points, observations })
     }
 
@@ -143,7 +166,10 @@ impl BalProblem {
         } else {
             String::from_utf8(bytes).map_err(|e| OptimError::BalParse {
                 path: label.clone(),
-                line: 0,
+                line: 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]
+                    .iter()
+                    .filter(|&&b| b == b'\n')
+                    .count(),
                 field: "file".into(),
                 message: format!("not UTF-8 text ({e}); BAL files are plain ASCII or .bz2"),
             })?
@@ -205,7 +231,17 @@ mod tests {
         let e = BalProblem::parse(&bad, "f.txt").unwrap_err().to_string();
         assert!(e.contains("camera 0 parameter 7") && e.contains("finite"), "{e}");
         let e = BalProblem::parse(&TINY[..TINY.len() - 5], "f.txt").unwrap_err().to_string();
-        assert!(e.contains("point 0 coordinate 2") && e.contains("ended early"), "{e}");
+        assert!(e.contains("f.txt: line 24, point 0 coordinate 2") && e.contains("ended early"), "{e}");
+    }
+
+    #[test]
+    fn refuses_data_beyond_the_header_counts() {
+        let fewer = TINY.replacen("2 1 2", "2 1 1", 1);
+        let e = BalProblem::parse(&fewer, "f.txt").unwrap_err().to_string();
+        assert!(e.contains("f.txt: line 22") && e.contains("4 values (\"0\" first) remain"), "{e}");
+        let trailing = format!("{TINY}garbage\n");
+        let e = BalProblem::parse(&trailing, "f.txt").unwrap_err().to_string();
+        assert!(e.contains("line 26, end of file: 1 values (\"garbage\" first)"), "{e}");
     }
 
     /// A bzip2-compressed copy reads back identically.

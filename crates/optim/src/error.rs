@@ -8,7 +8,7 @@ pub enum OptimError {
     BalParse {
         /// File that was read.
         path: String,
-        /// 1-based line number of the offending token (0 when the file ended early).
+        /// 1-based line number of the offending token (the last line when the file ended early).
         line: usize,
         /// Which field was expected there (e.g. "camera 3 parameter 7").
         field: String,
