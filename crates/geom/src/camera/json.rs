@@ -61,9 +61,74 @@ pub enum CameraFileErrorKind {
         /// Supplied count.
         got: usize,
     },
+    /// A field the format does not define (a misspelling, or another program's field).
+    #[error("field `{0}` is not a camera.json field (known: {known}); remove or rename it (see docs/FORMATS.md)", known = FIELDS.join(", "))]
+    UnknownField(String),
+    /// A field appears twice.
+    #[error("field `{0}` appears twice; keep one")]
+    Duplicate(String),
     /// The values parse but do not form a valid camera.
     #[error("{0}")]
     Camera(#[from] CameraError),
+}
+
+/// The fields of `camera.json`.
+const FIELDS: [&str; 9] = ["model", "width", "height", "fx", "fy", "cx", "cy", "distortion", "calibrated"];
+
+/// Largest believable focal length, pixels.
+const MAX_FOCAL_PX: f64 = 1e6;
+/// Smallest believable field of view across the image width or height, degrees.
+const MIN_FOV_DEG: f64 = 0.01;
+
+/// A JSON object's members in file order, duplicates kept (a `Map` keeps only the last).
+struct Members(Vec<(String, Value)>);
+
+impl<'de> serde::Deserialize<'de> for Members {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = Members;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a JSON object")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Members, A::Error> {
+                let mut members = Vec::new();
+                while let Some(member) = map.next_entry()? {
+                    members.push(member);
+                }
+                Ok(Members(members))
+            }
+        }
+        deserializer.deserialize_map(Visitor)
+    }
+}
+
+/// Refuses unknown and repeated fields.
+fn check_members(text: &str) -> Result<(), CameraFileErrorKind> {
+    let Ok(Members(members)) = serde_json::from_str::<Members>(text) else { return Ok(()) };
+    for (i, (name, _)) in members.iter().enumerate() {
+        if !FIELDS.contains(&name.as_str()) {
+            return Err(CameraFileErrorKind::UnknownField(name.clone()));
+        }
+        if members[..i].iter().any(|(earlier, _)| earlier == name) {
+            return Err(CameraFileErrorKind::Duplicate(name.clone()));
+        }
+    }
+    Ok(())
+}
+
+/// Refuses a focal length (`fx` across `extent` pixels) no lens has.
+fn check_focal(
+    obj: &Map<String, Value>,
+    name: &'static str,
+    focal: f64,
+    extent: u32,
+) -> Result<(), CameraFileErrorKind> {
+    let fov_deg = 2.0 * (extent as f64 / (2.0 * focal)).atan().to_degrees();
+    if focal > MAX_FOCAL_PX || fov_deg < MIN_FOV_DEG {
+        return Err(invalid(name, &obj[name], "is no lens's focal length: it must be at most 1e6 px and give a field of view of at least 0.01°; pass the camera.json of `markerless calibrate`"));
+    }
+    Ok(())
 }
 
 fn field<'a>(obj: &'a Map<String, Value>, name: &'static str) -> Result<&'a Value, CameraFileErrorKind> {
@@ -119,6 +184,7 @@ fn parse(text: &str) -> Result<Camera, CameraFileErrorKind> {
         message: e.to_string(),
     })?;
     let obj = value.as_object().ok_or(CameraFileErrorKind::NotAnObject)?;
+    check_members(text)?;
     let model_value = field(obj, "model")?;
     let name = model_value.as_str().ok_or_else(|| invalid("model", model_value, "must be a string"))?;
     let model = match name {
@@ -132,15 +198,11 @@ fn parse(text: &str) -> Result<Camera, CameraFileErrorKind> {
         }
         other => return Err(CameraFileErrorKind::UnknownModel(other.to_string())),
     };
-    let camera = Camera::new(
-        size(obj, "width")?,
-        size(obj, "height")?,
-        number(obj, "fx")?,
-        number(obj, "fy")?,
-        number(obj, "cx")?,
-        number(obj, "cy")?,
-        model,
-    )?;
+    let (width, height, fx, fy) =
+        (size(obj, "width")?, size(obj, "height")?, number(obj, "fx")?, number(obj, "fy")?);
+    let camera = Camera::new(width, height, fx, fy, number(obj, "cx")?, number(obj, "cy")?, model)?;
+    check_focal(obj, "fx", fx, width)?;
+    check_focal(obj, "fy", fy, height)?;
     Ok(camera)
 }
 

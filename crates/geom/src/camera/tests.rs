@@ -234,6 +234,18 @@ fn json_file_errors_name_file_and_field() {
             "line 1",
         ),
         ("[1, 2]", "JSON object"),
+        (
+            r#"{"model": "pinhole", "width": 10, "height": 10, "fx": 5, "fy": 5, "cx": 1, "cy": 1, "skew": 5}"#,
+            "field `skew` is not a camera.json field",
+        ),
+        (
+            r#"{"model": "pinhole", "width": 10, "height": 10, "fx": 5, "fx": 6, "fy": 5, "cx": 1, "cy": 1}"#,
+            "field `fx` appears twice",
+        ),
+        (
+            r#"{"model": "pinhole", "width": 1920, "height": 1080, "fx": 1e9, "fy": 1450, "cx": 959.5, "cy": 539.5}"#,
+            "field `fx` = 1000000000.0 is invalid: is no lens's focal length",
+        ),
     ];
     for (text, needle) in cases {
         std::fs::write(&path, text).unwrap();
