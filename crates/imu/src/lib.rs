@@ -13,7 +13,7 @@ pub mod time_offset;
 
 pub use alignment::{align, AlignError, Alignment, AlignmentConfig, ImuNoise};
 pub use baseline::{integrate_scale, BaselineError, RatioEstimate};
-pub use check::{check, LogCheck};
+pub use check::{check, check_overlap, read_checked, validate, Implausible, LogCheck};
 pub use extrinsics::{estimate_cam_from_imu, ExtrinsicsError, ImuToCamera, ImuToCameraError};
 pub use log::{ImuLog, ImuLogError, ImuSample, LogFormat};
 pub use preintegration::Preintegrated;

@@ -111,6 +111,15 @@ pub enum ImuLogError {
         /// The missing file's name.
         missing: &'static str,
     },
+    /// The log reads, but its numbers cannot be in the format's units, or it misses the video.
+    #[error("{path}: {problem}")]
+    Implausible {
+        /// The file.
+        path: PathBuf,
+        /// What is implausible and the likely cause.
+        #[source]
+        problem: crate::check::Implausible,
+    },
     /// The gyroscope and accelerometer files do not overlap in time.
     #[error("{path}: the gyroscope and accelerometer logs do not overlap in time")]
     NoOverlap {

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use markerless_imu::{check, ImuLog};
+use markerless_imu::read_checked;
 
 use crate::output::Output;
 
@@ -14,10 +14,10 @@ pub struct Args {
     imu: PathBuf,
 }
 
-/// Reads and checks the log, printing its rate, span and any warnings.
+/// Reads and checks the log, printing its rate, span and any warnings; refuses a log whose units
+/// are implausible (the same check every command reading a log makes).
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
-    let log = ImuLog::read(&args.imu)?;
-    let report = check(&log);
+    let (log, report) = read_checked(&args.imu)?;
     let mut human = format!(
         "{}: {} ({} samples, {:.1} Hz, {:.3}–{:.3} s, longest gap {:.4} s)",
         args.imu.display(),
