@@ -1,6 +1,11 @@
 //! The workspace folder that CLI stages share (like a COLMAP project folder): `tracks.bin`,
-//! `sparse/` (the model), `metric/` (the metric, gravity-aligned model). Every stage reads and
-//! writes its files through here, so their names and contents are defined once.
+//! `sparse/` (the model), `metric/` (the metric, gravity-aligned model) and the report files of
+//! `volume`. Every stage reads and writes its files through here, so their names and contents are
+//! defined once.
+//!
+//! Old and new results never mix: a stage first removes the outputs of every later stage (they
+//! were made from what it replaces), then writes its own under a temporary name and renames it
+//! into place, so a stage that fails leaves its predecessors' files and no later ones.
 
 use std::path::{Path, PathBuf};
 
@@ -64,16 +69,59 @@ impl Workspace {
         self.dir.join("metric")
     }
 
+    /// The files of `volume`'s last stage (report and PLY files), in the folder.
+    pub fn report_files(&self) -> [PathBuf; 4] {
+        REPORT_FILES.map(|name| self.dir.join(name))
+    }
+
+    /// Fails unless the folder can be created or written, without creating it: an existing
+    /// folder must take a new file, else its nearest existing ancestor must be a folder.
+    pub fn check_writable(&self) -> Result<(), WorkspaceError> {
+        let io = |path: &Path, source| WorkspaceError::Io { path: path.to_owned(), source };
+        let mut dir = self.dir.as_path();
+        loop {
+            match std::fs::metadata(dir) {
+                Ok(meta) if meta.is_dir() => break,
+                Ok(_) => {
+                    let e = std::io::Error::new(
+                        std::io::ErrorKind::AlreadyExists,
+                        "a file is in the way of the folder",
+                    );
+                    return Err(io(dir, e));
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+                    ) =>
+                {
+                    match dir.parent() {
+                        Some(parent) if !parent.as_os_str().is_empty() => dir = parent,
+                        _ => return Ok(()),
+                    }
+                }
+                Err(e) => return Err(io(dir, e)),
+            }
+        }
+        let probe = dir.join(format!(".markerless-write-check-{}", std::process::id()));
+        std::fs::File::create(&probe).map_err(|e| io(dir, e))?;
+        std::fs::remove_file(&probe).map_err(|e| io(&probe, e))
+    }
+
     /// Creates the folder (and its parents).
     pub fn create(&self) -> Result<(), WorkspaceError> {
         create_dir(&self.dir)
     }
 
-    /// Writes `tracks.bin`; returns its path.
+    /// Writes `tracks.bin` (removing `sparse/`, `metric/` and the report files made from the
+    /// old one); returns its path.
     pub fn save_tracks(&self, tracks: &Tracks) -> Result<PathBuf, WorkspaceError> {
         self.create()?;
+        self.remove_after(Stage::Tracks)?;
         let path = self.tracks_file();
-        tracks.save(&path)?;
+        let temporary = temporary(&path);
+        tracks.save(&temporary)?;
+        rename(&temporary, &path)?;
         Ok(path)
     }
 
@@ -83,15 +131,19 @@ impl Workspace {
     }
 
     /// Writes `sparse/` (`scene.bin`, `summary.json` and the COLMAP text model); returns the folder.
+    /// Removes `metric/` and the report files made from the old model.
     pub fn save_sparse(&self, scene: &Scene) -> Result<PathBuf, WorkspaceError> {
+        self.create()?;
+        self.remove_after(Stage::Sparse)?;
         let sparse = self.sparse_dir();
-        create_dir(&sparse)?;
-        scene.save(&self.scene_file())?;
-        let summary = sparse.join("summary.json");
-        let text = serde_json::to_string_pretty(&SceneSummary::of(scene))
-            .map_err(|e| WorkspaceError::Io { path: summary.clone(), source: e.into() })?;
-        std::fs::write(&summary, text).map_err(|source| WorkspaceError::Io { path: summary, source })?;
-        colmap::export(scene, &sparse, colmap::Format::Text)?;
+        replace_dir(&sparse, |dir| {
+            scene.save(&dir.join("scene.bin"))?;
+            let summary = dir.join("summary.json");
+            let text = serde_json::to_string_pretty(&SceneSummary::of(scene))
+                .map_err(|e| WorkspaceError::Io { path: summary.clone(), source: e.into() })?;
+            std::fs::write(&summary, text).map_err(|source| WorkspaceError::Io { path: summary, source })?;
+            Ok(colmap::export(scene, dir, colmap::Format::Text)?)
+        })?;
         Ok(sparse)
     }
 
@@ -101,14 +153,80 @@ impl Workspace {
     }
 
     /// Writes `metric/` (COLMAP text model with frames named by index, and `scene.bin`); returns
-    /// the folder.
+    /// the folder. Removes the report files made from the old one.
     pub fn save_metric(&self, scene: &Scene) -> Result<PathBuf, WorkspaceError> {
+        self.create()?;
+        self.remove_after(Stage::Metric)?;
         let metric = self.metric_dir();
-        create_dir(&metric)?;
-        colmap::export(scene, &metric, colmap::Format::Text)?;
-        scene.save(&metric.join("scene.bin"))?;
+        replace_dir(&metric, |dir| {
+            colmap::export(scene, dir, colmap::Format::Text)?;
+            Ok(scene.save(&dir.join("scene.bin"))?)
+        })?;
         Ok(metric)
     }
+
+    /// Removes the outputs of the stages after `stage`.
+    fn remove_after(&self, stage: Stage) -> Result<(), WorkspaceError> {
+        let mut dirs = Vec::new();
+        if stage < Stage::Sparse {
+            dirs.push(self.sparse_dir());
+        }
+        if stage < Stage::Metric {
+            dirs.push(self.metric_dir());
+        }
+        for dir in dirs {
+            remove(&dir, std::fs::remove_dir_all(&dir))?;
+        }
+        for file in self.report_files() {
+            remove(&file, std::fs::remove_file(&file))?;
+        }
+        Ok(())
+    }
+}
+
+/// The stages whose outputs a workspace holds, in the order they run.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Stage {
+    Tracks,
+    Sparse,
+    Metric,
+}
+
+/// What `volume` writes after `metric/`.
+const REPORT_FILES: [&str; 4] = ["report.json", "report.html", "points.ply", "pile.ply"];
+
+/// The temporary name `path` is written under before it is renamed into place.
+fn temporary(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_owned();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+fn rename(from: &Path, to: &Path) -> Result<(), WorkspaceError> {
+    std::fs::rename(from, to).map_err(|source| WorkspaceError::Io { path: to.to_owned(), source })
+}
+
+/// A removal that found nothing to remove is fine.
+fn remove(path: &Path, result: std::io::Result<()>) -> Result<(), WorkspaceError> {
+    match result {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(WorkspaceError::Io { path: path.to_owned(), source: e })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Fills a fresh temporary folder with `write` and renames it to `dir`, replacing any old one.
+fn replace_dir(
+    dir: &Path,
+    write: impl FnOnce(&Path) -> Result<(), WorkspaceError>,
+) -> Result<(), WorkspaceError> {
+    let partial = temporary(dir);
+    remove(&partial, std::fs::remove_dir_all(&partial))?;
+    create_dir(&partial)?;
+    write(&partial)?;
+    remove(dir, std::fs::remove_dir_all(dir))?;
+    rename(&partial, dir)
 }
 
 fn create_dir(dir: &Path) -> Result<(), WorkspaceError> {
