@@ -59,3 +59,19 @@ impl ImuArgs {
         ImuOptions { imu_to_camera: self.imu_to_camera, method }
     }
 }
+
+/// A count of at least 1 (e.g. `--max-corners`).
+pub fn positive_count(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n > 0 => Ok(n),
+        _ => Err(format!("{s:?} is not a whole number of at least 1")),
+    }
+}
+
+/// A positive, finite length in metres (e.g. `--ruler-length`).
+pub fn positive_metres(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive length in metres, e.g. 1.0")),
+    }
+}

@@ -42,6 +42,14 @@ pub enum StockpileError {
         /// Why.
         source: TrackVideoError,
     },
+    /// Tracking ran but left nothing a model can be built from.
+    #[error("{}: {problem}", video.display())]
+    Untrackable {
+        /// The video.
+        video: PathBuf,
+        /// What is missing.
+        problem: Untrackable,
+    },
     /// Mapping found no model.
     #[error("{}: reconstruction failed: {source}", video.display())]
     Map {
@@ -131,4 +139,27 @@ pub enum StockpileError {
         /// The OS error.
         source: std::io::Error,
     },
+}
+
+/// Why a tracked video cannot be mapped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Untrackable {
+    /// A single frame.
+    #[error("only {0} frame: tracking needs a video of at least 2 frames")]
+    OneFrame(usize),
+    /// No corner was tracked from one frame to the next.
+    #[error("no corner could be tracked through the {frames} frames of {width}x{height} pixels: the video is too small, blurred or featureless")]
+    NoTracks {
+        /// Frames tracked.
+        frames: usize,
+        /// Frame width, pixels.
+        width: u32,
+        /// Frame height, pixels.
+        height: u32,
+    },
+    /// The camera never moves enough for a second keyframe.
+    #[error(
+        "only 1 keyframe in {0} frames: there is no camera motion; film while walking around the subject"
+    )]
+    NoMotion(usize),
 }

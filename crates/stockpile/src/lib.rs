@@ -44,7 +44,7 @@ mod report;
 mod scale;
 mod track;
 
-pub use error::StockpileError;
+pub use error::{StockpileError, Untrackable};
 pub use markerless_sfm::Workspace;
 pub use measure::{
     measure, reconstruct, scale_workspace, ImuOptions, MeasureOptions, Measurement, Reconstruction,
@@ -53,7 +53,7 @@ pub use measure::{
 pub use progress::{Progress, Silent, Stage};
 pub use report::{imu_fit_plot, write_report, Report, Timings};
 pub use scale::{
-    metric_from_imu, metric_from_ruler, metric_scale, metric_scene, timed_poses, video_views, views_of,
-    ImuInput, Metric, RulerInput, RulerReport, ScaleReport, ScaleSource,
+    metric_from_imu, metric_from_ruler, metric_scale, metric_scene, read_imu, timed_poses, video_views,
+    views_of, ImuInput, Metric, RulerInput, RulerReport, ScaleReport, ScaleSource,
 };
-pub use track::{map, track, VideoInput};
+pub use track::{map, track, video_span, VideoInput};

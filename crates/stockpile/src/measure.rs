@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use markerless_geom::Camera;
-use markerless_imu::{ImuLog, ImuToCamera, ScaleMethod, ScaleOptions};
+use markerless_imu::{ImuToCamera, ScaleMethod, ScaleOptions};
 use markerless_sfm::{MapReport, MapperOptions, Scene, Workspace};
 use markerless_track::TrackedVideo;
 use markerless_volume::{estimate_volume, View, Views, VolumeEstimate, VolumeParams, VolumeReport};
@@ -13,9 +13,9 @@ use nalgebra::Vector3;
 
 use crate::report::{imu_fit_plot, write_report, Report, Timings};
 use crate::scale::{
-    metric_scale, metric_scene, timed_poses, video_views, views_of, ImuInput, Metric, RulerInput,
+    metric_scale, metric_scene, read_imu, timed_poses, video_views, views_of, ImuInput, Metric, RulerInput,
 };
-use crate::track::{map, track, VideoInput};
+use crate::track::{map, track, video_span, VideoInput};
 use crate::{Progress, Stage, StockpileError};
 
 /// How the IMU log is read into a scale.
@@ -106,6 +106,7 @@ pub fn reconstruct(
     workspace: &Workspace,
     progress: &dyn Progress,
 ) -> Result<Reconstruction, StockpileError> {
+    workspace.check_writable()?;
     let start = Instant::now();
     let tracked = track(input, camera, max_corners, progress)?;
     let track_s = start.elapsed().as_secs_f64();
@@ -136,7 +137,15 @@ pub fn measure(
     progress: &dyn Progress,
 ) -> Result<Measurement, StockpileError> {
     let input = &recording.input;
+    // Every input is read and checked before the first expensive stage.
     let camera = Camera::from_json_file(&input.camera)?;
+    if let Some(length_m) = options.ruler_length_m.filter(|l| !(l.is_finite() && *l > 0.0)) {
+        let source = markerless_volume::RulerError::BadLength(length_m);
+        return Err(StockpileError::Ruler { video: input.video.clone(), length_m, source });
+    }
+    let span = video_span(input)?;
+    let log = recording.imu.as_deref().map(|p| read_imu(p, span, input.frames.is_some())).transpose()?;
+    workspace.check_writable()?;
     workspace.create()?;
     let mapper = MapperOptions { seed: options.seed, ..MapperOptions::default() };
     let Reconstruction { tracked, scene, map, track_s, sfm_s } =
@@ -155,7 +164,6 @@ pub fn measure(
     let TrackedVideo { tracks, keyframe_colour, .. } = tracked;
     let keyframes = tracks.keyframes.iter().map(|&k| k as usize).zip(keyframe_colour).map(Ok);
     let views = views_of(&scene, keyframes, &input.video)?;
-    let log = recording.imu.as_deref().map(ImuLog::read).transpose()?;
     let poses = match &log {
         Some(_) => timed_poses(&scene, &tracks.timestamps)?,
         None => Vec::new(),
@@ -237,6 +245,13 @@ pub fn scale_workspace(
     workspace: &Workspace,
     inputs: &ScaleInputs,
 ) -> Result<(Metric, PathBuf), StockpileError> {
+    let frame_times = match (&inputs.imu, &inputs.frames) {
+        (None, _) => Vec::new(),
+        (Some(_), Some(f)) => markerless_video::FrameTimes::read(f)?.rows().iter().map(|r| r.t).collect(),
+        (Some(_), None) => workspace.load_tracks()?.timestamps,
+    };
+    let span = frame_times.first().zip(frame_times.last()).map(|(a, b)| (*a, *b));
+    let log = inputs.imu.as_deref().map(|p| read_imu(p, span, inputs.frames.is_some())).transpose()?;
     let scene = workspace.load_sparse()?;
     let Some(camera) = scene.cameras.first() else {
         return Err(StockpileError::NoCamera { scene: workspace.scene_file() });
@@ -245,15 +260,8 @@ pub fn scale_workspace(
         Some((_, video)) => video_views(video, inputs.frames.clone(), &scene)?,
         None => Vec::new(),
     };
-    let log = inputs.imu.as_deref().map(ImuLog::read).transpose()?;
     let poses = match &log {
-        Some(_) => {
-            let times = match &inputs.frames {
-                Some(f) => markerless_video::FrameTimes::read(f)?.rows().iter().map(|r| r.t).collect(),
-                None => workspace.load_tracks()?.timestamps,
-            };
-            timed_poses(&scene, &times)?
-        }
+        Some(_) => timed_poses(&scene, &frame_times)?,
         None => Vec::new(),
     };
     let imu = log.as_ref().zip(inputs.imu.as_deref()).map(|(log, path)| ImuInput {

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use markerless_geom::lie::Sim3;
 use markerless_geom::{Camera, Se3};
 use markerless_image::RgbImage;
-use markerless_imu::{estimate_scale, ImuLog, MetricScale, ScaleOptions, TimedPose};
+use markerless_imu::{
+    check_overlap, estimate_scale, read_checked, ImuLog, ImuLogError, MetricScale, ScaleOptions, TimedPose,
+};
 use markerless_sfm::Scene;
 use markerless_video::VideoError;
 use markerless_volume::{ground_up, ruler_scale, PlaneFitParams, RulerParams, RulerScale, View};
@@ -124,6 +126,22 @@ pub struct ImuInput<'a> {
     pub poses: &'a [TimedPose],
     /// Estimator, IMU-to-camera rotation, known offset.
     pub options: ScaleOptions,
+}
+
+/// Reads an IMU log and refuses it when its units are implausible or, with the video's first and
+/// last frame time `video` (s) when known, when its time range misses the video's
+/// ([`markerless_imu::check_overlap`]).
+pub fn read_imu(
+    path: &Path,
+    video: Option<(f64, f64)>,
+    frames_on_imu_clock: bool,
+) -> Result<ImuLog, StockpileError> {
+    let (log, _) = read_checked(path)?;
+    if let Some(video) = video {
+        check_overlap(&log, video, frames_on_imu_clock)
+            .map_err(|problem| ImuLogError::Implausible { path: path.to_owned(), problem })?;
+    }
+    Ok(log)
 }
 
 /// The ruler input of the scale stage.

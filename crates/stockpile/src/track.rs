@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use markerless_geom::Camera;
 use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
 use markerless_track::{track_video, TrackedVideo, TrackerConfig};
-use markerless_video::OpenOptions;
+use markerless_video::{FrameTimes, OpenOptions};
 
-use crate::{Progress, Stage, StockpileError};
+use crate::{Progress, Stage, StockpileError, Untrackable};
 
 /// A video, the camera that filmed it and, optionally, its frame times.
 #[derive(Clone, Debug)]
@@ -22,8 +22,25 @@ pub struct VideoInput {
     pub frames: Option<PathBuf>,
 }
 
+/// The first and last frame time of the video (s), from its `frames.csv` (given, or inside an
+/// image folder), else from
+/// the container's frame count and rate (times from 0); `None` when the count is unknown. Opens
+/// the video, so a missing or unreadable one fails here, before any work.
+pub fn video_span(input: &VideoInput) -> Result<Option<(f64, f64)>, StockpileError> {
+    let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
+    let info = markerless_video::open(&input.video, &options)?.info().clone();
+    let folder_csv = input.video.join("frames.csv");
+    if let Some(frames) = input.frames.as_ref().or(folder_csv.is_file().then_some(&folder_csv)) {
+        let times = FrameTimes::read(frames)?;
+        let rows = times.rows();
+        return Ok(rows.first().zip(rows.last()).map(|(a, b)| (a.t, b.t)));
+    }
+    Ok(info.frame_count.filter(|&n| n > 0).map(|n| (0.0, (n - 1) as f64 / info.fps)))
+}
+
 /// Tracks every frame of the video (timestamps from `frames.csv` when given) aiming at
-/// `max_corners` live tracks; fails when the camera's size differs from the video's.
+/// `max_corners` live tracks; fails when the camera's size differs from the video's, and when
+/// the result cannot be mapped (one frame, no track, no camera motion).
 pub fn track(
     input: &VideoInput,
     camera: &Camera,
@@ -50,6 +67,19 @@ pub fn track(
     progress.end();
     let tracked = tracked.map_err(|source| StockpileError::Track { video: input.video.clone(), source })?;
     let t = &tracked.tracks;
+    let frames = t.timestamps.len();
+    let problem = if frames < 2 {
+        Some(Untrackable::OneFrame(frames))
+    } else if t.tracks.is_empty() {
+        Some(Untrackable::NoTracks { frames, width: t.width, height: t.height })
+    } else if t.keyframes.len() < 2 {
+        Some(Untrackable::NoMotion(frames))
+    } else {
+        None
+    };
+    if let Some(problem) = problem {
+        return Err(StockpileError::Untrackable { video: input.video.clone(), problem });
+    }
     tracing::info!(
         frames = t.timestamps.len(),
         keyframes = t.keyframes.len(),

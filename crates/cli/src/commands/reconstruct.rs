@@ -27,7 +27,8 @@ pub struct Args {
     /// 1.2 × its larger side), refined.
     #[arg(long)]
     images: Option<PathBuf>,
-    /// Camera intrinsics (`camera.json`); its width and height must match the frames' or photos'.
+    /// Camera intrinsics (`camera.json`, from `markerless calibrate`); its width and height must
+    /// match the frames' or photos'.
     /// Required for a video; optional for photos.
     #[arg(long, required_unless_present = "images")]
     camera: Option<PathBuf>,
@@ -38,7 +39,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Number of live tracks aimed for (video).
-    #[arg(long, default_value_t = 1100)]
+    #[arg(long, default_value_t = 1100, value_parser = crate::args::positive_count)]
     max_corners: usize,
     /// Seed of the robust estimators.
     #[arg(long, default_value_t = 0)]
@@ -231,6 +232,7 @@ fn from_photos(args: &Args, dir: &Path, out: &Output) -> anyhow::Result<Mapped> 
 
 /// Builds the model from the video or the photos and writes the workspace.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
+    Workspace::at(&args.out).check_writable()?;
     let Mapped { report, timings, names, initial_camera, refined } = match (&args.video, &args.images) {
         (Some(video), None) => from_video(args, video, out)?,
         (None, Some(dir)) => from_photos(args, dir, out)?,

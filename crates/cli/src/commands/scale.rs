@@ -11,6 +11,10 @@ use crate::output::Output;
 
 /// Arguments of `scale`: an IMU log, or a ruler length with the video, or both.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Needs --imu (the phone's IMU log), or --ruler-length M with --video V, or both. DIR comes \
+from `markerless reconstruct --video V --camera camera.json --out DIR` (camera.json from `markerless calibrate`)."
+)]
 pub struct Args {
     /// Workspace of `reconstruct` (holds `tracks.bin` and `sparse/scene.bin`).
     dir: PathBuf,
@@ -24,7 +28,7 @@ pub struct Args {
     imu_args: ImuArgs,
     /// Tip-to-tip length (m) of a ruler with red end marks lying on the ground in view: gives the
     /// scale without an IMU (up from the ground plane), or a cross-check with one.
-    #[arg(long, requires = "video")]
+    #[arg(long, requires = "video", value_parser = crate::args::positive_metres)]
     ruler_length: Option<f64>,
     /// The workspace's video (MP4/MOV or image folder), to find the ruler in the keyframes.
     #[arg(long)]

@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Number of live tracks aimed for.
-    #[arg(long, default_value_t = 1100)]
+    #[arg(long, default_value_t = 1100, value_parser = crate::args::positive_count)]
     max_corners: usize,
 }
 
@@ -41,11 +41,13 @@ struct Summary {
 /// Decodes the video frame by frame, tracks it and writes `DIR/tracks.bin`.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let camera = Camera::from_json_file(&args.input.camera)?;
+    let workspace = Workspace::at(&args.out);
+    workspace.check_writable()?;
     let start = Instant::now();
     let tracked = track(&args.input.input(), &camera, args.max_corners, &out.bars())?;
     let seconds = start.elapsed().as_secs_f64();
     let tracks = &tracked.tracks;
-    let tracks_file = Workspace::at(&args.out).save_tracks(tracks)?;
+    let tracks_file = workspace.save_tracks(tracks)?;
     let summary = Summary {
         frames: tracks.timestamps.len(),
         width: tracks.width,

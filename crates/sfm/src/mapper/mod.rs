@@ -181,7 +181,7 @@ pub enum MapError {
     InvalidTracks(String),
     /// Fewer than two keyframes.
     #[error(
-        "{0} keyframes: need at least two keyframes with camera motion between them (film a longer walk)"
+        "{0} keyframes: a model needs two keyframes with camera motion between them, and the camera does not move enough for a second one; film while walking around the subject"
     )]
     TooFewKeyframes(usize),
     /// No pair of keyframes gave a usable relative pose.
