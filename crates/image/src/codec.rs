@@ -39,6 +39,23 @@ pub fn image_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+/// Extensions (lower case) of picture formats [`image_files`] does not list.
+const UNREAD_EXTENSIONS: [&str; 9] = ["bmp", "tif", "tiff", "gif", "webp", "heic", "avif", "ppm", "pgm"];
+
+/// The first file (by name) directly in `dir` that is a picture in a format [`image_files`] does
+/// not list (`.bmp`, `.tif`, …), so that it can be named instead of skipped silently.
+pub fn first_unread_image(dir: &Path) -> std::io::Result<Option<PathBuf>> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if ext.is_some_and(|e| UNREAD_EXTENSIONS.contains(&e.as_str())) {
+            found.push(path);
+        }
+    }
+    Ok(found.into_iter().min_by(|a, b| a.file_name().cmp(&b.file_name())))
+}
+
 /// Reads a PNG/JPEG file as 8-bit RGB.
 pub fn load_rgb(path: &Path) -> Result<RgbImage, CodecError> {
     let img = open(path)?.into_rgb8();

@@ -125,7 +125,7 @@ impl FfmpegSource {
         if let Err(e) = self.stdout.read_exact(pixels.as_flattened_mut()) {
             let reason = match e.kind() {
                 ErrorKind::UnexpectedEof => {
-                    format!("ffmpeg stopped mid-frame: {}", self.error_tail().join("; "))
+                    format!("ffmpeg stopped mid-frame: {}", condense(&self.error_tail(), &self.path))
                 }
                 _ => format!("reading ffmpeg's output: {e}"),
             };
@@ -148,7 +148,7 @@ impl FfmpegSource {
         let tail = self.error_tail();
         if !status.success() {
             let path = self.path.clone();
-            let reason = format!("{} stopped ({status}): {}", self.program, tail.join("; "));
+            let reason = format!("{} stopped ({status}): {}", self.program, condense(&tail, &self.path));
             return Err(VideoError::CorruptFrame { path, frame: index, reason });
         }
         if leftover {
@@ -173,6 +173,27 @@ impl Drop for FfmpegSource {
     }
 }
 
+/// Longest FFmpeg report quoted in an error, characters.
+const MAX_REPORT_CHARS: usize = 160;
+
+/// FFmpeg's last report as one short phrase: its last non-empty line without the `[tag @ 0x…]`
+/// prefixes and the file's path (the error names it already), cut to [`MAX_REPORT_CHARS`].
+fn condense(lines: &[String], path: &Path) -> String {
+    let Some(last) = lines.iter().rev().map(|l| l.trim()).find(|l| !l.is_empty()) else {
+        return "no error report; run ffmpeg on the file to see why".into();
+    };
+    let mut text = last;
+    while let Some(rest) = text.strip_prefix('[').and_then(|t| t.split_once(']')) {
+        text = rest.1.trim_start();
+    }
+    let text =
+        text.replace(&format!("{}: ", path.display()), "").replace(&path.display().to_string(), "the file");
+    match text.char_indices().nth(MAX_REPORT_CHARS) {
+        Some((cut, _)) => format!("{}…", &text[..cut]),
+        None => text,
+    }
+}
+
 /// `pts · num / den` in seconds: exact for tick counts below 2^53, correctly rounded division.
 pub(crate) fn ticks_to_seconds(ticks: i64, den: i64) -> f64 {
     ticks as f64 / den as f64
@@ -193,9 +214,9 @@ fn probe(path: &Path, ffprobe: &Path) -> Result<SourceInfo, VideoError> {
             program: program.clone(),
             message: format!("could not start: {e}"),
         })?;
-    let stderr = String::from_utf8_lossy(&output.stderr).trim().to_owned();
     if !output.status.success() {
-        return Err(VideoError::Ffmpeg { path: path.to_owned(), program, message: stderr });
+        let lines: Vec<String> = String::from_utf8_lossy(&output.stderr).lines().map(str::to_owned).collect();
+        return Err(VideoError::Ffmpeg { path: path.to_owned(), program, message: condense(&lines, path) });
     }
     let text = String::from_utf8_lossy(&output.stdout);
     let field =
@@ -249,6 +270,21 @@ fn parse_frame_line(line: &str) -> Option<(Option<i64>, (usize, usize))> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn condenses_ffmpeg_reports_to_one_short_phrase() {
+        let lines: Vec<String> = [
+            "[mov,mp4,m4a,3gp,3g2,mj2 @ 0x5581] [error] moov atom not found",
+            "/tmp/x.mp4: Invalid data found when processing input",
+            "",
+        ]
+        .map(String::from)
+        .to_vec();
+        assert_eq!(condense(&lines, Path::new("/tmp/x.mp4")), "Invalid data found when processing input");
+        assert_eq!(condense(&lines[..1], Path::new("/tmp/x.mp4")), "moov atom not found");
+        let long = vec!["x".repeat(600)];
+        assert_eq!(condense(&long, Path::new("a")).chars().count(), MAX_REPORT_CHARS + 1);
+    }
 
     #[test]
     fn parses_showinfo_lines() {

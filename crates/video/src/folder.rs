@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use markerless_image::{image_files, load_rgb, save_rgb, RgbImage};
+use markerless_image::{first_unread_image, image_files, load_rgb, save_rgb, RgbImage};
 
 use crate::error::VideoError;
 use crate::source::{Backend, SourceInfo};
@@ -17,8 +17,14 @@ pub(crate) struct ImageFolderSource {
 }
 
 impl ImageFolderSource {
-    /// Lists the folder's `.png`/`.jpg`/`.jpeg` files (any case) and reads the first one.
+    /// Lists the folder's `.png`/`.jpg`/`.jpeg` files (any case) and reads the first one; a
+    /// picture in another format (`.bmp`, `.tif`, …) is an error naming it.
     pub fn open(dir: &Path, fps: f64) -> Result<Self, VideoError> {
+        if let Some(path) = first_unread_image(dir).map_err(|e| VideoError::io(dir, e))? {
+            let reason =
+                "frames in this format are not read; convert the folder's frames to PNG or JPEG".into();
+            return Err(VideoError::Unsupported { path, reason });
+        }
         let files = image_files(dir).map_err(|e| VideoError::io(dir, e))?;
         let Some(first_path) = files.first() else {
             return Err(VideoError::NoFrames { path: dir.to_owned() });

@@ -117,7 +117,29 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<FrameSource, VideoErro
     Ok(FrameSource { path: path.to_owned(), info, decoder, times, next_index: 0, done: false })
 }
 
+/// Leading bytes of single-picture files, which FFmpeg would read as a one-frame video.
+const PICTURE_MAGIC: [(&[u8], &str); 5] =
+    [(b"\x89PNG", "PNG"), (b"\xFF\xD8\xFF", "JPEG"), (b"BM", "BMP"), (b"GIF8", "GIF"), (b"II*\0", "TIFF")];
+
+/// Refuses a file that is one picture (a PNG renamed `.mp4`) rather than a video.
+fn refuse_picture(path: &Path) -> Result<(), VideoError> {
+    let mut head = [0u8; 4];
+    let n =
+        std::io::Read::read(&mut std::fs::File::open(path).map_err(|e| VideoError::io(path, e))?, &mut head)
+            .map_err(|e| VideoError::io(path, e))?;
+    match PICTURE_MAGIC.iter().find(|(magic, _)| head[..n].starts_with(magic)) {
+        Some((_, kind)) => Err(VideoError::Unsupported {
+            path: path.to_owned(),
+            reason: format!(
+                "this is a {kind} picture, not a video; pass a video file, or a folder of frames as --video"
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
 fn open_video(path: &Path, backend: Backend) -> Result<(Decoder, SourceInfo), VideoError> {
+    refuse_picture(path)?;
     let ffmpeg = |tools: Tools| -> Result<(Decoder, SourceInfo), VideoError> {
         let source = FfmpegSource::open(path, tools)?;
         let info = source.info().clone();
