@@ -16,6 +16,11 @@ use output::Output;
 /// markerless studio AR.
 #[derive(Parser)]
 #[command(name = "markerless", version, about, long_about = None, propagate_version = true)]
+#[command(
+    after_help = "First run on your own video: `markerless calibrate --images CHESSBOARD_PHOTOS --board 9x6 \
+--square 0.025 --out camera.json`, then `markerless volume --video walk.mp4 --camera camera.json --imu imu.csv \
+--out ws`. File formats: docs/FORMATS.md."
+)]
 struct Cli {
     /// Print the command's result as one JSON object on stdout (human text still goes to stderr).
     #[arg(long, global = true)]
@@ -44,7 +49,7 @@ fn init_logging(verbose: u8) {
 }
 
 /// The error and its causes on one line, outermost first, skipping causes the message above
-/// already quotes.
+/// already quotes; an operating-system error gets what to do about it.
 fn one_line(err: &anyhow::Error) -> String {
     let mut line = err.to_string();
     for cause in err.chain().skip(1) {
@@ -54,7 +59,24 @@ fn one_line(err: &anyhow::Error) -> String {
             line.push_str(&text);
         }
     }
+    if let Some(advice) = err.chain().find_map(|c| c.downcast_ref::<std::io::Error>()).and_then(io_advice) {
+        line.push_str("; ");
+        line.push_str(advice);
+    }
     line
+}
+
+/// What to do about an operating-system error, for the kinds a user can fix.
+fn io_advice(e: &std::io::Error) -> Option<&'static str> {
+    use std::io::ErrorKind::*;
+    match e.kind() {
+        NotFound => Some("check the path (relative paths start in the current folder)"),
+        PermissionDenied => Some("check the file's permissions"),
+        IsADirectory => Some("give a file, not a folder"),
+        NotADirectory => Some("a file is in the way of that path; give another one"),
+        StorageFull => Some("free some disk space"),
+        _ => None,
+    }
 }
 
 fn main() -> ExitCode {

@@ -17,13 +17,13 @@ pub struct Args {
     #[arg(long, conflicts_with = "ply")]
     colmap: Option<PathBuf>,
     /// With --colmap: binary `.bin` files instead of text.
-    #[arg(long, requires = "colmap")]
+    #[arg(long, requires = "colmap", conflicts_with = "ply")]
     binary: bool,
     /// Write the points (and camera frusta) as a PLY file.
     #[arg(long)]
     ply: Option<PathBuf>,
     /// With --ply: frustum depth in model units (0: no frusta).
-    #[arg(long, default_value_t = 0.0, requires = "ply")]
+    #[arg(long, default_value_t = 0.0, requires = "ply", conflicts_with = "colmap")]
     frusta: f64,
 }
 
