@@ -215,7 +215,15 @@ impl Camera {
     /// Reads a `camera.json` file; errors name the file and the offending field.
     pub fn from_json_file(path: &Path) -> Result<Camera, CameraFileError> {
         let wrap = |kind| CameraFileError { source_name: path.display().to_string(), kind };
-        let text = std::fs::read_to_string(path).map_err(|e| wrap(CameraFileErrorKind::Io(e.to_string())))?;
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            let advice = match e.kind() {
+                std::io::ErrorKind::NotFound => {
+                    "; check the path (`markerless calibrate` writes camera.json)"
+                }
+                _ => "",
+            };
+            wrap(CameraFileErrorKind::Io(format!("{e}{advice}")))
+        })?;
         parse(&text).map_err(wrap)
     }
 
