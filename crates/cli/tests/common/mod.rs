@@ -3,11 +3,32 @@
 #![allow(dead_code)] // each test file uses its own part
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// Runs the binary with `args`.
 pub fn markerless(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_markerless")).args(args).output().expect("the binary runs")
+}
+
+/// Runs the binary with `args`, failing the test when it runs longer than `seconds` (it is
+/// killed then): a guard against hangs.
+pub fn markerless_within(seconds: u64, args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_markerless"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    let start = Instant::now();
+    while child.try_wait().expect("the child can be polled").is_none() {
+        if start.elapsed() > Duration::from_secs(seconds) {
+            let _ = child.kill();
+            panic!("markerless {args:?} ran longer than {seconds} s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("the child's output")
 }
 
 /// What the run printed on stderr.
