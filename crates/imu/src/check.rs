@@ -184,8 +184,7 @@ pub fn validate(log: &ImuLog) -> Result<LogCheck, Implausible> {
             ("gyroscope", largest_axis(&m.gyro), SPIKE_LIMITS.0),
             ("accelerometer", largest_axis(&m.accel), SPIKE_LIMITS.1),
         ] {
-            // Written so that NaN fails too.
-            if !(value <= limit) {
+            if value.is_nan() || value > limit {
                 return Err(Implausible::Spike { sensor, value, t: m.t });
             }
         }
