@@ -299,7 +299,7 @@ fn volume_checks_every_input_before_tracking_and_leaves_no_output() {
         &["shifted.csv", "the log covers 10000.000–10019.990 s but the video's frames are at"],
         &out,
     );
-    let args: Vec<&str> = base.iter().copied().chain(["--ruler-length=-1"]).collect();
+    let args: Vec<&str> = base.iter().copied().chain(["--ruler-length", "-1"]).collect();
     refused(&args, 2, &["--ruler-length", "not a positive length in metres"], &out);
     let clean = write_log(d, "clean.csv", HEADER, &walk_rows(20.0));
     let nowhere = d.join("nowhere.mp4");

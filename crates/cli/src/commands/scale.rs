@@ -28,7 +28,7 @@ pub struct Args {
     imu_args: ImuArgs,
     /// Tip-to-tip length (m) of a ruler with red end marks lying on the ground in view: gives the
     /// scale without an IMU (up from the ground plane), or a cross-check with one.
-    #[arg(long, requires = "video", value_parser = crate::args::positive_metres)]
+    #[arg(long, requires = "video", value_parser = crate::args::positive_metres, allow_hyphen_values = true)]
     ruler_length: Option<f64>,
     /// The workspace's video (MP4/MOV or image folder), to find the ruler in the keyframes.
     #[arg(long)]

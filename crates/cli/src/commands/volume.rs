@@ -21,7 +21,7 @@ pub struct Args {
     imu_args: ImuArgs,
     /// Tip-to-tip length (m) of a ruler with red end marks lying on the ground in view: gives the
     /// scale without an IMU (up from the ground plane), or a cross-check with one.
-    #[arg(long, value_parser = crate::args::positive_metres)]
+    #[arg(long, value_parser = crate::args::positive_metres, allow_hyphen_values = true)]
     ruler_length: Option<f64>,
     /// Base surface the volume is measured against: plane, lowest or triangulated.
     #[arg(long, default_value = "plane", value_parser = clap::value_parser!(BaseChoice))]
