@@ -4,7 +4,7 @@ use std::cell::RefCell;
 use std::io::Write;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use markerless_stockpile::{Progress, Stage};
+use markerless_video::Progress;
 use serde::Serialize;
 
 /// How a command reports its result and progress.
@@ -59,50 +59,22 @@ pub struct Bars<'a> {
     bar: RefCell<Option<ProgressBar>>,
 }
 
-impl Bars<'_> {
-    fn start(&self, name: &str, steps: Option<u64>) {
-        self.finish();
-        *self.bar.borrow_mut() = Some(self.out.progress(steps.unwrap_or(0), name));
+impl Progress for Bars<'_> {
+    fn begin(&self, stage: &str, steps: Option<u64>) {
+        self.end();
+        *self.bar.borrow_mut() = Some(self.out.progress(steps.unwrap_or(0), stage));
     }
 
-    fn advance(&self, status: &str) {
+    fn step(&self, status: &str) {
         if let Some(bar) = self.bar.borrow().as_ref() {
             bar.inc(1);
             bar.set_message(status.to_owned());
         }
     }
 
-    fn finish(&self) {
+    fn end(&self) {
         if let Some(bar) = self.bar.borrow_mut().take() {
             bar.finish_and_clear();
         }
-    }
-}
-
-impl Progress for Bars<'_> {
-    fn begin(&self, stage: Stage, steps: Option<u64>) {
-        self.start(stage.name(), steps)
-    }
-
-    fn step(&self, status: &str) {
-        self.advance(status)
-    }
-
-    fn end(&self) {
-        self.finish()
-    }
-}
-
-impl markerless_studio::Progress for Bars<'_> {
-    fn begin(&self, stage: markerless_studio::Stage, steps: Option<u64>) {
-        self.start(stage.name(), steps)
-    }
-
-    fn step(&self, status: &str) {
-        self.advance(status)
-    }
-
-    fn end(&self) {
-        self.finish()
     }
 }

@@ -46,11 +46,12 @@ mod track;
 
 pub use error::{StockpileError, Untrackable};
 pub use markerless_sfm::Workspace;
+pub use markerless_video::{Progress, Silent};
 pub use measure::{
     measure, reconstruct, scale_workspace, ImuOptions, MeasureOptions, Measurement, Reconstruction,
     Recording, ScaleInputs,
 };
-pub use progress::{Progress, Silent, Stage};
+pub use progress::Stage;
 pub use report::{imu_fit_plot, write_report, Report, Timings};
 pub use scale::{
     metric_from_imu, metric_from_ruler, metric_scale, metric_scene, read_imu, timed_poses, video_views,

@@ -160,7 +160,7 @@ pub fn measure(
     }
 
     let start = Instant::now();
-    progress.begin(Stage::Scale, None);
+    progress.begin(Stage::Scale.name(), None);
     let TrackedVideo { tracks, keyframe_colour, .. } = tracked;
     let keyframes = tracks.keyframes.iter().map(|&k| k as usize).zip(keyframe_colour).map(Ok);
     let views = views_of(&scene, keyframes, &input.video)?;
@@ -187,7 +187,7 @@ pub fn measure(
     let scale_s = start.elapsed().as_secs_f64();
 
     let start = Instant::now();
-    progress.begin(Stage::Volume, None);
+    progress.begin(Stage::Volume.name(), None);
     let views = metric_views(camera, views, &metric, &metric_model);
     let estimate = estimate_volume(&views, &options.volume)?;
     progress.end();

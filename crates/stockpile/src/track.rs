@@ -60,7 +60,7 @@ pub fn track(
     }
     let mut config = TrackerConfig::default();
     config.detector.max_corners = max_corners;
-    progress.begin(Stage::Track, info.frame_count.map(|n| n as u64));
+    progress.begin(Stage::Track.name(), info.frame_count.map(|n| n as u64));
     let tracked = track_video(source, config, &mut |stats| {
         progress.step(&format!("{} tracks", stats.tracked + stats.started))
     });
@@ -98,7 +98,7 @@ pub fn map(
     video: &Path,
     progress: &dyn Progress,
 ) -> Result<(Scene, MapReport), StockpileError> {
-    progress.begin(Stage::Map, None);
+    progress.begin(Stage::Map.name(), None);
     let mapped = map_tracks(&tracked.tracks, camera, Some(&tracked.keyframe_gray), options);
     progress.end();
     let (scene, report) = mapped.map_err(|source| StockpileError::Map { video: video.to_owned(), source })?;

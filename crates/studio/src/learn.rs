@@ -10,10 +10,10 @@ use serde::Serialize;
 use crate::error::StudioError;
 use crate::lamps::{detect_spots, triangulate_lamps, DetectOptions, LampOptions, Ray};
 use crate::map::{describe_landmarks, StudioMap};
-use crate::progress::{Progress, Stage};
 use crate::rig::{calibrate_rig, Rig, RigOptions};
 use crate::stream::{image_circle, open_checked, reconstruct_stream, FisheyeRoute, StreamInput, StreamModel};
 use crate::time_align::{align_time, TimeAlignOptions};
+use crate::{Progress, Stage};
 
 /// The two recordings of a learn sequence.
 #[derive(Clone, Debug, PartialEq)]
@@ -114,7 +114,7 @@ pub fn learn(
         reconstruct_stream(&inputs.fisheye, options.fisheye_route, Stage::Fisheye, options.seed, progress)?;
     let fisheye_seconds = clock.elapsed().as_secs_f64() - tv_seconds;
 
-    progress.begin(Stage::Align, None);
+    progress.begin(Stage::Align.name(), None);
     let coarse = align_time(&tv.trajectory, &fisheye.trajectory, &options.time)?;
     let (rig, offset_s) = calibrate_rig(
         &tv.trajectory,

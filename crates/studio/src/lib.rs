@@ -21,6 +21,7 @@ mod trajectory;
 pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use map::{describe_landmarks, Landmark, MapFolder, StudioMap};
-pub use progress::{Progress, Silent, Stage};
+pub use markerless_video::{Progress, Silent};
+pub use progress::Stage;
 pub use stream::{image_circle, reconstruct_stream, FisheyeRoute, StreamInput, StreamModel};
 pub use trajectory::{interpolate, PosedFrame, Trajectory};

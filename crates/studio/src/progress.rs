@@ -1,5 +1,4 @@
-//! How `learn` reports how far it is: the CLI draws progress bars, a library user may log or
-//! ignore it ([`Silent`]).
+//! The stages of learning a studio, named for progress reports ([`markerless_video::Progress`]).
 
 /// The stages of learning a studio, in order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,24 +20,4 @@ impl Stage {
             Stage::Align => "aligning",
         }
     }
-}
-
-/// Receives progress while a stage runs. Calls come from the thread that runs the stage.
-pub trait Progress {
-    /// A stage starts; `steps` is its length when known (frames for tracking).
-    fn begin(&self, stage: Stage, steps: Option<u64>);
-    /// One more step of the running stage is done; `status` says how it goes.
-    fn step(&self, status: &str);
-    /// The running stage is done.
-    fn end(&self);
-}
-
-/// Progress that goes nowhere.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Silent;
-
-impl Progress for Silent {
-    fn begin(&self, _: Stage, _: Option<u64>) {}
-    fn step(&self, _: &str) {}
-    fn end(&self) {}
 }

@@ -13,8 +13,8 @@ use markerless_video::{FrameSource, OpenOptions};
 use nalgebra::Vector3;
 
 use crate::error::StudioError;
-use crate::progress::{Progress, Stage};
 use crate::trajectory::{PosedFrame, Trajectory};
+use crate::{Progress, Stage};
 
 /// Where one stream's recording is.
 #[derive(Clone, Debug, PartialEq)]
@@ -124,7 +124,7 @@ pub fn reconstruct_stream(
         seed,
         ..TrackerConfig::default()
     };
-    progress.begin(stage, info.frame_count.map(|n| n as u64));
+    progress.begin(stage.name(), info.frame_count.map(|n| n as u64));
     let tracked = track_video(source, config, &mut |stats| {
         progress.step(&format!("{} tracks", stats.tracked + stats.started))
     });

@@ -10,6 +10,7 @@
 //!   `MARKERLESS_FFPROBE` to use other programs. Rotation metadata is not applied.
 //! - [`Mp4Writer`] writes high-quality H.264 Baseline MP4; [`PngFolderWriter`] writes PNGs.
 //! - [`FrameTimes`] reads, validates and writes `frames.csv` (header `frame,t`).
+//! - Long runs over a recording report to a [`Progress`].
 
 mod error;
 mod ffmpeg;
@@ -17,6 +18,7 @@ mod folder;
 mod frames_csv;
 mod mp4_boxes;
 mod mp4_writer;
+mod progress;
 mod pure_mp4;
 mod source;
 mod tools;
@@ -26,5 +28,6 @@ pub use error::{FramesCsvError, VideoError};
 pub use folder::PngFolderWriter;
 pub use frames_csv::{FrameTime, FrameTimes};
 pub use mp4_writer::{Mp4Writer, QP};
+pub use progress::{Progress, Silent};
 pub use source::{open, Backend, Frame, FrameSource, OpenOptions, SourceInfo};
 pub use tools::{ffmpeg_available, FFMPEG_ENV, FFPROBE_ENV};
