@@ -103,19 +103,29 @@ pub(crate) fn first_root(f: impl Fn(f64) -> f64, s_end: f64) -> f64 {
 /// point has no preimage there or the iteration does not converge.
 pub(crate) fn undistort(k: &RadTan, target: &Vector2<f64>, r2_max: f64) -> Option<Vector2<f64>> {
     let mut p = *target;
-    for _ in 0..50 {
+    for _ in 0..100 {
         let (d, jac, _) = distort_with_jacobians(k, &p);
         let residual = d - target;
         if residual.norm() <= 1e-14 * (1.0 + target.norm()) {
             return (p.norm_squared() <= r2_max).then_some(p);
         }
         let step = jac.lu().solve(&residual)?;
-        p -= step;
-        // Pull back into the invertible disc if a step overshoots it.
-        let r2 = p.norm_squared();
-        if r2 > r2_max {
-            p *= (0.99 * r2_max / r2).sqrt();
-        }
+        // Newton's step, pulled back into the invertible disc if it overshoots it and halved
+        // while it does not bring the distorted point closer (near the disc's rim, where the
+        // distortion flattens, full steps oscillate).
+        let mut scale = 1.0;
+        let next = loop {
+            let mut q = p - step * scale;
+            let r2 = q.norm_squared();
+            if r2 > r2_max {
+                q *= (0.99 * r2_max / r2).sqrt();
+            }
+            if (distort(k, &q) - target).norm() < residual.norm() || scale < 1e-6 {
+                break q;
+            }
+            scale *= 0.5;
+        };
+        p = next;
         if !p.x.is_finite() || !p.y.is_finite() {
             return None;
         }

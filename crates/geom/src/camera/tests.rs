@@ -415,3 +415,16 @@ fn remap_fills_pixels_seen_outside_the_source() {
             < 1e-5
     );
 }
+
+#[test]
+fn strong_distortion_unprojects_near_the_rim_of_its_invertible_range() {
+    // Found by `ray_round_trip`: a ray at 97 % of the largest incidence angle of a pinhole with
+    // strong k1 and opposite k2, where full Newton steps oscillate.
+    let distortion = [0.09770502625132206, -0.002425951831706692, 0.0, 0.0, 0.0];
+    let cam = Camera::new(800, 600, 100.0, 80.0, 240.0, 180.0, CameraModel::Pinhole { distortion }).unwrap();
+    let theta = 0.9582546477933752 * cam.max_incidence_angle().min(80.0 * DEG);
+    let ray = Vector3::new(theta.sin(), 0.0, theta.cos());
+    let px = cam.project(&(ray * 0.1)).unwrap();
+    let back = cam.unproject(&px).expect("a projected pixel unprojects");
+    assert!(angle_between(&back, &ray) < 1e-9);
+}
