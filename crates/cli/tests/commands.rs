@@ -155,5 +155,23 @@ fn learn_refuses_a_fisheye_camera_that_does_not_fit_its_video() {
         ];
         refused(&args, needle);
     }
+    let wide = [
+        "learn",
+        "--tv",
+        path(&video),
+        "--tv-camera",
+        path(&camera),
+        "--fisheye",
+        path(&video),
+        "--fisheye-camera",
+        path(&fisheye),
+        "--out",
+        path(&map),
+        "--fisheye-route",
+        "virtual-perspective",
+        "--virtual-fov",
+        "200",
+    ];
+    refused(&wide, "field of view 200.0°");
     assert!(!map.exists(), "nothing is written");
 }

@@ -3,6 +3,7 @@
 
 use std::time::Instant;
 
+use markerless_geom::camera::MAX_VIRTUAL_FOV;
 use markerless_geom::Se3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -105,7 +106,16 @@ pub fn learn(
     progress: &dyn Progress,
 ) -> Result<(StudioMap, LearnReport), StudioError> {
     let clock = Instant::now();
-    // Both recordings are checked before the long work starts.
+    // The options and both recordings are checked before the long work starts.
+    if let FisheyeRoute::VirtualPerspective(fov) = options.fisheye_route {
+        if !(fov > 0.0 && fov <= MAX_VIRTUAL_FOV) {
+            return Err(StudioError::Options(format!(
+                "the virtual perspective view's field of view {:.1}° must be above 0° and at most {:.0}°",
+                fov.to_degrees(),
+                MAX_VIRTUAL_FOV.to_degrees()
+            )));
+        }
+    }
     open_checked(&inputs.tv)?;
     open_checked(&inputs.fisheye)?;
     let tv = reconstruct_stream(&inputs.tv, FisheyeRoute::Native, Stage::Tv, options.seed, progress)?;

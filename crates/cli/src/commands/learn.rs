@@ -40,7 +40,7 @@ pub struct Args {
     /// virtual perspective view of each frame (the published route; see `--virtual-fov`).
     #[arg(long, value_enum, default_value_t = Route::Native)]
     fisheye_route: Route,
-    /// Horizontal field of view of the virtual perspective view, degrees (below 170).
+    /// Horizontal field of view of the virtual perspective view, degrees (above 0, at most 170).
     #[arg(long, default_value_t = 160.0)]
     virtual_fov: f64,
 }

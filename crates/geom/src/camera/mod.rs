@@ -8,7 +8,7 @@ mod radtan;
 mod virtual_perspective;
 
 pub use json::{CameraFileError, CameraFileErrorKind};
-pub use virtual_perspective::{Bilinear, RemapTable, VirtualPerspective};
+pub use virtual_perspective::{Bilinear, RemapTable, VirtualPerspective, MAX_VIRTUAL_FOV};
 
 use nalgebra::{Matrix2, Matrix2x3, SMatrix, Vector2, Vector3};
 
