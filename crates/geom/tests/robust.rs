@@ -232,3 +232,42 @@ fn a_minimum_inlier_count_bounds_the_iterations_and_still_finds_such_a_model() {
     let bounded = ransac(&est, &RansacOptions { min_inliers: 15, ..capped }).unwrap();
     assert!(bounded.stats.iterations <= 128, "{} iterations", bounded.stats.iterations);
 }
+
+#[test]
+fn plane_from_a_table_top_with_clutter_and_noise() {
+    let mut r = rng(11);
+    let normal = Vector3::new(0.05, -0.03, 1.0).normalize();
+    let (u, v) =
+        (normal.cross(&Vector3::x()).normalize(), normal.cross(&normal.cross(&Vector3::x()).normalize()));
+    let (mut points, mut inlier) = (Vec::new(), Vec::new());
+    for i in 0..600 {
+        let on = i % 5 != 0 && i % 5 != 1; // 40 % clutter
+        let p = if on {
+            normal * 0.75
+                + u * uniform(&mut r, -0.8, 0.8)
+                + v * uniform(&mut r, -0.45, 0.45)
+                + normal * 0.002 * gauss2(&mut r).x
+        } else {
+            Vector3::new(uniform(&mut r, -2.0, 2.0), uniform(&mut r, -2.0, 2.0), uniform(&mut r, 0.0, 2.0))
+        };
+        points.push(nalgebra::Point3::from(p));
+        inlier.push(on);
+    }
+    let est = PlaneEstimator::new(&points).unwrap();
+    let found =
+        ransac(&est, &RansacOptions { threshold: 0.006, seed: 3, ..RansacOptions::default() }).unwrap();
+    let plane = found.model.facing(&nalgebra::Point3::new(0.0, 0.0, 5.0));
+    assert!(
+        plane.normal.angle(&normal).to_degrees() < 0.1,
+        "normal off by {:.3}°",
+        plane.normal.angle(&normal).to_degrees()
+    );
+    assert!((plane.d - 0.75).abs() < 5e-4, "offset {}", plane.d);
+    let (precision, recall) = precision_recall(&found.inliers, &inlier);
+    assert!(precision > 0.98 && recall > 0.97, "precision {precision} recall {recall}");
+    let two = [points[0], points[2]];
+    assert!(PlaneEstimator::new(&two).is_err());
+    let mut bad = points.clone();
+    bad[4].x = f64::NAN;
+    assert!(PlaneEstimator::new(&bad).is_err());
+}

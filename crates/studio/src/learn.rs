@@ -118,7 +118,7 @@ pub fn learn(
     }
     open_checked(&inputs.tv)?;
     open_checked(&inputs.fisheye)?;
-    let tv = reconstruct_stream(&inputs.tv, FisheyeRoute::Native, Stage::Tv, options.seed, progress)?;
+    let mut tv = reconstruct_stream(&inputs.tv, FisheyeRoute::Native, Stage::Tv, options.seed, progress)?;
     let tv_seconds = clock.elapsed().as_secs_f64();
     let fisheye =
         reconstruct_stream(&inputs.fisheye, options.fisheye_route, Stage::Fisheye, options.seed, progress)?;
@@ -148,6 +148,9 @@ pub fn learn(
     let tv_keyframes: std::collections::HashSet<u32> = tv.keyframe_gray.iter().map(|(k, _)| *k).collect();
     let tv_scene = tv.scene.subset(|f| tv_keyframes.contains(&f.index));
     let landmarks = describe_landmarks(&tv_scene, &tv.keyframe_gray);
+    let registered: std::collections::HashSet<u32> = tv_scene.frames.iter().map(|f| f.index).collect();
+    let keyframe_images =
+        std::mem::take(&mut tv.keyframe_colour).into_iter().filter(|(k, _)| registered.contains(k)).collect();
     let fisheye_keyframes: std::collections::HashSet<u32> =
         fisheye.keyframe_gray.iter().map(|(k, _)| *k).collect();
     progress.end();
@@ -187,6 +190,7 @@ pub fn learn(
         tv_trajectory: tv.trajectory,
         fisheye_trajectory: fisheye.trajectory,
         landmarks,
+        keyframe_images,
     };
     Ok((map, report))
 }

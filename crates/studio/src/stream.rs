@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use markerless_geom::camera::VirtualPerspective;
 use markerless_geom::{Camera, CameraModel};
-use markerless_image::GrayImage;
+use markerless_image::{GrayImage, RgbImage};
 use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
 use markerless_track::{track_video, ImageCircle, TrackerConfig};
 use markerless_video::{FrameSource, OpenOptions};
@@ -42,6 +42,8 @@ pub struct StreamModel {
     pub frame_count: usize,
     /// Grey picture of each keyframe, keyed by frame index.
     pub keyframe_gray: Vec<(u32, GrayImage)>,
+    /// Colour picture of each keyframe as the stream gave it, keyed by frame index.
+    pub keyframe_colour: Vec<(u32, RgbImage)>,
 }
 
 /// The image circle of a fisheye camera: the disc of rays up to 90° from the axis (or the
@@ -154,6 +156,8 @@ pub fn reconstruct_stream(
         rmse_px = report.reprojection_rmse_px,
         "reconstructed"
     );
-    let keyframe_gray = tracked.tracks.keyframes.iter().copied().zip(tracked.keyframe_gray).collect();
-    Ok(StreamModel { scene, report, trajectory, frame_count: times.len(), keyframe_gray })
+    let keyframes = &tracked.tracks.keyframes;
+    let keyframe_gray = keyframes.iter().copied().zip(tracked.keyframe_gray).collect();
+    let keyframe_colour = keyframes.iter().copied().zip(tracked.keyframe_colour).collect();
+    Ok(StreamModel { scene, report, trajectory, frame_count: times.len(), keyframe_gray, keyframe_colour })
 }

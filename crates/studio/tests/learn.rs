@@ -117,7 +117,8 @@ fn a_saved_map_reloads_and_saves_to_the_same_bytes() {
     assert_eq!(&loaded, map);
     MapFolder::at(b.path()).save(&loaded).unwrap();
     let (fa, fb) = (files(a.path()), files(b.path()));
-    assert_eq!(fa.len(), 12, "{:?}", fa.iter().map(|f| &f.0).collect::<Vec<_>>());
+    assert!(!map.keyframe_images.is_empty());
+    assert_eq!(fa.len(), 12 + map.keyframe_images.len(), "{:?}", fa.iter().map(|f| &f.0).collect::<Vec<_>>());
     assert!(fa == fb, "the second save differs");
 }
 

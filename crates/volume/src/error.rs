@@ -56,6 +56,14 @@ pub enum VolumeError {
         /// What it must satisfy.
         requirement: &'static str,
     },
+    /// A keyframe could not get a depth map.
+    #[error("keyframe {keyframe} has no depth map: {reason}")]
+    NoDepth {
+        /// Keyframe index (into the views given).
+        keyframe: usize,
+        /// Why, and what to do.
+        reason: &'static str,
+    },
     /// No plane with a normal near gravity fits enough points.
     #[error("no ground plane found: {0}; film more ground around the pile")]
     NoGround(String),

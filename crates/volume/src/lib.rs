@@ -34,6 +34,6 @@ pub use level::ground_up;
 pub use ply::{write_points_ply, write_surface_ply};
 pub use report::{write_report_html, Plot, Series, VolumeReport};
 pub use ruler::{red_blobs, ruler_scale, MarkBlob, RulerError, RulerParams, RulerScale};
-pub use stereo::{dense_points, DensePoint, StereoParams};
+pub use stereo::{dense_points, keyframe_depth, DensePoint, KeyframeDepth, StereoParams};
 pub use toe::{select_pile, PileRegion, ToeParams};
 pub use volume::{estimate_volume, Method, PhaseTimes, VolumeEstimate, VolumeParams, Warning};

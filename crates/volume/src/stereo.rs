@@ -6,13 +6,13 @@
 //! planes are spheres of constant range around the reference centre, spaced uniformly in inverse
 //! range between bounds taken from the sparse points seen by the view.
 
-use markerless_geom::Se3;
+use markerless_geom::{Camera, Se3};
 use markerless_image::{pyr_down, sample_bilinear, GrayF32Image, RgbImage};
 use nalgebra::{Point3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use crate::error::VolumeError;
-use crate::input::Views;
+use crate::input::{View, Views};
 use crate::pairing::{spread_indices, stereo_partners, Viewpoint};
 
 /// Settings of the plane sweep and its filters.
@@ -81,9 +81,11 @@ struct LevelView {
     range: Option<(f64, f64)>,
 }
 
-/// A depth map at the working level: range along the ray (m), 0 where invalid.
+/// A depth map at the working level: range along the ray (m), 0 where invalid, and the mean
+/// ZNCC of the winning hypothesis (0 where invalid).
 struct DepthMap {
     range: Vec<f32>,
+    score: Vec<f32>,
 }
 
 fn level_of(width: usize, max_width: usize) -> u32 {
@@ -96,10 +98,8 @@ fn level_of(width: usize, max_width: usize) -> u32 {
 
 /// Sweep range bounds and median range (m) of the sparse points a pose sees, `None` when it
 /// sees fewer than 10.
-fn range_bounds(views: &Views, pose: &Se3) -> Option<(f64, f64, f64)> {
-    let cam = &views.camera;
-    let mut r: Vec<f64> = views
-        .points
+fn range_bounds(cam: &Camera, points: &[Vector3<f64>], pose: &Se3) -> Option<(f64, f64, f64)> {
+    let mut r: Vec<f64> = points
         .iter()
         .filter_map(|p| {
             let x = pose * Point3::from(*p);
@@ -116,8 +116,7 @@ fn range_bounds(views: &Views, pose: &Se3) -> Option<(f64, f64, f64)> {
     Some((lo * 0.8, r[r.len() / 2], hi * 1.25))
 }
 
-fn build_level(views: &Views, i: usize, level: u32, range: Option<(f64, f64)>) -> LevelView {
-    let v = &views.views[i];
+fn build_level(camera: &Camera, v: &View, level: u32, range: Option<(f64, f64)>) -> LevelView {
     let mut gray = v.image.to_gray_f32();
     for _ in 0..level {
         gray = pyr_down(&gray);
@@ -128,7 +127,7 @@ fn build_level(views: &Views, i: usize, level: u32, range: Option<(f64, f64)>) -
     let rays = (0..w * h)
         .map(|k| {
             let px = Vector2::new((k % w) as f64 * f, (k / w) as f64 * f);
-            views.camera.unproject(&px).map_or(Vector3::zeros(), |b| (world_from_cam * b.normalize()).cast())
+            camera.unproject(&px).map_or(Vector3::zeros(), |b| (world_from_cam * b.normalize()).cast())
         })
         .collect();
     LevelView { gray, rays, pose: v.cam_from_world, centre: v.centre(), range }
@@ -269,12 +268,19 @@ impl LevelProjection<'_> {
 /// Plane-sweep depth map of reference `r` against `nbs`. Compiled also for AVX2 + FMA and
 /// chosen at run time (same results: no multiply-adds are fused implicitly).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
-fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &StereoParams, f: f64) -> DepthMap {
+fn sweep(
+    camera: &Camera,
+    levels: &[LevelView],
+    r: usize,
+    nbs: &[usize],
+    p: &StereoParams,
+    f: f64,
+) -> DepthMap {
     let rv = &levels[r];
     let (w, h) = rv.gray.size();
     let n = w * h;
     let Some((dmin, dmax)) = rv.range.filter(|_| !nbs.is_empty()) else {
-        return DepthMap { range: vec![0.0; n] };
+        return DepthMap { range: vec![0.0; n], score: vec![0.0; n] };
     };
     let win = ((2 * p.window + 1) * (2 * p.window + 1)) as f32;
     let refi = rv.gray.as_slice();
@@ -297,7 +303,7 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
     let planes = p.planes.max(3);
     let mut cost = vec![f32::NAN; planes * n];
     let usable: Vec<bool> = rv.rays.iter().map(|ray| *ray != Vector3::zeros()).collect();
-    let proj = LevelProjection::new(&views.camera, f);
+    let proj = LevelProjection::new(camera, f);
     let (mut agg, mut cnt) = (vec![0.0f32; n], vec![0u8; n]);
     let mut scratch = WindowSums::new(w, p.window);
     let inv = |k: usize| 1.0 / dmax + (1.0 / dmin - 1.0 / dmax) * k as f64 / (planes - 1) as f64;
@@ -347,7 +353,7 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
         }
     }
     let mut c = vec![0.0f32; planes];
-    let range = (0..n)
+    let (range, score) = (0..n)
         .map(|px| {
             for (k, v) in c.iter_mut().enumerate() {
                 *v = cost[k * n + px];
@@ -368,16 +374,16 @@ fn sweep(views: &Views, levels: &[LevelView], r: usize, nbs: &[usize], p: &Stere
                 || !c[kb - 1].is_finite()
                 || !c[kb + 1].is_finite()
             {
-                return 0.0;
+                return (0.0, 0.0);
             }
             let (l, m, rr) = (c[kb - 1], sb, c[kb + 1]);
             let den = l - 2.0 * m + rr;
             let off = if den < 0.0 { (0.5 * (l - rr) / den).clamp(-0.5, 0.5) } else { 0.0 };
             let ik = inv(kb) + (inv(kb + 1) - inv(kb)) * off as f64;
-            (1.0 / ik) as f32
+            ((1.0 / ik) as f32, sb)
         })
-        .collect();
-    DepthMap { range }
+        .unzip();
+    DepthMap { range, score }
 }
 
 fn colour_at(img: &RgbImage, x: f64, y: f64) -> [u8; 3] {
@@ -385,11 +391,7 @@ fn colour_at(img: &RgbImage, x: f64, y: f64) -> [u8; 3] {
     img.get((x.round().max(0.0) as usize).min(w - 1), (y.round().max(0.0) as usize).min(h - 1))
 }
 
-/// Dense world points: plane-sweep depth maps of `references` keyframes spread along the walk,
-/// each against `neighbours` stereo partners at about `partner_angle_deg`, kept where at least
-/// `min_consistent` of the `neighbours` nearest other references agree within `consistency_rel`.
-pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, VolumeError> {
-    views.validate()?;
+fn check(p: &StereoParams) -> Result<(), VolumeError> {
     if p.planes < 3 || p.neighbours == 0 || p.references == 0 {
         return Err(VolumeError::Setting {
             setting: "stereo planes, references, neighbours",
@@ -404,10 +406,116 @@ pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, 
             requirement: "positive",
         });
     }
+    Ok(())
+}
+
+/// One keyframe's depth map at the working pyramid level, and what lifts its pixels to the
+/// world frame.
+#[derive(Debug, Clone)]
+pub struct KeyframeDepth {
+    /// Working-level width (px).
+    pub width: usize,
+    /// Working-level height (px).
+    pub height: usize,
+    /// Keyframe pixels per working-level pixel (a power of two): working pixel (x, y) is
+    /// keyframe pixel (x·factor, y·factor).
+    pub factor: f64,
+    /// Range along each working-level pixel's unit bearing (world units), row-major; 0 where
+    /// there is no depth.
+    pub range: Vec<f32>,
+    /// Mean ZNCC of the winning hypothesis against the partners, in (min_zncc, 1]; 0 where
+    /// there is no depth.
+    pub score: Vec<f32>,
+    /// The stereo partners matched (indices into the views).
+    pub partners: Vec<usize>,
+    rays: Vec<Vector3<f32>>,
+    centre: Point3<f64>,
+}
+
+impl KeyframeDepth {
+    /// World-frame unit ray of working-level pixel (x, y); `None` outside the image or the lens.
+    pub fn ray(&self, x: usize, y: usize) -> Option<Vector3<f64>> {
+        let ray = *self.rays.get(y * self.width + x).filter(|_| x < self.width)?;
+        (ray != Vector3::zeros()).then(|| ray.cast())
+    }
+
+    /// The keyframe's centre (world frame).
+    pub fn centre(&self) -> Point3<f64> {
+        self.centre
+    }
+
+    /// World point of working-level pixel (x, y), `None` where it has no depth.
+    pub fn point(&self, x: usize, y: usize) -> Option<Point3<f64>> {
+        let range = *self.range.get(y * self.width + x).filter(|&&d| x < self.width && d > 0.0)?;
+        Some(self.centre + self.ray(x, y)? * range as f64)
+    }
+}
+
+/// Plane-sweep depth map of keyframe `reference` of `views` (all taken by `camera`) against
+/// `p.neighbours` stereo partners at about `p.partner_angle_deg`, sweeping the range of the
+/// sparse `points` (world frame) that it sees: pass the points of the region of interest for a
+/// narrow sweep. `p.references` and the consistency settings are not used.
+pub fn keyframe_depth(
+    camera: &Camera,
+    views: &[View],
+    points: &[Vector3<f64>],
+    reference: usize,
+    p: &StereoParams,
+) -> Result<KeyframeDepth, VolumeError> {
+    check(p)?;
+    if reference >= views.len() {
+        return Err(VolumeError::Setting {
+            setting: "reference keyframe",
+            value: reference.to_string(),
+            requirement: "an index into the keyframes given",
+        });
+    }
+    let ranges: Vec<Option<(f64, f64, f64)>> =
+        views.par_iter().map(|v| range_bounds(camera, points, &v.cam_from_world)).collect();
+    let Some((near, _, far)) = ranges[reference] else {
+        return Err(VolumeError::NoDepth {
+            keyframe: reference,
+            reason: "it sees fewer than 10 of the sparse points given; choose a keyframe that sees more of the region",
+        });
+    };
+    let viewpoints: Vec<Viewpoint> =
+        views.iter().zip(&ranges).map(|(v, r)| Viewpoint::new(&v.cam_from_world, r.map(|r| r.1))).collect();
+    let partners = stereo_partners(&viewpoints, reference, p.neighbours, p.partner_angle_deg.to_radians());
+    if partners.is_empty() {
+        return Err(VolumeError::NoDepth {
+            keyframe: reference,
+            reason:
+                "no other keyframe sees its scene at a useful angle; film the region from a few more places",
+        });
+    }
+    let level = level_of(camera.width() as usize, p.max_width);
+    let f = (1u32 << level) as f64;
+    let mut built: Vec<LevelView> = std::iter::once(reference)
+        .chain(partners.iter().copied())
+        .collect::<Vec<_>>()
+        .par_iter()
+        .map(|&i| build_level(camera, &views[i], level, (i == reference).then_some((near, far))))
+        .collect();
+    let nbs: Vec<usize> = (1..built.len()).collect();
+    let map = sweep(camera, &built, 0, &nbs, p, f);
+    let LevelView { gray, rays, centre, .. } = built.swap_remove(0);
+    let (width, height) = gray.size();
+    Ok(KeyframeDepth { width, height, factor: f, range: map.range, score: map.score, partners, rays, centre })
+}
+
+/// Dense world points: plane-sweep depth maps of `references` keyframes spread along the walk,
+/// each against `neighbours` stereo partners at about `partner_angle_deg`, kept where at least
+/// `min_consistent` of the `neighbours` nearest other references agree within `consistency_rel`.
+pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, VolumeError> {
+    views.validate()?;
+    check(p)?;
     let level = level_of(views.camera.width() as usize, p.max_width);
     let f = (1u32 << level) as f64;
-    let ranges: Vec<Option<(f64, f64, f64)>> =
-        views.views.par_iter().map(|v| range_bounds(views, &v.cam_from_world)).collect();
+    let ranges: Vec<Option<(f64, f64, f64)>> = views
+        .views
+        .par_iter()
+        .map(|v| range_bounds(&views.camera, &views.points, &v.cam_from_world))
+        .collect();
     let viewpoints: Vec<Viewpoint> = views
         .views
         .iter()
@@ -422,14 +530,16 @@ pub fn dense_points(views: &Views, p: &StereoParams) -> Result<Vec<DensePoint>, 
     let mut needed: Vec<usize> = refs.iter().chain(partners.iter().flatten()).copied().collect();
     needed.sort_unstable();
     needed.dedup();
-    let built: Vec<LevelView> =
-        needed.par_iter().map(|&i| build_level(views, i, level, ranges[i].map(|r| (r.0, r.2)))).collect();
+    let built: Vec<LevelView> = needed
+        .par_iter()
+        .map(|&i| build_level(&views.camera, &views.views[i], level, ranges[i].map(|r| (r.0, r.2))))
+        .collect();
     let slot = |i: usize| needed.binary_search(&i).expect("every used keyframe is built");
     let maps: Vec<DepthMap> = (0..refs.len())
         .into_par_iter()
         .map(|k| {
             let nbs: Vec<usize> = partners[k].iter().map(|&j| slot(j)).collect();
-            sweep(views, &built, slot(refs[k]), &nbs, p, f)
+            sweep(&views.camera, &built, slot(refs[k]), &nbs, p, f)
         })
         .collect();
     // Consistency partners: the nearest other references.

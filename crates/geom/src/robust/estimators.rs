@@ -5,12 +5,13 @@ use crate::absolute_pose::{p3p, refine_pose};
 use crate::bearing::{tangent_basis, tangent_residual};
 use crate::error::{check_finite, check_pairs};
 use crate::lie::{hat, Se3};
+use crate::plane::Plane;
 use crate::two_view::{
     for_each_pose_5point, fundamental_7point, fundamental_8point, homography_dlt, homography_transfer_error,
     refine_relative_pose, refine_relative_pose_truncated, sampson_error, spherical_sampson,
 };
 use crate::GeomError;
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix3, Point3, Vector2, Vector3};
 
 /// Image geometry that converts residuals to pixels and sizes the a contrario background.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -295,5 +296,46 @@ impl Estimator for HomographyEstimator<'_> {
 
     fn background(&self) -> Option<Background> {
         Some(self.units.point_background(1))
+    }
+}
+
+/// Plane from 3D points: three-point samples, squared point-to-plane distances, total least
+/// squares refit.
+pub struct PlaneEstimator<'a> {
+    points: &'a [Point3<f64>],
+}
+
+impl<'a> PlaneEstimator<'a> {
+    /// Wraps the points (at least three, finite).
+    pub fn new(points: &'a [Point3<f64>]) -> Result<Self, GeomError> {
+        const METHOD: &str = "PlaneEstimator";
+        check_pairs(METHOD, points.len(), points.len(), 3)?;
+        check_finite(METHOD, points.iter().map(|p| &p.coords))?;
+        Ok(Self { points })
+    }
+}
+
+impl Estimator for PlaneEstimator<'_> {
+    type Model = Plane;
+
+    fn sample_size(&self) -> usize {
+        3
+    }
+
+    fn num_data(&self) -> usize {
+        self.points.len()
+    }
+
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Plane>) {
+        let [a, b, c] = [0, 1, 2].map(|k| &self.points[sample[k]]);
+        models.extend(Plane::through(a, b, c));
+    }
+
+    fn residual(&self, model: &Plane, i: usize) -> f64 {
+        model.signed_distance(&self.points[i]).powi(2)
+    }
+
+    fn refine(&self, _model: &Plane, inliers: &[usize]) -> Option<Plane> {
+        Plane::fit(inliers.iter().map(|&i| &self.points[i]))
     }
 }

@@ -9,7 +9,7 @@ mod ransac;
 pub use acransac::{ac_ransac, AcRansacOptions};
 pub use estimators::{
     AbsolutePoseEstimator, EssentialPose, FundamentalEstimator, HomographyEstimator, ImageUnits,
-    RelativePoseEstimator,
+    PlaneEstimator, RelativePoseEstimator,
 };
 pub use ransac::{ransac, RansacOptions, Scoring};
 

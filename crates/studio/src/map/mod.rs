@@ -1,7 +1,8 @@
 //! The learned studio map and its folder: `map.json` (time offset, rig, lamps; the contract
 //! fields), `map.bin` (landmarks with descriptors and every frame's pose, in the project's
 //! binary container), `tv/` and `fisheye/` (each reconstruction's keyframes as a COLMAP text
-//! model and `scene.bin`), and `tv_poses.csv` / `fisheye_poses.csv` for people and other tools.
+//! model and `scene.bin`), `keyframes/NNNNNN.png` (the TV keyframes' pictures), and
+//! `tv_poses.csv` / `fisheye_poses.csv` for people and other tools.
 
 mod bin;
 mod json;
@@ -9,6 +10,7 @@ mod landmarks;
 
 use std::path::{Path, PathBuf};
 
+use markerless_image::{load_rgb, save_rgb, RgbImage};
 use markerless_sfm::{colmap, Scene};
 
 pub use landmarks::{describe_landmarks, Landmark};
@@ -40,6 +42,8 @@ pub struct StudioMap {
     pub fisheye_trajectory: Trajectory,
     /// TV points with ORB descriptors for relocalisation.
     pub landmarks: Vec<Landmark>,
+    /// Colour picture of each TV keyframe (every frame of [`StudioMap::tv`], in its order).
+    pub keyframe_images: Vec<(u32, RgbImage)>,
 }
 
 /// The files of a map folder.
@@ -69,6 +73,11 @@ impl MapFolder {
         self.dir.join("map.bin")
     }
 
+    /// `keyframes/NNNNNN.png`: the picture of TV keyframe `frame`.
+    pub fn keyframe_image_file(&self, frame: u32) -> PathBuf {
+        self.dir.join("keyframes").join(format!("{frame:06}.png"))
+    }
+
     /// `tv/` or `fisheye/`.
     pub fn model_dir(&self, stream: &str) -> PathBuf {
         self.dir.join(stream)
@@ -89,6 +98,15 @@ impl MapFolder {
             scene.save(&dir.join("scene.bin"))?;
             let csv = self.dir.join(format!("{name}_poses.csv"));
             std::fs::write(&csv, poses_csv(trajectory)).map_err(|e| io(&csv, e))?;
+        }
+        let pictures = self.dir.join("keyframes");
+        std::fs::create_dir_all(&pictures).map_err(|e| io(&pictures, e))?;
+        for (frame, image) in &map.keyframe_images {
+            let path = self.keyframe_image_file(*frame);
+            save_rgb(image, &path).map_err(|e| StudioError::MapFile {
+                reason: format!("{e}; check that the folder is writable"),
+                path,
+            })?;
         }
         let bin = self.bin_file();
         std::fs::write(&bin, bin::encode(map)).map_err(|e| io(&bin, e))?;
@@ -112,16 +130,32 @@ impl MapFolder {
         let bin_path = self.bin_file();
         let bytes = read(bin_path.clone())?;
         let body = bin::decode(&bytes, &bin_path)?;
+        let tv = scene("tv")?;
+        let keyframe_images = tv
+            .frames
+            .iter()
+            .map(|f| {
+                let path = self.keyframe_image_file(f.index);
+                let image = load_rgb(&path).map_err(|e| StudioError::MapFile {
+                    reason: format!(
+                        "{e}; every TV keyframe of tv/ needs its picture, as `markerless learn` writes it"
+                    ),
+                    path,
+                })?;
+                Ok((f.index, image))
+            })
+            .collect::<Result<_, StudioError>>()?;
         Ok(StudioMap {
             metres_per_unit: header.metres_per_unit,
             time: header.time,
             rig: header.rig,
             lamps: header.lamps,
-            tv: scene("tv")?,
+            tv,
             fisheye: scene("fisheye")?,
             tv_trajectory: body.tv_trajectory,
             fisheye_trajectory: body.fisheye_trajectory,
             landmarks: body.landmarks,
+            keyframe_images,
         })
     }
 }
