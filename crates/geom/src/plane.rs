@@ -45,7 +45,7 @@ impl Plane {
         order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
         let [_, mid, high] = order.map(|i| eig.eigenvalues[i]);
         // Collinear points spread along one direction only.
-        if !(mid > 1e-12 * high) {
+        if mid.partial_cmp(&(1e-12 * high)) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let normal = eig.eigenvectors.column(order[0]).into_owned().normalize();

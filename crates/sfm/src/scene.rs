@@ -3,7 +3,7 @@
 //! [`Scene::cameras`], a keypoint's `point` indexes [`Scene::points`], and a track element names
 //! a frame index into [`Scene::frames`] and a keypoint index into that frame's keypoints.
 
-use markerless_geom::{Camera, Se3};
+use markerless_geom::{Camera, Se3, Sim3};
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
@@ -92,6 +92,18 @@ impl Scene {
     /// Number of registered frames.
     pub fn num_registered(&self) -> usize {
         self.frames.iter().filter(|f| f.registered).count()
+    }
+
+    /// The scene in the frame `world' = sim(world)`: poses and points mapped, the rest kept.
+    pub fn transformed(&self, sim: &Sim3) -> Scene {
+        let mut out = self.clone();
+        for f in &mut out.frames {
+            f.cam_from_world = sim.transform_pose(&f.cam_from_world);
+        }
+        for p in &mut out.points {
+            p.xyz = sim.act(&p.xyz);
+        }
+        out
     }
 
     /// The registered frames that `keep` accepts, with the points they still see from two or

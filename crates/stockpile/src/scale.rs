@@ -266,13 +266,9 @@ pub fn metric_from_ruler(
 /// The scene in metric, gravity-aligned coordinates, with frames named by their index (as
 /// `metric/images.txt` names them).
 pub fn metric_scene(scene: &Scene, sim: &Sim3) -> Scene {
-    let mut out = scene.clone();
+    let mut out = scene.transformed(sim);
     for f in &mut out.frames {
-        f.cam_from_world = sim.transform_pose(&f.cam_from_world);
         f.name = f.index.to_string();
-    }
-    for p in &mut out.points {
-        p.xyz = sim.act(&p.xyz);
     }
     out
 }

@@ -69,6 +69,17 @@ pub enum StudioError {
         /// What is wrong and what to do.
         reason: String,
     },
+    /// A flag of `place` does not fit the map or the keyframe.
+    #[error("{flag}: {reason}")]
+    Place {
+        /// The flag.
+        flag: &'static str,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// No plane could be fitted inside the rectangle.
+    #[error("--rect: no plane: {0}")]
+    NoPlane(String),
     /// The binary map file is damaged or of another version.
     #[error("{}: {source}", path.display())]
     MapContainer {

@@ -191,6 +191,8 @@ pub fn learn(
         fisheye_trajectory: fisheye.trajectory,
         landmarks,
         keyframe_images,
+        plane: None,
+        object: None,
     };
     Ok((map, report))
 }

@@ -1,6 +1,6 @@
 //! A camera's poses over time, interpolated between frames: rotation by slerp, centre linearly.
 
-use markerless_geom::Se3;
+use markerless_geom::{Se3, Sim3};
 use nalgebra::Vector3;
 
 /// One posed frame: index in its stream, time (s, the stream's clock) and `cam_from_world`.
@@ -33,6 +33,16 @@ impl Trajectory {
     /// The posed frames in time order.
     pub fn frames(&self) -> &[PosedFrame] {
         &self.frames
+    }
+
+    /// The trajectory in the frame `world' = sim(world)`.
+    pub fn transformed(&self, sim: &Sim3) -> Trajectory {
+        let frames = self
+            .frames
+            .iter()
+            .map(|f| PosedFrame { cam_from_world: sim.transform_pose(&f.cam_from_world), ..*f })
+            .collect();
+        Trajectory { frames }
     }
 
     /// First and last time, seconds; `None` when empty.

@@ -1,13 +1,16 @@
 //! `map.json`: the map's human-readable part — the contract fields (`version`,
-//! `metres_per_unit`, `fisheye_time_offset_s`, `time_alignment_residual_deg`, `rig`, `lamps`)
-//! and the fit statistics behind them.
+//! `metres_per_unit`, `fisheye_time_offset_s`, `time_alignment_residual_deg`, `rig`, `lamps`,
+//! and once `place` ran `plane` and `object`) and the fit statistics behind them.
 
-use markerless_geom::{quat_to_wxyz, Se3, Sim3};
+use std::path::PathBuf;
+
+use markerless_geom::{quat_to_wxyz, Plane, Se3, Sim3};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::StudioMap;
 use crate::lamps::Lamp;
+use crate::place::{PlacedObject, PlacedPlane};
 use crate::rig::Rig;
 use crate::time_align::TimeAlignment;
 
@@ -24,6 +27,29 @@ struct MapJson {
     time_alignment: TimeJson,
     rig: RigJson,
     lamps: Vec<Lamp>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    plane: Option<PlaneJson>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    object: Option<ObjectJson>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlaneJson {
+    normal: [f64; 3],
+    d: f64,
+    polygon: Vec<[f64; 3]>,
+    rms: f64,
+    keyframe: u32,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectJson {
+    path: PathBuf,
+    q_world_object: [f64; 4],
+    t_world_object: [f64; 3],
+    scale: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -57,6 +83,8 @@ pub struct Header {
     pub time: TimeAlignment,
     pub rig: Rig,
     pub lamps: Vec<Lamp>,
+    pub plane: Option<PlacedPlane>,
+    pub object: Option<PlacedObject>,
 }
 
 /// `map.json` text of `map`.
@@ -88,6 +116,19 @@ pub fn encode(map: &StudioMap) -> String {
             frames: rig.frames,
         },
         lamps: map.lamps.clone(),
+        plane: map.plane.as_ref().map(|p| PlaneJson {
+            normal: p.plane.normal.into(),
+            d: p.plane.d,
+            polygon: p.polygon.iter().map(|v| (*v).into()).collect(),
+            rms: p.rms,
+            keyframe: p.keyframe,
+        }),
+        object: map.object.as_ref().map(|o| ObjectJson {
+            path: o.path.clone(),
+            q_world_object: quat_to_wxyz(&o.world_from_object.rotation),
+            t_world_object: o.world_from_object.translation.into(),
+            scale: o.scale,
+        }),
     };
     serde_json::to_string_pretty(&json).expect("map.json fields serialize") + "\n"
 }
@@ -133,7 +174,44 @@ pub fn decode(text: &[u8]) -> Result<Header, String> {
         mean_rotation_deg: json.time_alignment.mean_rotation_deg,
         ambiguity: json.time_alignment.ambiguity,
     };
-    Ok(Header { metres_per_unit: json.metres_per_unit, time, rig, lamps: json.lamps })
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    let plane = match json.plane {
+        Some(p) => {
+            let n = Vector3::from(p.normal);
+            if !((n.norm() - 1.0).abs() < 1e-3
+                && finite(&[p.d, p.rms])
+                && p.polygon.iter().all(|v| finite(v)))
+            {
+                return Err("plane: normal must be a unit vector and d, rms and polygon finite".into());
+            }
+            Some(PlacedPlane {
+                plane: Plane {
+                    normal: if (n.norm() - 1.0).abs() < 1e-12 { n } else { n.normalize() },
+                    d: p.d,
+                },
+                polygon: p.polygon.into_iter().map(Vector3::from).collect(),
+                rms: p.rms,
+                keyframe: p.keyframe,
+            })
+        }
+        None => None,
+    };
+    let object = match json.object {
+        Some(o) => {
+            if !(finite(&o.t_world_object) && o.scale.is_finite() && o.scale > 0.0) {
+                return Err("object: t_world_object must be finite and scale positive".into());
+            }
+            let rotation =
+                unit_quaternion(&o.q_world_object).map_err(|e| format!("object.q_world_object: {e}"))?;
+            Some(PlacedObject {
+                path: o.path,
+                world_from_object: Se3::new(rotation, Vector3::from(o.t_world_object)),
+                scale: o.scale,
+            })
+        }
+        None => None,
+    };
+    Ok(Header { metres_per_unit: json.metres_per_unit, time, rig, lamps: json.lamps, plane, object })
 }
 
 /// A rotation from `[w, x, y, z]` within 0.1 % of unit length: kept bit for bit when it is unit

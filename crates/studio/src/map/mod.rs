@@ -17,6 +17,7 @@ pub use landmarks::{describe_landmarks, Landmark};
 
 use crate::error::StudioError;
 use crate::lamps::Lamp;
+use crate::place::{PlacedObject, PlacedPlane};
 use crate::rig::Rig;
 use crate::time_align::TimeAlignment;
 use crate::trajectory::Trajectory;
@@ -44,6 +45,10 @@ pub struct StudioMap {
     pub landmarks: Vec<Landmark>,
     /// Colour picture of each TV keyframe (every frame of [`StudioMap::tv`], in its order).
     pub keyframe_images: Vec<(u32, RgbImage)>,
+    /// The plane the object stands on, once `place` found it.
+    pub plane: Option<PlacedPlane>,
+    /// The virtual object, once placed.
+    pub object: Option<PlacedObject>,
 }
 
 /// The files of a map folder.
@@ -156,6 +161,8 @@ impl MapFolder {
             fisheye_trajectory: body.fisheye_trajectory,
             landmarks: body.landmarks,
             keyframe_images,
+            plane: header.plane,
+            object: header.object,
         })
     }
 }
