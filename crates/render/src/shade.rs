@@ -145,9 +145,22 @@ impl Lighting {
 /// Entries of the linear → sRGB table.
 const SRGB_STEPS: usize = 4096;
 
+/// Linear intensity in [0, 1] of an 8-bit sRGB code.
+#[inline]
+pub fn from_srgb8(code: u8) -> f32 {
+    static TABLE: OnceLock<[f32; 256]> = OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        std::array::from_fn(|i| {
+            let s = i as f64 / 255.0;
+            (if s <= 0.04045 { s / 12.92 } else { ((s + 0.055) / 1.055).powf(2.4) }) as f32
+        })
+    });
+    table[code as usize]
+}
+
 /// 8-bit sRGB code of a linear intensity (clamped to [0, 1]).
 #[inline]
-pub(crate) fn to_srgb8(linear: f32) -> u8 {
+pub fn to_srgb8(linear: f32) -> u8 {
     static TABLE: OnceLock<Vec<u8>> = OnceLock::new();
     let table = TABLE.get_or_init(|| {
         (0..SRGB_STEPS)

@@ -77,6 +77,14 @@ pub enum StudioError {
         /// What is wrong and what to do.
         reason: String,
     },
+    /// The virtual object's OBJ file could not be read.
+    #[error("{}: {reason}", path.display())]
+    Object {
+        /// The OBJ file.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        reason: String,
+    },
     /// No plane could be fitted inside the rectangle.
     #[error("--rect: no plane: {0}")]
     NoPlane(String),

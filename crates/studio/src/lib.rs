@@ -8,6 +8,7 @@
 //! is given); poses are `cam_from_world` ([`markerless_geom::Se3`]); times are seconds on each
 //! stream's own clock with `t_tv = t_fisheye + offset`.
 
+pub mod composite;
 mod error;
 pub mod lamps;
 mod learn;
@@ -23,7 +24,9 @@ pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use map::{describe_landmarks, Landmark, MapFolder, StudioMap};
 pub use markerless_video::{Progress, Silent};
-pub use place::{place, KnownLength, PlaceOptions, PlaceReport, PlaceRequest, PlacedObject, PlacedPlane};
+pub use place::{
+    place, preview, KnownLength, PlaceOptions, PlaceReport, PlaceRequest, PlacedObject, PlacedPlane,
+};
 pub use progress::Stage;
 pub use stream::{image_circle, reconstruct_stream, FisheyeRoute, StreamInput, StreamModel};
 pub use trajectory::{interpolate, PosedFrame, Trajectory};

@@ -11,10 +11,10 @@ use std::sync::OnceLock;
 use markerless_geom::{quat_from_wxyz, rotation_distance, umeyama, Camera};
 use markerless_sim::studio::{mp4_video, write_recording, StudioConfig, StudioTruth};
 use markerless_studio::{
-    learn, place, KnownLength, LearnInputs, LearnOptions, LearnReport, MapFolder, PlaceOptions, PlaceRequest,
-    Silent, StreamInput, StudioError, StudioMap,
+    learn, place, preview, KnownLength, LearnInputs, LearnOptions, LearnReport, MapFolder, PlaceOptions,
+    PlaceRequest, Silent, StreamInput, StudioError, StudioMap,
 };
-use nalgebra::{Point3, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 use proptest::prelude::*;
 
 struct Learned {
@@ -179,6 +179,10 @@ proptest! {
     }
 }
 
+fn toy_car() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/toy_car.obj")
+}
+
 /// The learned map's similarity to the simulator's world, fitted on the TV camera centres.
 fn map_to_world(map: &StudioMap, truth: &StudioTruth) -> markerless_geom::Sim3 {
     let (est, gt): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) = map
@@ -285,7 +289,7 @@ fn place_finds_the_table_makes_the_map_metric_and_stands_the_object_where_clicke
     let request = PlaceRequest {
         keyframe: k,
         rect: middle_rect(l, k),
-        object: PathBuf::from("toy_car.obj"),
+        object: toy_car(),
         at: Some(project(&origin)),
         toward: Some(project(&(origin + heading * 0.3))),
         known_length: Some(KnownLength {
@@ -323,22 +327,39 @@ fn place_finds_the_table_makes_the_map_metric_and_stands_the_object_where_clicke
     assert!(yaw_error < 0.5, "object yaw off by {yaw_error:.2}°");
     assert!((object.scale - 1.0).abs() < 1e-12);
 
+    // The preview shows the car where it stands, and its shadow beside it.
+    let parts = markerless_studio::composite::load_object(&toy_car()).unwrap();
+    let shown = preview(&map, &camera, &parts).unwrap();
+    if let Ok(dir) = std::env::var("STUDIO_TEST_OUT") {
+        markerless_image::save_rgb(&shown.image, &Path::new(&dir).join("preview.png")).unwrap();
+    }
+    let at = project(&(origin + Vector3::new(0.0, 0.0, 0.03)));
+    let width = camera.width() as usize;
+    assert_eq!(
+        shown.mask[at.y.round() as usize * width + at.x.round() as usize],
+        255,
+        "the car covers its origin"
+    );
+    let shadow = shown.mask.iter().filter(|&&m| m == 128).count();
+    let object = shown.mask.iter().filter(|&&m| m == 255).count();
+    assert!(object > 50 && shadow > object / 4, "{object} object and {shadow} shadow pixels");
+
     // The placed map saves and reloads exactly.
     let dir = tempfile::tempdir().unwrap();
     MapFolder::at(dir.path()).save(&map).unwrap();
     assert_eq!(MapFolder::at(dir.path()).load().unwrap(), map);
-    let _ = Point3::<f64>::origin();
 }
 
 #[test]
 fn bad_place_flags_are_one_clear_error() {
+    let missing = PathBuf::from("no/such/car.obj");
     let l = learned();
     let (k, corners) = table_keyframe(l);
     let camera = Camera::from_json_file(&l.recording.join("tv.json")).unwrap();
     let good = PlaceRequest {
         keyframe: k,
         rect: middle_rect(l, k),
-        object: PathBuf::from("toy_car.obj"),
+        object: toy_car(),
         at: None,
         toward: None,
         known_length: None,
@@ -358,6 +379,9 @@ fn bad_place_flags_are_one_clear_error() {
     fails(PlaceRequest { known_length: length(0.0), ..good.clone() }, "--known-length", "positive");
     fails(PlaceRequest { known_length: length(f64::NAN), ..good.clone() }, "--known-length", "positive");
     fails(PlaceRequest { at: Some(Vector2::new(-5.0, 3.0)), ..good.clone() }, "--at", "outside");
+    let e =
+        place(&l.map, &camera, &PlaceRequest { object: missing, ..good.clone() }, &PlaceOptions::default());
+    assert!(matches!(e, Err(StudioError::Object { .. })), "{:?}", e.err());
     // The sky above the walls: no plane in a rectangle of the ceiling's edge and the lamps.
     let (_, report) = place(&l.map, &camera, &good, &PlaceOptions::default()).unwrap();
     assert!(report.warnings.iter().any(|w| w.contains("not metric")), "{:?}", report.warnings);

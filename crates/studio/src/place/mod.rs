@@ -17,6 +17,7 @@ use serde::Serialize;
 
 pub use region::{signed_area, simplify, Mask};
 
+use crate::composite::{load_object, Composite, CompositeOptions, Compositor};
 use crate::error::StudioError;
 use crate::map::StudioMap;
 
@@ -154,6 +155,7 @@ pub fn place(
     options: &PlaceOptions,
 ) -> Result<(StudioMap, PlaceReport), StudioError> {
     let index = check_request(map, camera, request)?;
+    load_object(&request.object)?;
     let views: Vec<View> = map
         .tv
         .frames
@@ -293,6 +295,22 @@ pub fn place(
         warnings,
     };
     Ok((out, report))
+}
+
+/// Keyframe `map.plane.keyframe` with the placed object (its OBJ `parts`) and its shadow: what
+/// `place` shows the user.
+pub fn preview(
+    map: &StudioMap,
+    camera: &Camera,
+    parts: &[markerless_render::Object],
+) -> Result<Composite, StudioError> {
+    let plane = map.plane.as_ref().ok_or_else(|| StudioError::Options("the map has no plane yet".into()))?;
+    let index = map.tv.frames.iter().position(|f| f.index == plane.keyframe).ok_or_else(|| {
+        StudioError::Options(format!("the plane's keyframe {} is not in the map", plane.keyframe))
+    })?;
+    let compositor = Compositor::new(map, parts, &CompositeOptions::default())?;
+    let frame = &map.keyframe_images[index].1;
+    Ok(compositor.composite(frame, camera, &map.tv.frames[index].cam_from_world))
 }
 
 /// Index of the keyframe in the map after every flag was checked against it.
