@@ -68,6 +68,20 @@ pub fn positive_count(s: &str) -> Result<usize, String> {
     }
 }
 
+/// `N` finite numbers separated by commas (e.g. `--rect 10,20,300,200`); the message names
+/// `flag` and shows `example`.
+pub fn finite_numbers<const N: usize>(s: &str, flag: &str, what: &str) -> Result<[f64; N], String> {
+    let values: Vec<f64> = s
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{flag} {s}: {e}; give {what}"))?;
+    match <[f64; N]>::try_from(values) {
+        Ok(v) if v.iter().all(|x| x.is_finite()) => Ok(v),
+        _ => Err(format!("{flag} {s}: give {N} finite numbers, {what}")),
+    }
+}
+
 /// A positive, finite length in metres (e.g. `--ruler-length`).
 pub fn positive_metres(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {

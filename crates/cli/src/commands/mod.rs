@@ -6,6 +6,7 @@ mod demo;
 mod export;
 mod imu_check;
 mod learn;
+mod place;
 mod reconstruct;
 mod scale;
 mod simulate;
@@ -42,6 +43,9 @@ pub enum Command {
     /// Learn a studio from a TV camera's video and its upward fisheye's: both reconstructions,
     /// time offset, rig and lamps, into the map folder MAP/.
     Learn(learn::Args),
+    /// Find the table plane in a rectangle of a TV keyframe, make the map metric from a known
+    /// length, and place a virtual object (OBJ) on the plane; updates MAP/map.json.
+    Place(place::Args),
 }
 
 /// Runs one subcommand.
@@ -58,5 +62,6 @@ pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
         Command::ImuCheck(args) => imu_check::run(args, out),
         Command::Track(args) => track::run(args, out),
         Command::Learn(args) => learn::run(args, out),
+        Command::Place(args) => place::run(args, out),
     }
 }

@@ -86,6 +86,16 @@ pub struct Args {
     /// Fisheye image side, pixels (studio only).
     #[arg(long, default_value_t = 512)]
     fisheye_size: usize,
+    /// Length of the learn sequence, seconds (studio only).
+    #[arg(long, default_value_t = 15.0)]
+    learn_seconds: f64,
+    /// Length of the show sequence, seconds (studio only).
+    #[arg(long, default_value_t = 10.0)]
+    show_seconds: f64,
+    /// Texels per cube face of each lamp's shadow maps (studio only; lower renders faster with
+    /// blockier shadows).
+    #[arg(long, default_value_t = 512)]
+    shadow_resolution: usize,
 }
 
 impl Args {
@@ -171,7 +181,9 @@ fn run_studio(args: &Args, out: &Output) -> anyhow::Result<()> {
             Lens::Equidistant => FisheyeModel::Equidistant,
             Lens::KannalaBrandt => FisheyeModel::KannalaBrandt,
         },
-        ..StudioConfig::default()
+        learn_seconds: args.learn_seconds,
+        show_seconds: args.show_seconds,
+        shadow_resolution: args.shadow_resolution,
     };
     let bar = out.progress(0, "rendering");
     let truth = markerless_sim::studio::write_recording(&config, &args.out, &mp4_video, &|done, total| {

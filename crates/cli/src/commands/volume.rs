@@ -45,15 +45,7 @@ pub struct Args {
 
 /// `X,Y` in metres.
 fn parse_region(s: &str) -> Result<[f64; 2], String> {
-    let xy: Vec<f64> = s
-        .split(',')
-        .map(|v| v.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| format!("--region {s}: {e}; give X,Y in metres, e.g. --region 2.5,-1.0"))?;
-    match xy[..] {
-        [x, y] if x.is_finite() && y.is_finite() => Ok([x, y]),
-        _ => Err(format!("--region {s}: give two finite numbers X,Y in metres, e.g. --region 2.5,-1.0")),
-    }
+    crate::args::finite_numbers(s, "--region", "X,Y in metres, e.g. --region 2.5,-1.0")
 }
 
 /// Measures the pile and prints the volume.

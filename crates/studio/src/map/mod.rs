@@ -115,8 +115,17 @@ impl MapFolder {
         }
         let bin = self.bin_file();
         std::fs::write(&bin, bin::encode(map)).map_err(|e| io(&bin, e))?;
+        self.save_json(map)
+    }
+
+    /// Writes `map.json` only (what `place` changes when the scale stays), atomically: a
+    /// reader sees the old file or the new one, never a part.
+    pub fn save_json(&self, map: &StudioMap) -> Result<(), StudioError> {
         let json = self.json_file();
-        std::fs::write(&json, json::encode(map)).map_err(|e| io(&json, e))
+        let part = self.dir.join("map.json.part");
+        std::fs::write(&part, json::encode(map)).and_then(|()| std::fs::rename(&part, &json)).map_err(|e| {
+            StudioError::MapFile { path: json, reason: format!("{e}; check that the folder is writable") }
+        })
     }
 
     /// Reads a map written by [`MapFolder::save`].

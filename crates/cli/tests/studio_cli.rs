@@ -1,0 +1,160 @@
+//! The studio commands as a user runs them on a small simulated studio: `simulate studio`,
+//! `learn`, then `place` with a known length — the map becomes metric and the table top comes
+//! out at its true size — and bad `place` flags that leave `map.json` as it was.
+
+mod common;
+
+use std::path::Path;
+
+use common::{json, path, refused};
+use markerless_geom::{quat_from_wxyz, Camera, Se3};
+use nalgebra::{Vector2, Vector3};
+
+/// The keyframe of `MAP/tv/images.txt` that sees all four table corners largest (by the
+/// simulator's true poses), with the corners' pixels.
+fn table_keyframe(map: &Path, gt: &serde_json::Value, camera: &Camera) -> (u32, Vec<Vector2<f64>>) {
+    let images = std::fs::read_to_string(map.join("tv/images.txt")).unwrap();
+    let keyframes: Vec<u32> = images
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .step_by(2)
+        .filter_map(|l| l.split_whitespace().nth(9)?.trim_end_matches(".png").parse().ok())
+        .collect();
+    assert!(!keyframes.is_empty(), "{images}");
+    let corners: Vec<Vector3<f64>> = gt["table"]["polygon"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| Vector3::from_iterator(c.as_array().unwrap().iter().map(|v| v.as_f64().unwrap())))
+        .collect();
+    keyframes
+        .iter()
+        .filter_map(|&k| {
+            let pose = &gt["learn"]["tv_frames"][k as usize];
+            let f = |key: &str| -> Vec<f64> {
+                pose[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+            };
+            let q = f("q_world_from_camera");
+            let world_from_cam = Se3::new(
+                quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap(),
+                Vector3::from_vec(f("t_world_from_camera")),
+            );
+            let px: Vec<Vector2<f64>> = corners
+                .iter()
+                .map(|c| camera.project(&world_from_cam.inverse().act(c)))
+                .collect::<Option<_>>()?;
+            let (w, h) = (camera.width() as f64, camera.height() as f64);
+            let inside = px.iter().all(|p| p.x > 12.0 && p.y > 12.0 && p.x < w - 12.0 && p.y < h - 12.0);
+            let area = 0.5 * (0..4).map(|i| px[i].perp(&px[(i + 1) % 4])).sum::<f64>().abs();
+            inside.then_some((area, k, px))
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, k, px)| (k, px))
+        .expect("a keyframe sees the whole table")
+}
+
+#[test]
+fn simulate_learn_and_place_make_a_metric_map_with_the_table_at_its_true_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("studio");
+    json(&[
+        "simulate",
+        "studio",
+        "--seed",
+        "2",
+        "--width",
+        "480",
+        "--height",
+        "270",
+        "--fisheye-size",
+        "256",
+        "--learn-seconds",
+        "8",
+        "--show-seconds",
+        "2.5",
+        "--shadow-resolution",
+        "128",
+        "--out",
+        path(&rec),
+    ]);
+    let map = dir.path().join("map");
+    let learn = |file: &str| rec.join("learn").join(file);
+    let learned = json(&[
+        "learn",
+        "--tv",
+        path(&learn("tv.mp4")),
+        "--tv-camera",
+        path(&rec.join("tv.json")),
+        "--tv-frames",
+        path(&learn("tv_frames.csv")),
+        "--fisheye",
+        path(&learn("fisheye.mp4")),
+        "--fisheye-camera",
+        path(&rec.join("fisheye.json")),
+        "--fisheye-frames",
+        path(&learn("fisheye_frames.csv")),
+        "--out",
+        path(&map),
+    ]);
+    assert!(learned["lamps"].as_u64().unwrap() >= 3, "{learned}");
+
+    let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(rec.join("gt.json")).unwrap()).unwrap();
+    let camera = Camera::from_json_file(&rec.join("tv.json")).unwrap();
+    let (k, corners) = table_keyframe(&map, &gt, &camera);
+    let centre = corners.iter().sum::<Vector2<f64>>() / 4.0;
+    let rect = format!("{},{},{},{}", centre.x - 30.0, centre.y - 8.0, 60.0, 16.0);
+    let size = &gt["table"]["size"];
+    let edge = size[1].as_f64().unwrap(); // corners 0 → 1 run along the table's y side
+    let length = format!("{},{},{},{},{edge}", corners[0].x, corners[0].y, corners[1].x, corners[1].y);
+    let car = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/toy_car.obj");
+    let keyframe = k.to_string();
+    let base = ["place", path(&map), "--keyframe", &keyframe, "--object", path(&car)];
+    let before = std::fs::read(map.join("map.json")).unwrap();
+    // Bad flags: one clear error each, map.json untouched.
+    let with = |extra: &[&'static str]| -> Vec<String> {
+        base.iter().map(|s| s.to_string()).chain(extra.iter().map(|s| s.to_string())).collect()
+    };
+    let refuse = |args: Vec<String>, needle: &str| {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        refused(&args, needle);
+    };
+    refuse(with(&["--rect", "470,260,40,40"]), "reaches past");
+    let three: Vec<String> = with(&["--rect", "10,10,50"]);
+    let out = common::markerless(&three.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(out.status.code(), Some(2), "a malformed flag is a usage error");
+    assert!(common::stderr(&out).contains("give 4 finite numbers"), "{}", common::stderr(&out));
+    let mut zero = with(&["--known-length"]);
+    zero.extend(["1,2,3,4,0".to_string(), "--rect".to_string(), rect.clone()]);
+    refuse(zero, "positive");
+    let mut not_key = vec!["place".to_string(), path(&map).to_string(), "--keyframe".into(), "999999".into()];
+    not_key.extend(["--object".into(), path(&car).into(), "--rect".into(), rect.clone()]);
+    refuse(not_key, "not a keyframe");
+    assert_eq!(
+        std::fs::read(map.join("map.json")).unwrap(),
+        before,
+        "a refused place leaves map.json as it was"
+    );
+
+    let mut good: Vec<String> = with(&[]);
+    good.extend(["--rect".into(), rect, "--known-length".into(), length]);
+    let mut all = vec!["--json"];
+    all.extend(good.iter().map(String::as_str));
+    let out = common::markerless(&all);
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let area = report["area"].as_f64().unwrap();
+    let true_area = size[0].as_f64().unwrap() * size[1].as_f64().unwrap();
+    assert!(
+        (area / true_area - 1.0).abs() < 0.15,
+        "table region {area:.3} m² against {true_area:.3} m²: {report}"
+    );
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(map.join("map.json")).unwrap()).unwrap();
+    assert_eq!(written["metres_per_unit"], 1.0);
+    assert_eq!(written["object"]["scale"], 1.0);
+    assert_eq!(written["plane"]["keyframe"], k);
+    let polygon = written["plane"]["polygon"].as_array().unwrap();
+    assert!(polygon.len() >= 4, "{polygon:?}");
+    let preview = markerless_image::load_rgb(&map.join("preview.png")).unwrap();
+    assert_eq!(preview.size(), (480, 270));
+}
