@@ -2,7 +2,9 @@
 # `markerless learn` on simulated studios (960×540 TV at 25 fps, 512-px equidistant fisheye at
 # 10 fps, 15 s learn sequence) against their exact ground truth, and the rig rotation against
 # OpenCV's calibrateHandEye (Tsai, Park, Daniilidis; opencv-python from PyPI) on the same poses
-# (bench/studio/hand_eye.py). Writes bench/out/studio/seed<N>/{map,compare.json,hand_eye.json}.
+# (bench/studio/hand_eye.py); then `markerless place` on a copy of each map, clicked from the
+# truth, against the true table and object (bench/studio/place.py). Writes
+# bench/out/studio/seed<N>/{map,compare.json,hand_eye.json,map-placed,place.json}.
 # Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3); ROUTE=virtual-perspective for the
 # published fisheye route (maps into map-virtual-perspective/, results *-virtual-perspective.json).
 set -euo pipefail
@@ -32,6 +34,8 @@ for seed in $SEEDS; do
       --out "$dir/map$SUFFIX" --json > "$dir/learn$SUFFIX.json"
   "$PY" bench/studio/compare.py "$dir/map$SUFFIX" "$rec" > "$dir/compare$SUFFIX.json"
   "$PY" bench/studio/hand_eye.py "$dir/map$SUFFIX" "$rec" > "$dir/hand_eye$SUFFIX.json"
+  rm -rf "$dir/map-placed$SUFFIX" && cp -r "$dir/map$SUFFIX" "$dir/map-placed$SUFFIX"
+  "$PY" bench/studio/place.py "$BIN" "$dir/map-placed$SUFFIX" "$rec" > "$dir/place$SUFFIX.json"
   echo "seed $seed ($ROUTE): $(cat "$dir/time$SUFFIX.txt")"
   "$PY" - "$dir" "$SUFFIX" <<'PYEOF'
 import json, sys
@@ -43,5 +47,9 @@ print(f"  scale ratio {c['scale_ratio_error_pct']:+.3f} %, lever arm {c['lever_a
       f"TV rotation median/max {c['tv_rotation_error_deg']['median']:.4f}/{c['tv_rotation_error_deg']['max']:.4f}°, "
       f"centre median/max {c['tv_centre_error_pct_of_path']['median']:.4f}/{c['tv_centre_error_pct_of_path']['max']:.4f} % of path")
 print("  lamps (cm): " + ", ".join(f"{l['nearest_cm']:.2f}" for l in c['lamps']) + f" of {c['lamps_true']} true")
+p = json.load(open(f"{d}/place{s}.json"))
+print(f"  place (keyframe {p['keyframe']}, table at {p['range_to_table_m']:.2f} m): normal {p['plane_normal_error_deg']:.3f}°, "
+      f"height {p['plane_height_error_mm']:+.1f} mm, IoU {p['outline_iou']:.3f}, scale {p['known_length_scale_error_pct']:+.3f} %, "
+      f"origin {p['object_origin_error_mm']:.1f} mm, yaw {p['object_yaw_error_deg']:.3f}°, {p['place_seconds']:.1f} s")
 PYEOF
 done
