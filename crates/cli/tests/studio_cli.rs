@@ -1,10 +1,14 @@
 //! The studio commands as a user runs them on a small simulated studio: `simulate studio`,
 //! `learn`, then `place` with a known length — the map becomes metric and the table top comes
-//! out at its true size — and bad `place` flags that leave `map.json` as it was.
+//! out at its true size — bad `place` flags that leave `map.json` as it was, and `place --serve`
+//! driven in headless Chromium (drag, clicks, typing, Save), which writes what its flags write.
 
 mod common;
 
-use std::path::Path;
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::OnceLock;
 
 use common::{json, path, refused};
 use markerless_geom::{quat_from_wxyz, Camera, Se3};
@@ -53,60 +57,97 @@ fn table_keyframe(map: &Path, gt: &serde_json::Value, camera: &Camera) -> (u32, 
         .expect("a keyframe sees the whole table")
 }
 
-#[test]
-fn simulate_learn_and_place_make_a_metric_map_with_the_table_at_its_true_size() {
-    let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("studio");
-    json(&[
-        "simulate",
-        "studio",
-        "--seed",
-        "2",
-        "--width",
-        "480",
-        "--height",
-        "270",
-        "--fisheye-size",
-        "256",
-        "--learn-seconds",
-        "8",
-        "--show-seconds",
-        "2.5",
-        "--shadow-resolution",
-        "128",
-        "--out",
-        path(&rec),
-    ]);
-    let map = dir.path().join("map");
-    let learn = |file: &str| rec.join("learn").join(file);
-    let learned = json(&[
-        "learn",
-        "--tv",
-        path(&learn("tv.mp4")),
-        "--tv-camera",
-        path(&rec.join("tv.json")),
-        "--tv-frames",
-        path(&learn("tv_frames.csv")),
-        "--fisheye",
-        path(&learn("fisheye.mp4")),
-        "--fisheye-camera",
-        path(&rec.join("fisheye.json")),
-        "--fisheye-frames",
-        path(&learn("fisheye_frames.csv")),
-        "--out",
-        path(&map),
-    ]);
-    assert!(learned["lamps"].as_u64().unwrap() >= 3, "{learned}");
+/// A small simulated studio and its learned map, made once for the tests of this file.
+struct Learned {
+    _dir: tempfile::TempDir,
+    map: PathBuf,
+    gt: serde_json::Value,
+    camera: Camera,
+}
 
-    let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(rec.join("gt.json")).unwrap()).unwrap();
-    let camera = Camera::from_json_file(&rec.join("tv.json")).unwrap();
-    let (k, corners) = table_keyframe(&map, &gt, &camera);
+fn learned() -> &'static Learned {
+    static LEARNED: OnceLock<Learned> = OnceLock::new();
+    LEARNED.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let rec = dir.path().join("studio");
+        json(&[
+            "simulate",
+            "studio",
+            "--seed",
+            "2",
+            "--width",
+            "480",
+            "--height",
+            "270",
+            "--fisheye-size",
+            "256",
+            "--learn-seconds",
+            "8",
+            "--show-seconds",
+            "2.5",
+            "--shadow-resolution",
+            "128",
+            "--out",
+            path(&rec),
+        ]);
+        let map = dir.path().join("map");
+        let learn = |file: &str| rec.join("learn").join(file);
+        let learned = json(&[
+            "learn",
+            "--tv",
+            path(&learn("tv.mp4")),
+            "--tv-camera",
+            path(&rec.join("tv.json")),
+            "--tv-frames",
+            path(&learn("tv_frames.csv")),
+            "--fisheye",
+            path(&learn("fisheye.mp4")),
+            "--fisheye-camera",
+            path(&rec.join("fisheye.json")),
+            "--fisheye-frames",
+            path(&learn("fisheye_frames.csv")),
+            "--out",
+            path(&map),
+        ]);
+        assert!(learned["lamps"].as_u64().unwrap() >= 3, "{learned}");
+        let gt = serde_json::from_slice(&std::fs::read(rec.join("gt.json")).unwrap()).unwrap();
+        let camera = Camera::from_json_file(&rec.join("tv.json")).unwrap();
+        Learned { _dir: dir, map, gt, camera }
+    })
+}
+
+/// A copy of folder `from` at `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let target = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            copy_dir(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).unwrap();
+        }
+    }
+}
+
+fn toy_car() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/toy_car.obj")
+}
+
+#[test]
+fn place_makes_the_map_metric_with_the_table_at_its_true_size_and_bad_flags_change_nothing() {
+    let l = learned();
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("map");
+    copy_dir(&l.map, &map);
+    let (gt, camera) = (&l.gt, &l.camera);
+    let (k, corners) = table_keyframe(&map, gt, camera);
     let centre = corners.iter().sum::<Vector2<f64>>() / 4.0;
     let rect = format!("{},{},{},{}", centre.x - 30.0, centre.y - 8.0, 60.0, 16.0);
     let size = &gt["table"]["size"];
     let edge = size[1].as_f64().unwrap(); // corners 0 → 1 run along the table's y side
     let length = format!("{},{},{},{},{edge}", corners[0].x, corners[0].y, corners[1].x, corners[1].y);
-    let car = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/toy_car.obj");
+    let car = toy_car();
     let keyframe = k.to_string();
     let base = ["place", path(&map), "--keyframe", &keyframe, "--object", path(&car)];
     let before = std::fs::read(map.join("map.json")).unwrap();
@@ -157,4 +198,107 @@ fn simulate_learn_and_place_make_a_metric_map_with_the_table_at_its_true_size() 
     assert!(polygon.len() >= 4, "{polygon:?}");
     let preview = markerless_image::load_rgb(&map.join("preview.png")).unwrap();
     assert_eq!(preview.size(), (480, 270));
+}
+
+#[test]
+fn the_place_page_driven_in_chromium_saves_what_its_flags_save() {
+    let l = learned();
+    let dir = tempfile::tempdir().unwrap();
+    let (served, flagged) = (dir.path().join("served"), dir.path().join("flagged"));
+    copy_dir(&l.map, &served);
+    copy_dir(&l.map, &flagged);
+    let (k, corners) = table_keyframe(&served, &l.gt, &l.camera);
+    let centre = corners.iter().sum::<Vector2<f64>>() / 4.0;
+    let (origin, ahead) = {
+        let o = &l.gt["object"];
+        let t: Vec<f64> =
+            o["t_world_object"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let q: Vec<f64> =
+            o["q_world_object"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let origin = Vector3::new(t[0], t[1], t[2]);
+        let heading = quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap() * Vector3::x();
+        (origin, origin + heading * 0.3)
+    };
+    let pose = &l.gt["learn"]["tv_frames"][k as usize];
+    let f = |key: &str| -> Vec<f64> {
+        pose[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+    };
+    let q = f("q_world_from_camera");
+    let world_from_cam = Se3::new(
+        quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap(),
+        Vector3::from_vec(f("t_world_from_camera")),
+    );
+    let project = |p: &Vector3<f64>| l.camera.project(&world_from_cam.inverse().act(p)).unwrap();
+    let (at, toward) = (project(&origin), project(&ahead));
+    let edge = l.gt["table"]["size"][1].as_f64().unwrap();
+    let plan = serde_json::json!({
+        "keyframe": k,
+        "rect": [centre.x - 30.0, centre.y - 8.0, 60.0, 16.0],
+        "at": [at.x, at.y],
+        "toward": [toward.x, toward.y],
+        "length": [corners[0].x, corners[0].y, corners[1].x, corners[1].y],
+        "metres": edge,
+    });
+    let plan_file = dir.path().join("plan.json");
+    std::fs::write(&plan_file, plan.to_string()).unwrap();
+
+    let car = toy_car();
+    let mut server = Command::new(env!("CARGO_BIN_EXE_markerless"))
+        .args(["place", path(&served), "--object", path(&car), "--serve", "--port", "0"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(server.stderr.take().unwrap()).lines();
+    let line = lines.next().unwrap().unwrap();
+    // Keep reading what the server says, so that it never writes into a closed pipe.
+    let said = std::thread::spawn(move || lines.map_while(Result::ok).collect::<Vec<String>>());
+    let url = line.split_whitespace().nth(1).unwrap_or_default().to_string();
+    assert!(url.starts_with("http://127.0.0.1:"), "the server says where it listens: {line}");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/browser/place_in_chromium.py");
+    let (out_json, out_png) = (dir.path().join("page.json"), dir.path().join("page.png"));
+    let run =
+        Command::new("python3").arg(&script).arg(&url).arg(&plan_file).arg(&out_json).arg(&out_png).output();
+    let _ = server.kill();
+    let _ = server.wait();
+    let said = said.join().unwrap();
+    assert!(said.iter().any(|l| l.starts_with("saved ")), "the server reports the save: {said:?}");
+    let run = run.unwrap();
+    assert!(
+        run.status.success(),
+        "the browser test needs headless chromium (apt-get install -y chromium; .ci/run installs it): {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    if let Ok(keep) = std::env::var("STUDIO_TEST_OUT") {
+        std::fs::copy(&out_png, Path::new(&keep).join("place_page.png")).unwrap();
+    }
+    let page: serde_json::Value = serde_json::from_slice(&std::fs::read(&out_json).unwrap()).unwrap();
+    assert_eq!(page["loaded"], true, "{page}");
+    assert_eq!(page["errors"], serde_json::json!([]), "{page}");
+    assert!(page["status"].as_str().unwrap().starts_with("saved map.json"), "{page}");
+    assert_eq!(page["preview_width"], 480, "{page}");
+
+    // The flags the page shows, run on the other copy, write the same map.
+    let flags = page["flags"].as_str().unwrap().to_string();
+    let value = |flag: &str| -> Vec<f64> {
+        let words: Vec<&str> = flags.split_whitespace().collect();
+        let i = words.iter().position(|w| *w == flag).unwrap_or_else(|| panic!("{flag} in {flags}"));
+        words[i + 1].split(',').map(|v| v.parse().unwrap()).collect()
+    };
+    let rect = value("--rect");
+    for (got, want) in rect.iter().zip([centre.x - 30.0, centre.y - 8.0, 60.0, 16.0]) {
+        assert!((got - want).abs() < 1.5, "the dragged rectangle {rect:?} is where it was dragged");
+    }
+    assert!(
+        (value("--at")[0] - at.x).abs() < 1.5 && (value("--known-length")[4] - edge).abs() < 1e-9,
+        "{flags}"
+    );
+    let mut args = vec!["place", path(&flagged), "--object", path(&car)];
+    args.extend(flags.split_whitespace());
+    json(&args);
+    for file in ["map.json", "map.bin", "tv/points3D.txt", "tv_poses.csv"] {
+        assert!(
+            std::fs::read(served.join(file)).unwrap() == std::fs::read(flagged.join(file)).unwrap(),
+            "{file} differs between the page's save and its flags"
+        );
+    }
 }

@@ -78,6 +78,22 @@ pub fn save_rgb(img: &RgbImage, path: &Path) -> Result<(), CodecError> {
         .map_err(|source| CodecError { path: path.to_owned(), source })
 }
 
+/// An RGB image as the bytes of a PNG file (e.g. to serve it).
+pub fn encode_png(img: &RgbImage) -> Vec<u8> {
+    let raw: Vec<u8> = img.as_slice().iter().flatten().copied().collect();
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(
+        &mut out,
+        &raw,
+        img.width() as u32,
+        img.height() as u32,
+        image::ColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .expect("PNG encoding into memory of a valid image succeeds");
+    out.into_inner()
+}
+
 /// Writes a grey image; the format follows the extension (`.png`, `.jpg`).
 pub fn save_gray(img: &GrayImage, path: &Path) -> Result<(), CodecError> {
     image::save_buffer(path, img.as_slice(), img.width() as u32, img.height() as u32, image::ColorType::L8)
@@ -93,6 +109,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("a.png");
         let img = RgbImage::from_fn(5, 4, |x, y| [x as u8 * 40, y as u8 * 60, 7]);
+        let bytes = encode_png(&img);
+        std::fs::write(dir.path().join("b.png"), &bytes).unwrap();
+        assert_eq!(load_rgb(&dir.path().join("b.png")).unwrap(), img);
         save_rgb(&img, &path).unwrap();
         assert_eq!(load_rgb(&path).unwrap(), img);
         assert_eq!(load_gray(&path).unwrap().size(), (5, 4));

@@ -11,7 +11,9 @@ mod pyramid;
 mod sample;
 
 pub use buffer::{GrayF32Image, GrayImage, Image, ImageSizeError, Rgb, RgbImage};
-pub use codec::{first_unread_image, image_files, load_gray, load_rgb, save_gray, save_rgb, CodecError};
+pub use codec::{
+    encode_png, first_unread_image, image_files, load_gray, load_rgb, save_gray, save_rgb, CodecError,
+};
 pub use corners::{
     corner_candidates, good_features_to_track, min_eigen_response, shi_tomasi_candidates, Corner,
     CornerError, GoodFeaturesParams, SpacingGrid,
