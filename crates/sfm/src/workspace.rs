@@ -195,8 +195,9 @@ enum Stage {
 /// What `volume` writes after `metric/`.
 const REPORT_FILES: [&str; 4] = ["report.json", "report.html", "points.ply", "pile.ply"];
 
-/// The temporary name `path` is written under before it is renamed into place.
-fn temporary(path: &Path) -> PathBuf {
+/// The temporary name `path` is written under before it is renamed into place (`NAME.partial`
+/// beside it), so that a reader sees the old file or the new one, never a part.
+pub fn temporary(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_owned();
     name.push(".partial");
     path.with_file_name(name)

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use markerless_imu::{MetricScale, TimedPose};
+use markerless_sfm::workspace::temporary;
 use markerless_volume::{
     write_points_ply, write_report_html, write_surface_ply, Plot, Series, Views, VolumeEstimate, VolumeReport,
 };
@@ -94,14 +95,24 @@ pub fn write_report(
     estimate: &VolumeEstimate,
     plots: &[Plot],
 ) -> Result<PathBuf, StockpileError> {
+    // Each file is written under a temporary name and renamed into place.
+    let settle = |path: PathBuf| {
+        std::fs::rename(temporary(&path), &path)
+            .map_err(|source| StockpileError::Write { path: path.clone(), source })
+    };
     let json = dir.join("report.json");
     let text = serde_json::to_string_pretty(report)
         .map_err(|e| StockpileError::Write { path: json.clone(), source: e.into() })?;
-    std::fs::write(&json, text).map_err(|source| StockpileError::Write { path: json, source })?;
+    std::fs::write(temporary(&json), text)
+        .map_err(|source| StockpileError::Write { path: json.clone(), source })?;
     let html = dir.join("report.html");
-    write_report_html(&html, views, estimate, &report.html_lines(), plots)?;
-    write_points_ply(&dir.join("points.ply"), &estimate.dense)?;
-    write_surface_ply(&dir.join("pile.ply"), estimate)?;
+    write_report_html(&temporary(&html), views, estimate, &report.html_lines(), plots)?;
+    let (points, pile) = (dir.join("points.ply"), dir.join("pile.ply"));
+    write_points_ply(&temporary(&points), &estimate.dense)?;
+    write_surface_ply(&temporary(&pile), estimate)?;
+    for path in [json, html.clone(), points, pile] {
+        settle(path)?;
+    }
     Ok(html)
 }
 

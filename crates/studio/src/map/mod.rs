@@ -90,10 +90,20 @@ impl MapFolder {
 
     /// Writes every file of `map` (folders created as needed).
     pub fn save(&self, map: &StudioMap) -> Result<(), StudioError> {
-        let io = |path: &Path, e: std::io::Error| StudioError::MapFile {
-            path: path.to_owned(),
-            reason: format!("{e}; check that the folder is writable"),
-        };
+        let pictures = self.dir.join("keyframes");
+        std::fs::create_dir_all(&pictures).map_err(|e| io(&pictures, e))?;
+        for (frame, image) in &map.keyframe_images {
+            let path = self.keyframe_image_file(*frame);
+            save_rgb(image, &path).map_err(|e| StudioError::MapFile {
+                reason: format!("{e}; check that the folder is writable"),
+                path,
+            })?;
+        }
+        self.save_geometry(map)
+    }
+
+    /// Writes every file of `map` but the keyframe pictures (what a rescaling changes).
+    pub fn save_geometry(&self, map: &StudioMap) -> Result<(), StudioError> {
         std::fs::create_dir_all(&self.dir).map_err(|e| io(&self.dir, e))?;
         for (name, scene, trajectory) in
             [("tv", &map.tv, &map.tv_trajectory), ("fisheye", &map.fisheye, &map.fisheye_trajectory)]
@@ -104,15 +114,6 @@ impl MapFolder {
             let csv = self.dir.join(format!("{name}_poses.csv"));
             std::fs::write(&csv, poses_csv(trajectory)).map_err(|e| io(&csv, e))?;
         }
-        let pictures = self.dir.join("keyframes");
-        std::fs::create_dir_all(&pictures).map_err(|e| io(&pictures, e))?;
-        for (frame, image) in &map.keyframe_images {
-            let path = self.keyframe_image_file(*frame);
-            save_rgb(image, &path).map_err(|e| StudioError::MapFile {
-                reason: format!("{e}; check that the folder is writable"),
-                path,
-            })?;
-        }
         let bin = self.bin_file();
         std::fs::write(&bin, bin::encode(map)).map_err(|e| io(&bin, e))?;
         self.save_json(map)
@@ -122,7 +123,7 @@ impl MapFolder {
     /// reader sees the old file or the new one, never a part.
     pub fn save_json(&self, map: &StudioMap) -> Result<(), StudioError> {
         let json = self.json_file();
-        let part = self.dir.join("map.json.part");
+        let part = markerless_sfm::workspace::temporary(&json);
         std::fs::write(&part, json::encode(map)).and_then(|()| std::fs::rename(&part, &json)).map_err(|e| {
             StudioError::MapFile { path: json, reason: format!("{e}; check that the folder is writable") }
         })
@@ -174,6 +175,10 @@ impl MapFolder {
             object: header.object,
         })
     }
+}
+
+fn io(path: &Path, e: std::io::Error) -> StudioError {
+    StudioError::MapFile { path: path.to_owned(), reason: format!("{e}; check that the folder is writable") }
 }
 
 /// `frame,t,qw,qx,qy,qz,cx,cy,cz`: world_from_camera quaternion and camera centre per frame.

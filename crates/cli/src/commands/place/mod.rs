@@ -130,10 +130,11 @@ impl Placed {
         Ok(Self { map: placed, report, preview: shown.image, object: request.object.clone() })
     }
 
-    /// Writes `map.json` (the whole map when rescaled) and the preview.
+    /// Writes `map.json` (all the map's geometry when rescaled; the pictures stay) and the
+    /// preview.
     fn save(&self, folder: &MapFolder, preview: &Path) -> anyhow::Result<()> {
         if self.report.rescaled_by.is_some() {
-            folder.save(&self.map)?;
+            folder.save_geometry(&self.map)?;
         } else {
             folder.save_json(&self.map)?;
         }

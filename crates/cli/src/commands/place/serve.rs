@@ -129,16 +129,13 @@ pub fn serve(args: &Args, object: &Path) -> anyhow::Result<()> {
                     Ok((c, placed))
                 }) {
                     Ok((c, placed)) => {
-                        let written = if save {
-                            placed.save(&folder, &preview_path).and_then(|()| Ok(folder.load()?))
-                        } else {
-                            Ok(map.clone())
-                        };
+                        let written = if save { placed.save(&folder, &preview_path) } else { Ok(()) };
                         match written {
-                            Ok(reloaded) => {
+                            Ok(()) => {
                                 last_preview = Some(encode_png(&placed.preview));
                                 if save {
-                                    map = reloaded;
+                                    // What was written reloads to exactly this map.
+                                    map = placed.map.clone();
                                     // A closed terminal must not stop the server.
                                     let _ = writeln!(
                                         std::io::stderr(),
