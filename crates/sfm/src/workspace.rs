@@ -147,6 +147,14 @@ impl Workspace {
         Ok(sparse)
     }
 
+    /// Writes `sparse/` for a model that was not built from `tracks.bin` (a photo set),
+    /// removing an old `tracks.bin` so that no later stage mixes the two.
+    pub fn save_untracked_sparse(&self, scene: &Scene) -> Result<PathBuf, WorkspaceError> {
+        let tracks = self.tracks_file();
+        remove(&tracks, std::fs::remove_file(&tracks))?;
+        self.save_sparse(scene)
+    }
+
     /// Reads `sparse/scene.bin`.
     pub fn load_sparse(&self) -> Result<Scene, WorkspaceError> {
         Ok(Scene::load(&self.scene_file())?)
@@ -232,4 +240,24 @@ fn replace_dir(
 
 fn create_dir(dir: &Path) -> Result<(), WorkspaceError> {
     std::fs::create_dir_all(dir).map_err(|source| WorkspaceError::Io { path: dir.to_owned(), source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_photo_model_removes_the_video_tracks_and_what_was_made_from_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let ws = Workspace::at(dir.path());
+        ws.create().unwrap();
+        std::fs::write(ws.tracks_file(), b"old tracks").unwrap();
+        std::fs::create_dir_all(ws.metric_dir()).unwrap();
+        std::fs::write(dir.path().join("report.json"), b"{}").unwrap();
+        let scene = Scene::default();
+        ws.save_untracked_sparse(&scene).unwrap();
+        assert!(!ws.tracks_file().exists(), "the video's tracks do not belong to the photo model");
+        assert!(!ws.metric_dir().exists() && !dir.path().join("report.json").exists());
+        assert!(ws.sparse_dir().join("scene.bin").is_file());
+    }
 }

@@ -207,7 +207,7 @@ fn from_photos(args: &Args, dir: &Path, out: &Output) -> anyhow::Result<Mapped> 
     let result = photoset::reconstruct(&photos, &camera, &options);
     bar.finish_and_clear();
     let (scene, report) = result.with_context(|| format!("{}: reconstruction failed", dir.display()))?;
-    Workspace::at(&args.out).save_sparse(&scene)?;
+    Workspace::at(&args.out).save_untracked_sparse(&scene)?;
     let t = report.timings_s;
     let timings = Timings {
         track: None,
