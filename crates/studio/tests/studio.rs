@@ -348,6 +348,17 @@ fn place_finds_the_table_makes_the_map_metric_and_stands_the_object_where_clicke
     let dir = tempfile::tempdir().unwrap();
     MapFolder::at(dir.path()).save(&map).unwrap();
     assert_eq!(MapFolder::at(dir.path()).load().unwrap(), map);
+    // A damaged plane or object in map.json is refused by name.
+    let json_file = dir.path().join("map.json");
+    let text: serde_json::Value = serde_json::from_slice(&std::fs::read(&json_file).unwrap()).unwrap();
+    for (field, value, needle) in [("plane", "normal", "plane"), ("object", "scale", "object")] {
+        let mut bad = text.clone();
+        bad[field][value] =
+            if value == "scale" { serde_json::json!(-1.0) } else { serde_json::json!([0.0, 0.0, 3.0]) };
+        std::fs::write(&json_file, bad.to_string()).unwrap();
+        let message = MapFolder::at(dir.path()).load().unwrap_err().to_string();
+        assert!(message.contains("map.json") && message.contains(needle), "{message}");
+    }
 }
 
 #[test]
@@ -382,7 +393,7 @@ fn bad_place_flags_are_one_clear_error() {
     let e =
         place(&l.map, &camera, &PlaceRequest { object: missing, ..good.clone() }, &PlaceOptions::default());
     assert!(matches!(e, Err(StudioError::Object { .. })), "{:?}", e.err());
-    // The sky above the walls: no plane in a rectangle of the ceiling's edge and the lamps.
+    // Good flags without a known length: the object at map scale, with a warning.
     let (_, report) = place(&l.map, &camera, &good, &PlaceOptions::default()).unwrap();
     assert!(report.warnings.iter().any(|w| w.contains("not metric")), "{:?}", report.warnings);
 }
