@@ -104,8 +104,13 @@ impl Lighting {
                 continue;
             }
             let (mut visible, mut blocked, mut any_dark) = (1.0, 0, false);
-            for layer in &light.shadows {
+            // Each layer's share of the light, kept for the darkening bits below.
+            let mut shares = [1.0f32; MAX_LAYERS];
+            for (k, layer) in light.shadows.iter().enumerate() {
                 let v = layer.lit(p, normal);
+                if k < MAX_LAYERS {
+                    shares[k] = v;
+                }
                 any_dark |= v < 1.0;
                 blocked += usize::from(v == 0.0);
                 visible *= v;
@@ -113,7 +118,7 @@ impl Lighting {
             if any_dark {
                 // A layer counts only when the light would reach the point without it.
                 for (k, layer) in light.shadows.iter().enumerate() {
-                    let v = layer.lit(p, normal);
+                    let v = if k < MAX_LAYERS { shares[k] } else { layer.lit(p, normal) };
                     if v < 1.0 && (blocked == 0 || (blocked == 1 && v == 0.0)) {
                         darkened |= 1 << k.min(31);
                     }
@@ -141,6 +146,9 @@ impl Lighting {
         std::array::from_fn(|c| self.sky_horizon[c] + (colour[c] - self.sky_horizon[c]) * keep)
     }
 }
+
+/// Shadow layers per light whose shares are kept while shading (more are looked up twice).
+const MAX_LAYERS: usize = 8;
 
 /// Entries of the linear → sRGB table.
 const SRGB_STEPS: usize = 4096;

@@ -80,7 +80,12 @@ impl ShadowMap {
     /// [`ShadowMap::lit`] with an explicit depth tolerance `bias` (m): 2×2 percentage-closer
     /// filtering, each tap's depth test weighted bilinearly.
     fn lit_with_bias(&self, p: &Point3<f32>, bias: f32) -> f32 {
-        let q = self.light_from_world * p;
+        self.lit_in_light_frame(&(self.light_from_world * p), bias)
+    }
+
+    /// [`ShadowMap::lit_with_bias`] of a point already in the light's frame.
+    #[inline]
+    fn lit_in_light_frame(&self, q: &Point3<f32>, bias: f32) -> f32 {
         if q.z <= 0.0 {
             return 1.0;
         }
@@ -112,6 +117,9 @@ pub struct CubeShadowMap {
     /// A sphere (centre, radius; world, m) holding every caster: light whose path misses it is
     /// not looked up. `None`: no casters.
     bound: Option<(Point3<f32>, f32)>,
+    /// Each face's rotation as a signed permutation: light-frame axis i is `sign · d[axis]` of
+    /// the offset d from the centre (cheaper than rotating every looked-up point).
+    axes: [[(usize, f32); 3]; 6],
 }
 
 /// Texels a face extends past its 90° square on each side, so that lookups near a cube edge
@@ -143,7 +151,16 @@ impl CubeShadowMap {
         let mid = Point3::from((lo + hi) / 2.0);
         let radius = points().map(|p| (p - mid).norm()).fold(0.0, f32::max);
         let bound = (lo.x <= hi.x).then_some((mid, radius * 1.01 + 1e-3));
-        Self { centre: centre.cast(), faces, focal: focal as f32, bound }
+        let axes = std::array::from_fn(|k| {
+            let m = face_rotation(k).to_rotation_matrix().into_inner();
+            std::array::from_fn(|i| {
+                let j = (0..3)
+                    .max_by(|&a, &b| m[(i, a)].abs().total_cmp(&m[(i, b)].abs()))
+                    .expect("three columns");
+                (j, m[(i, j)].signum() as f32)
+            })
+        });
+        Self { centre: centre.cast(), faces, focal: focal as f32, bound, axes }
     }
 
     /// The light's position (world, m).
@@ -174,7 +191,8 @@ impl CubeShadowMap {
         } else {
             4 + usize::from(d.z < 0.0)
         };
-        self.faces[face].lit_with_bias(&q, 2.0 * texel)
+        let q_face = Point3::from(self.axes[face].map(|(j, sign)| sign * d[j]));
+        self.faces[face].lit_in_light_frame(&q_face, 2.0 * texel)
     }
 }
 
