@@ -229,7 +229,7 @@ impl CubeRenderer {
             .map(|f| {
                 let face_from_world =
                     Isometry3::from_parts(nalgebra::Translation3::identity(), f.rotation) * cam_from_world;
-                render_with_radiance(scene, &f.camera, &face_from_world).1
+                render_with_radiance(scene, &f.camera, &face_from_world, None).1
             })
             .collect();
         let (w, h) = self.size;

@@ -38,6 +38,6 @@ pub use mesh::{Mesh, MeshError};
 pub use noise::{value_noise, worley, WorleyCell};
 pub use obj::{parse_obj, ObjError};
 pub use projection::{resample, Pinhole, Projection, ProjectionError};
-pub use render::{render, render_detailed, Object, Rendered, Scene, NO_OBJECT};
+pub use render::{render, render_detailed, render_detailed_where, Object, Rendered, Scene, NO_OBJECT};
 pub use shade::{from_srgb8, to_srgb8, Lighting, PointLight};
 pub use shadow::{CubeShadowMap, ShadowMap};

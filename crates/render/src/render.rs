@@ -153,7 +153,19 @@ pub fn render(scene: &Scene, camera: &Pinhole, cam_from_world: &Isometry3<f64>) 
 /// [`render`] that also reports what every pixel saw: object per sample and darkening shadow
 /// layers per pixel.
 pub fn render_detailed(scene: &Scene, camera: &Pinhole, cam_from_world: &Isometry3<f64>) -> Rendered {
-    render_with_radiance(scene, camera, cam_from_world).0
+    render_with_radiance(scene, camera, cam_from_world, None).0
+}
+
+/// [`render_detailed`] that shades only the pixels `(x, y)` for which `wanted` holds; the others
+/// stay black with no shadow layers (their samples' objects are still reported). For
+/// re-rendering the few pixels one change to a scene can touch.
+pub fn render_detailed_where(
+    scene: &Scene,
+    camera: &Pinhole,
+    cam_from_world: &Isometry3<f64>,
+    wanted: &(dyn Fn(usize, usize) -> bool + Sync),
+) -> Rendered {
+    render_with_radiance(scene, camera, cam_from_world, Some(wanted)).0
 }
 
 /// [`render_detailed`] that also returns the unclamped linear RGB of every pixel (row-major),
@@ -162,6 +174,7 @@ pub(crate) fn render_with_radiance(
     scene: &Scene,
     camera: &Pinhole,
     cam_from_world: &Isometry3<f64>,
+    wanted: Option<&(dyn Fn(usize, usize) -> bool + Sync)>,
 ) -> (Rendered, Vec<[f32; 3]>) {
     let meshes: Vec<&Mesh> = scene.objects.iter().map(|o| &o.mesh).collect();
     let raster = Raster::new(&meshes, camera, SAMPLES, cam_from_world);
@@ -196,6 +209,9 @@ pub(crate) fn render_with_radiance(
             {
                 let y = band * rows_per_band + ly;
                 for (x, (px, layers)) in row.iter_mut().zip(row_layers.iter_mut()).enumerate() {
+                    if wanted.is_some_and(|w| !w(x, y)) {
+                        continue;
+                    }
                     // The 2×2 samples of this pixel and their offsets from its centre (px).
                     let s0 = 2 * ly * raster.width + 2 * x;
                     let sid = [ids[s0], ids[s0 + 1], ids[s0 + raster.width], ids[s0 + raster.width + 1]];

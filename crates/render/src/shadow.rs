@@ -101,7 +101,8 @@ impl ShadowMap {
         let at = |x: usize, y: usize| if q.z - bias > self.depth[y * c.width + x] { 0.0 } else { 1.0 };
         let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax;
         let bottom = at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax;
-        top * (1.0 - ay) + bottom * ay
+        // Rounding must not make a fully lit point brighter than unshadowed.
+        (top * (1.0 - ay) + bottom * ay).min(1.0)
     }
 }
 

@@ -231,6 +231,20 @@ fn frame_csvs_run_on_their_own_clocks_from_zero() {
 }
 
 #[test]
+fn the_plain_frame_of_an_augmented_render_is_the_full_plain_render() {
+    // render_tv_augmented shades again only the masked pixels of the plain frame.
+    let studio = Studio::new(&small_config(4, FisheyeModel::Equidistant)).unwrap();
+    let seq = studio.show();
+    let mut masked = 0;
+    for frame in [0, seq.timeline.tv_ticks.len() / 2, seq.timeline.tv_ticks.len() - 1] {
+        let (plain, aug) = studio.render_tv_augmented(seq, frame);
+        assert!(plain == studio.render_tv(seq, frame), "show frame {frame}");
+        masked += aug.mask.as_slice().iter().filter(|&&m| m != 0).count();
+    }
+    assert!(masked > 0, "the object is in view");
+}
+
+#[test]
 fn augmented_frames_differ_from_plain_ones_exactly_inside_the_mask() {
     let rec = recording();
     let plain = rec.video("show", "tv.mp4");

@@ -21,8 +21,8 @@ use std::sync::Arc;
 use markerless_geom::{Camera, CameraModel};
 use markerless_image::{CodecError, GrayImage, RgbImage};
 use markerless_render::{
-    parse_obj, render_detailed, CubeRenderer, CubeShadowMap, Fisheye, Lighting, ObjError, Object, Pinhole,
-    PointLight, Scene,
+    parse_obj, render_detailed, render_detailed_where, CubeRenderer, CubeShadowMap, Fisheye, Lighting,
+    ObjError, Object, Pinhole, PointLight, Scene,
 };
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -394,7 +394,6 @@ impl Studio {
         let tick = seq.timeline.tv_ticks[frame];
         let pose = self.tv_pose(seq, tick).inverse();
         let plain_scene = self.scene(seq, tick);
-        let plain = render_detailed(&plain_scene, &self.tv, &pose).image;
         let (scene, first, layer) = self.with_object(&plain_scene);
         let aug = render_detailed(&scene, &self.tv, &pose);
         let (w, h) = (self.tv.width, self.tv.height);
@@ -408,6 +407,16 @@ impl Studio {
                 0
             }
         });
+        // Outside the mask the object changed nothing (no sample sees it, its shadow layer let
+        // all light through), so only the masked pixels are shaded again without it.
+        let masked = |x: usize, y: usize| mask.get(x, y) != 0;
+        let redone = render_detailed_where(&plain_scene, &self.tv, &pose, &masked);
+        let plain =
+            RgbImage::from_fn(
+                w,
+                h,
+                |x, y| if masked(x, y) { redone.image.get(x, y) } else { aug.image.get(x, y) },
+            );
         (plain, AugmentedFrame { image: aug.image, mask })
     }
 
