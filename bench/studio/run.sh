@@ -6,10 +6,12 @@
 # truth, against the true table and object (bench/studio/place.py). Writes
 # bench/out/studio/seed<N>/{map,compare.json,hand_eye.json,map-placed,place.json}.
 # Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3); ROUTE=virtual-perspective for the
-# published fisheye route (maps into map-virtual-perspective/, results *-virtual-perspective.json).
+# published fisheye route (maps into map-virtual-perspective/, results *-virtual-perspective.json);
+# LENS=kannala-brandt for studios filmed with a Kannala–Brandt fisheye (bench/out/studio-kb/).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-OUT=bench/out/studio
+LENS=${LENS:-equidistant}
+OUT=bench/out/studio$([ "$LENS" = equidistant ] && echo "" || echo "-kb")
 VENV=bench/.venv
 SEEDS=${*:-1 2 3}
 ROUTE=${ROUTE:-native}
@@ -26,7 +28,7 @@ for seed in $SEEDS; do
   dir="$OUT/seed$seed"
   rec="$dir/recording"
   mkdir -p "$dir"
-  [ -f "$rec/gt.json" ] || "$BIN" simulate studio --out "$rec" --seed "$seed"
+  [ -f "$rec/gt.json" ] || "$BIN" simulate studio --out "$rec" --seed "$seed" --fisheye-model "$LENS"
   /usr/bin/time -f "%e s wall, %U s user, %M KB peak" -o "$dir/time$SUFFIX.txt" \
     "$BIN" learn --tv "$rec/learn/tv.mp4" --tv-camera "$rec/tv.json" --tv-frames "$rec/learn/tv_frames.csv" \
       --fisheye "$rec/learn/fisheye.mp4" --fisheye-camera "$rec/fisheye.json" \

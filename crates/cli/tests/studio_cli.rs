@@ -14,6 +14,21 @@ use common::{json, path, refused};
 use markerless_geom::{quat_from_wxyz, Camera, Se3};
 use nalgebra::{Vector2, Vector3};
 
+/// The numbers of a JSON array.
+fn numbers(value: &serde_json::Value) -> Vec<f64> {
+    value.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+}
+
+/// world_from_camera of learn TV frame `k` in gt.json.
+fn true_pose(gt: &serde_json::Value, k: u32) -> Se3 {
+    let pose = &gt["learn"]["tv_frames"][k as usize];
+    let q = numbers(&pose["q_world_from_camera"]);
+    Se3::new(
+        quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap(),
+        Vector3::from_vec(numbers(&pose["t_world_from_camera"])),
+    )
+}
+
 /// The keyframe of `MAP/tv/images.txt` that sees all four table corners largest (by the
 /// simulator's true poses), with the corners' pixels.
 fn table_keyframe(map: &Path, gt: &serde_json::Value, camera: &Camera) -> (u32, Vec<Vector2<f64>>) {
@@ -25,24 +40,12 @@ fn table_keyframe(map: &Path, gt: &serde_json::Value, camera: &Camera) -> (u32, 
         .filter_map(|l| l.split_whitespace().nth(9)?.trim_end_matches(".png").parse().ok())
         .collect();
     assert!(!keyframes.is_empty(), "{images}");
-    let corners: Vec<Vector3<f64>> = gt["table"]["polygon"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| Vector3::from_iterator(c.as_array().unwrap().iter().map(|v| v.as_f64().unwrap())))
-        .collect();
+    let corners: Vec<Vector3<f64>> =
+        gt["table"]["polygon"].as_array().unwrap().iter().map(|c| Vector3::from_vec(numbers(c))).collect();
     keyframes
         .iter()
         .filter_map(|&k| {
-            let pose = &gt["learn"]["tv_frames"][k as usize];
-            let f = |key: &str| -> Vec<f64> {
-                pose[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
-            };
-            let q = f("q_world_from_camera");
-            let world_from_cam = Se3::new(
-                quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap(),
-                Vector3::from_vec(f("t_world_from_camera")),
-            );
+            let world_from_cam = true_pose(gt, k);
             let px: Vec<Vector2<f64>> = corners
                 .iter()
                 .map(|c| camera.project(&world_from_cam.inverse().act(c)))
@@ -211,23 +214,12 @@ fn the_place_page_driven_in_chromium_saves_what_its_flags_save() {
     let centre = corners.iter().sum::<Vector2<f64>>() / 4.0;
     let (origin, ahead) = {
         let o = &l.gt["object"];
-        let t: Vec<f64> =
-            o["t_world_object"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-        let q: Vec<f64> =
-            o["q_world_object"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let (t, q) = (numbers(&o["t_world_object"]), numbers(&o["q_world_object"]));
         let origin = Vector3::new(t[0], t[1], t[2]);
         let heading = quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap() * Vector3::x();
         (origin, origin + heading * 0.3)
     };
-    let pose = &l.gt["learn"]["tv_frames"][k as usize];
-    let f = |key: &str| -> Vec<f64> {
-        pose[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
-    };
-    let q = f("q_world_from_camera");
-    let world_from_cam = Se3::new(
-        quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap(),
-        Vector3::from_vec(f("t_world_from_camera")),
-    );
+    let world_from_cam = true_pose(&l.gt, k);
     let project = |p: &Vector3<f64>| l.camera.project(&world_from_cam.inverse().act(p)).unwrap();
     let (at, toward) = (project(&origin), project(&ahead));
     let edge = l.gt["table"]["size"][1].as_f64().unwrap();
