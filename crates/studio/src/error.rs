@@ -77,6 +77,9 @@ pub enum StudioError {
         /// What is wrong and what to do.
         reason: String,
     },
+    /// A frame could not be placed against the map.
+    #[error("relocalisation failed: {0}")]
+    Lost(String),
     /// The virtual object's OBJ file could not be read.
     #[error("{}: {reason}", path.display())]
     Object {

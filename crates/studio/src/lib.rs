@@ -12,6 +12,7 @@ pub mod composite;
 mod error;
 pub mod lamps;
 mod learn;
+mod localize;
 mod map;
 pub mod place;
 mod progress;
@@ -22,6 +23,7 @@ mod trajectory;
 
 pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
+pub use localize::{LandmarkIndex, LocalizeOptions, Localized};
 pub use map::{describe_landmarks, Landmark, MapFolder, StudioMap};
 pub use markerless_video::{Progress, Silent};
 pub use place::{

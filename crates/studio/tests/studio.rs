@@ -397,3 +397,50 @@ fn bad_place_flags_are_one_clear_error() {
     let (_, report) = place(&l.map, &camera, &good, &PlaceOptions::default()).unwrap();
     assert!(report.warnings.iter().any(|w| w.contains("not metric")), "{:?}", report.warnings);
 }
+
+#[test]
+fn show_frames_are_relocalised_against_the_landmarks_or_reported_lost() {
+    let l = learned();
+    let camera = Camera::from_json_file(&l.recording.join("tv.json")).unwrap();
+    let index = markerless_studio::LandmarkIndex::new(&l.map.landmarks);
+    let to_world = map_to_world(&l.map, &l.truth);
+    let video = l.recording.join("show/tv.mp4");
+    let frames = markerless_video::open(&video, &markerless_video::OpenOptions::default()).unwrap();
+    let (mut placed, mut lost) = (0, 0);
+    for frame in frames.step_by(6) {
+        let frame = frame.unwrap();
+        let found = match index.localize(
+            &frame.image.to_gray(),
+            &camera,
+            &markerless_studio::LocalizeOptions::default(),
+        ) {
+            Ok(found) => found,
+            Err(e) => {
+                // The small learn sequence holds little of the show's first views.
+                assert!(matches!(e, StudioError::Lost(_)) && e.to_string().contains("landmarks"), "{e}");
+                lost += 1;
+                continue;
+            }
+        };
+        let truth = &l.truth.show.tv_frames[frame.index];
+        let world_from_cam = found.cam_from_world.inverse();
+        let centre_error =
+            (to_world.act(&world_from_cam.translation) - Vector3::from(truth.t_world_from_camera)).norm();
+        let rotation = to_world.rotation * world_from_cam.rotation;
+        let rotation_error =
+            rotation_distance(&rotation, &quat_from_wxyz(&truth.q_world_from_camera).unwrap()).to_degrees();
+        eprintln!(
+            "show frame {}: {found:?}, centre {:.1} mm, rotation {rotation_error:.3}°",
+            frame.index,
+            1e3 * centre_error
+        );
+        assert!(
+            centre_error < 0.02 && rotation_error < 0.3,
+            "frame {}: {:.1} mm, {rotation_error:.3}°",
+            frame.index,
+            1e3 * centre_error
+        );
+        placed += 1;
+    }
+    assert!(placed >= 5, "{placed} show frames relocalised, {lost} lost");
+}
