@@ -8,6 +8,7 @@
 //! is given); poses are `cam_from_world` ([`markerless_geom::Se3`]); times are seconds on each
 //! stream's own clock with `t_tv = t_fisheye + offset`.
 
+mod augment;
 pub mod composite;
 mod error;
 pub mod lamps;
@@ -21,6 +22,7 @@ mod stream;
 pub mod time_align;
 mod trajectory;
 
+pub use augment::{AugmentOptions, AugmentedFrame, Augmenter, PoseSource};
 pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use localize::{LandmarkIndex, LocalizeOptions, Localized};

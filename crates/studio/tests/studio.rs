@@ -444,3 +444,67 @@ fn show_frames_are_relocalised_against_the_landmarks_or_reported_lost() {
     }
     assert!(placed >= 5, "{placed} show frames relocalised, {lost} lost");
 }
+
+#[test]
+fn the_show_is_tracked_in_the_map_frame_and_the_object_lands_on_the_true_mask() {
+    let l = learned();
+    let camera = Camera::from_json_file(&l.recording.join("tv.json")).unwrap();
+    let to_world = map_to_world(&l.map, &l.truth);
+    // The object where the simulator put it, in the map frame.
+    let mut map = l.map.clone();
+    let truth_object = &l.truth.object;
+    let world_from_object = markerless_geom::Se3::new(
+        quat_from_wxyz(&truth_object.q_world_object).unwrap(),
+        Vector3::from(truth_object.t_world_object),
+    );
+    let map_from_world = to_world.inverse();
+    map.object = Some(markerless_studio::PlacedObject {
+        path: toy_car(),
+        world_from_object: markerless_geom::Se3::new(
+            map_from_world.rotation * world_from_object.rotation,
+            map_from_world.act(&world_from_object.translation),
+        ),
+        scale: map_from_world.scale,
+    });
+    let parts = markerless_studio::composite::load_object(&toy_car()).unwrap();
+    let mut augmenter = markerless_studio::Augmenter::new(
+        &map,
+        camera.clone(),
+        &parts,
+        markerless_studio::AugmentOptions::default(),
+    )
+    .unwrap();
+    let video = l.recording.join("show/tv.mp4");
+    let (mut posed, mut tracked, mut worst_mm, mut worst_deg) = (0, 0, 0.0f64, 0.0f64);
+    let (mut both, mut any) = (0usize, 0usize);
+    for frame in markerless_video::open(&video, &markerless_video::OpenOptions::default()).unwrap() {
+        let frame = frame.unwrap();
+        let done = augmenter.push(&frame).unwrap();
+        let Some(pose) = done.cam_from_world else { continue };
+        posed += 1;
+        tracked += usize::from(done.how == markerless_studio::PoseSource::Tracked);
+        let truth = &l.truth.show.tv_frames[frame.index];
+        let world_from_cam = pose.inverse();
+        let centre_error =
+            (to_world.act(&world_from_cam.translation) - Vector3::from(truth.t_world_from_camera)).norm();
+        let rotation_error = rotation_distance(
+            &(to_world.rotation * world_from_cam.rotation),
+            &quat_from_wxyz(&truth.q_world_from_camera).unwrap(),
+        )
+        .to_degrees();
+        worst_mm = worst_mm.max(1e3 * centre_error);
+        worst_deg = worst_deg.max(rotation_error);
+        let true_mask =
+            markerless_image::load_gray(&l.recording.join(format!("show/aug_mask/{:06}.png", frame.index)))
+                .unwrap();
+        for (m, t) in done.composite.mask.iter().zip(true_mask.as_slice()) {
+            both += usize::from(*m == 255 && *t == 255);
+            any += usize::from(*m == 255 || *t == 255);
+        }
+    }
+    let iou = both as f64 / any.max(1) as f64;
+    eprintln!("posed {posed} ({tracked} tracked), worst centre {worst_mm:.1} mm, rotation {worst_deg:.3}°, object mask IoU {iou:.3}");
+    assert!(posed >= 30 && tracked + 1 >= posed / 2, "posed {posed}, tracked {tracked}");
+    assert!(worst_mm < 20.0 && worst_deg < 0.3, "worst centre {worst_mm:.1} mm, rotation {worst_deg:.3}°");
+    assert!(iou > 0.7, "object mask IoU {iou:.3}");
+}
