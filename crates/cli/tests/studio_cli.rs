@@ -63,6 +63,7 @@ fn table_keyframe(map: &Path, gt: &serde_json::Value, camera: &Camera) -> (u32, 
 /// A small simulated studio and its learned map, made once for the tests of this file.
 struct Learned {
     _dir: tempfile::TempDir,
+    rec: PathBuf,
     map: PathBuf,
     gt: serde_json::Value,
     camera: Camera,
@@ -115,7 +116,7 @@ fn learned() -> &'static Learned {
         assert!(learned["lamps"].as_u64().unwrap() >= 3, "{learned}");
         let gt = serde_json::from_slice(&std::fs::read(rec.join("gt.json")).unwrap()).unwrap();
         let camera = Camera::from_json_file(&rec.join("tv.json")).unwrap();
-        Learned { _dir: dir, map, gt, camera }
+        Learned { _dir: dir, rec, map, gt, camera }
     })
 }
 
@@ -292,5 +293,42 @@ fn the_place_page_driven_in_chromium_saves_what_its_flags_save() {
             std::fs::read(served.join(file)).unwrap() == std::fs::read(flagged.join(file)).unwrap(),
             "{file} differs between the page's save and its flags"
         );
+    }
+}
+
+#[test]
+fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
+    let l = learned();
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("map");
+    copy_dir(&l.map, &map);
+    let show = l.rec.join("show/tv.mp4");
+    let out = dir.path().join("show");
+    // No object placed yet.
+    refused(&["augment", path(&map), "--video", path(&show), "--out", path(&out)], "markerless place");
+    let (k, corners) = table_keyframe(&map, &l.gt, &l.camera);
+    let centre = corners.iter().sum::<Vector2<f64>>() / 4.0;
+    let rect = format!("{},{},{},{}", centre.x - 30.0, centre.y - 8.0, 60.0, 16.0);
+    let keyframe = k.to_string();
+    json(&["place", path(&map), "--keyframe", &keyframe, "--rect", &rect, "--object", path(&toy_car())]);
+    let other = l.rec.join("learn/fisheye.mp4");
+    refused(&["augment", path(&map), "--video", path(&other), "--out", path(&out)], "256x256");
+
+    let report = json(&["augment", path(&map), "--video", path(&show), "--out", path(&out), "--masks"]);
+    let frames = markerless_video::open(&show, &markerless_video::OpenOptions::default()).unwrap().count();
+    assert_eq!(report["frames"], frames, "{report}");
+    let written =
+        markerless_video::open(&out.join("composite.mp4"), &markerless_video::OpenOptions::default())
+            .unwrap();
+    assert_eq!(written.info().fps, 25.0);
+    assert_eq!(written.count(), frames);
+    let lost = report["lost_frames"].as_u64().unwrap() as usize;
+    assert!(lost < frames / 2, "{report}");
+    let poses = std::fs::read_to_string(out.join("poses.csv")).unwrap();
+    assert_eq!(poses.lines().count(), 1 + frames - lost, "{poses}");
+    assert!(poses.starts_with("frame,t,qw,qx,qy,qz,cx,cy,cz\n"));
+    assert_eq!(std::fs::read_dir(out.join("masks")).unwrap().count(), frames);
+    for stage in ["decode", "track", "render", "composite", "encode"] {
+        assert!(report["ms_per_frame"][stage].as_f64().unwrap() >= 0.0, "{report}");
     }
 }

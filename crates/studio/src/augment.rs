@@ -67,8 +67,8 @@ pub struct AugmentedFrame {
     pub inliers: usize,
     /// The frame with the object and its shadows, and the mask.
     pub composite: Composite,
-    /// Milliseconds spent tracking (or relocalising) and compositing this frame.
-    pub ms: [f64; 2],
+    /// Milliseconds spent tracking (or relocalising) this frame.
+    pub track_ms: f64,
 }
 
 /// Where a frame's pose came from.
@@ -148,9 +148,8 @@ impl Augmenter {
         let track_ms = clock.elapsed().as_secs_f64() * 1e3;
         let composite = match &pose {
             Some(p) => self.compositor.composite(&frame.image, &self.camera, p),
-            None => Composite { image: frame.image.clone(), mask: vec![0; w * h] },
+            None => Composite { image: frame.image.clone(), mask: vec![0; w * h], ms: [0.0; 2] },
         };
-        let composite_ms = clock.elapsed().as_secs_f64() * 1e3 - track_ms;
         Ok(AugmentedFrame {
             index: frame.index,
             t: frame.t,
@@ -158,7 +157,7 @@ impl Augmenter {
             how,
             inliers,
             composite,
-            ms: [track_ms, composite_ms],
+            track_ms,
         })
     }
 

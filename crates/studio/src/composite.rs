@@ -108,6 +108,8 @@ pub struct Composite {
     pub image: RgbImage,
     /// One value per pixel, row-major.
     pub mask: Vec<u8>,
+    /// Milliseconds spent rendering the object and compositing it with its shadow.
+    pub ms: [f64; 2],
 }
 
 impl Compositor {
@@ -172,7 +174,9 @@ impl Compositor {
         let ((fx, fy), (cx, cy)) = (camera.focal(), camera.principal_point());
         let pinhole = Pinhole::new(w, h, fx, fy, cx, cy).expect("a valid camera gives a valid pinhole");
         let iso = Isometry3::from_parts(cam_from_world.translation.into(), cam_from_world.rotation);
+        let clock = std::time::Instant::now();
         let rendered = render_detailed(&self.scene, &pinhole, &iso);
+        let render_ms = clock.elapsed().as_secs_f64() * 1e3;
         let centre = Point3::from(cam_from_world.centre());
         let world_from_cam = cam_from_world.rotation.inverse();
         let mut image = frame.clone();
@@ -208,7 +212,7 @@ impl Compositor {
                 image.set(x, y, out.map(to_srgb8));
             }
         }
-        Composite { image, mask }
+        Composite { image, mask, ms: [render_ms, clock.elapsed().as_secs_f64() * 1e3 - render_ms] }
     }
 
     /// Share of the light at catcher point `p` (normal `n`) that the object leaves.

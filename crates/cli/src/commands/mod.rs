@@ -1,5 +1,6 @@
 //! One module per subcommand; each exposes `Args` and `run`.
 
+mod augment;
 mod ba;
 mod calibrate;
 mod demo;
@@ -46,6 +47,9 @@ pub enum Command {
     /// Find the table plane in a rectangle of a TV keyframe, make the map metric from a known
     /// length, and place a virtual object (OBJ) on the plane; updates MAP/map.json.
     Place(place::Args),
+    /// Track a show video against the map and composite the placed object with its shadows
+    /// (DIR/composite.mp4, DIR/poses.csv, DIR/report.json).
+    Augment(augment::Args),
 }
 
 /// Runs one subcommand.
@@ -63,5 +67,6 @@ pub fn run(command: &Command, out: &Output) -> anyhow::Result<()> {
         Command::Track(args) => track::run(args, out),
         Command::Learn(args) => learn::run(args, out),
         Command::Place(args) => place::run(args, out),
+        Command::Augment(args) => augment::run(args, out),
     }
 }
