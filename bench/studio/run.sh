@@ -4,7 +4,9 @@
 # OpenCV's calibrateHandEye (Tsai, Park, Daniilidis; opencv-python from PyPI) on the same poses
 # (bench/studio/hand_eye.py); then `markerless place` on a copy of each map, clicked from the
 # truth, against the true table and object (bench/studio/place.py). Writes
-# bench/out/studio/seed<N>/{map,compare.json,hand_eye.json,map-placed,place.json}.
+# bench/out/studio/seed<N>/{map,compare.json,hand_eye.json,map-placed,place.json}; then
+# `markerless augment` of the show with that placement against the true show poses and masks
+# (bench/studio/augment_compare.py; show/, augment.json).
 # Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3); ROUTE=virtual-perspective for the
 # published fisheye route (maps into map-virtual-perspective/, results *-virtual-perspective.json);
 # LENS=kannala-brandt for studios filmed with a Kannala–Brandt fisheye (bench/out/studio-kb/).
@@ -38,6 +40,10 @@ for seed in $SEEDS; do
   "$PY" bench/studio/hand_eye.py "$dir/map$SUFFIX" "$rec" > "$dir/hand_eye$SUFFIX.json"
   rm -rf "$dir/map-placed$SUFFIX" && cp -r "$dir/map$SUFFIX" "$dir/map-placed$SUFFIX"
   "$PY" bench/studio/place.py "$BIN" "$dir/map-placed$SUFFIX" "$rec" > "$dir/place$SUFFIX.json"
+  rm -rf "$dir/show$SUFFIX"
+  "$BIN" augment "$dir/map-placed$SUFFIX" --video "$rec/show/tv.mp4" --frames "$rec/show/tv_frames.csv" \
+    --out "$dir/show$SUFFIX" --masks --json > /dev/null
+  "$PY" bench/studio/augment_compare.py "$dir/map-placed$SUFFIX" "$rec" "$dir/show$SUFFIX" > "$dir/augment$SUFFIX.json"
   echo "seed $seed ($ROUTE): $(cat "$dir/time$SUFFIX.txt")"
   "$PY" - "$dir" "$SUFFIX" <<'PYEOF'
 import json, sys
@@ -53,5 +59,10 @@ p = json.load(open(f"{d}/place{s}.json"))
 print(f"  place (keyframe {p['keyframe']}, table at {p['range_to_table_m']:.2f} m): normal {p['plane_normal_error_deg']:.3f}°, "
       f"height {p['plane_height_error_mm']:+.1f} mm, IoU {p['outline_iou']:.3f}, scale {p['known_length_scale_error_pct']:+.3f} %, "
       f"origin {p['object_origin_error_mm']:.1f} mm, yaw {p['object_yaw_error_deg']:.3f}°, {p['place_seconds']:.1f} s")
+a = json.load(open(f"{d}/augment{s}.json"))
+print(f"  augment: {a['frames_posed']} of {a['frames']} show frames posed, centre median/max {a['centre_error_mm']['median']:.1f}/"
+      f"{a['centre_error_mm']['max']:.1f} mm, rotation median/max {a['rotation_error_deg']['median']:.3f}/{a['rotation_error_deg']['max']:.3f}°, "
+      f"jitter {a['jitter_mm_rms']:.2f} mm RMS, object/shadow mask IoU {a['object_mask_iou']:.3f}/{a['shadow_mask_iou']:.3f}, "
+      f"{a['report']['fps']:.1f} fps")
 PYEOF
 done
