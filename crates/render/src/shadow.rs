@@ -99,9 +99,13 @@ impl ShadowMap {
         let (x0, y0) = (u as usize, v as usize);
         let (ax, ay) = (u - x0 as f32, v - y0 as f32);
         let at = |x: usize, y: usize| if q.z - bias > self.depth[y * c.width + x] { 0.0 } else { 1.0 };
-        let top = at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax;
-        let bottom = at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax;
-        // Rounding must not make a fully lit point brighter than unshadowed.
+        let taps = [at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1)];
+        // All taps alike: exactly lit or exactly dark, whatever the weights round to.
+        if taps.iter().all(|&t| t == taps[0]) {
+            return taps[0];
+        }
+        let top = taps[0] * (1.0 - ax) + taps[1] * ax;
+        let bottom = taps[2] * (1.0 - ax) + taps[3] * ax;
         (top * (1.0 - ay) + bottom * ay).min(1.0)
     }
 }

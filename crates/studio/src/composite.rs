@@ -16,6 +16,7 @@ use markerless_render::{
     PointLight, Scene, NO_OBJECT,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::error::StudioError;
 use crate::map::StudioMap;
@@ -84,6 +85,29 @@ impl Catcher {
         let origin = plane.polygon[0];
         let outline = plane.polygon.iter().map(|p| [(p - origin).dot(&u), (p - origin).dot(&v)]).collect();
         Self { plane: plane.clone(), origin, u, v, outline }
+    }
+
+    /// Inclusive pixel bounds `[x0, y0, x1, y1]` of the outline's projection (the whole picture
+    /// when a vertex is behind the camera).
+    fn image_box(&self, camera: &Camera, cam_from_world: &Se3, w: usize, h: usize) -> [usize; 4] {
+        let all = [0, 0, w - 1, h - 1];
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for p in &self.plane.polygon {
+            let q = cam_from_world.act(p);
+            if q.z <= 1e-9 {
+                return all;
+            }
+            let ((fx, fy), (cx, cy)) = (camera.focal(), camera.principal_point());
+            let (u, v) = (fx * q.x / q.z + cx, fy * q.y / q.z + cy);
+            b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+        }
+        let clamp = |v: f64, hi: usize| v.clamp(0.0, hi as f64) as usize;
+        [
+            clamp(b[0].floor(), w - 1),
+            clamp(b[1].floor(), h - 1),
+            clamp(b[2].ceil(), w - 1),
+            clamp(b[3].ceil(), h - 1),
+        ]
     }
 
     /// Where the ray hits the region, `None` off it.
@@ -179,39 +203,47 @@ impl Compositor {
         let render_ms = clock.elapsed().as_secs_f64() * 1e3;
         let centre = Point3::from(cam_from_world.centre());
         let world_from_cam = cam_from_world.rotation.inverse();
+        // The catcher is looked at only inside the bounding box of its outline's projection.
+        let catcher = self.catcher.as_ref().map(|c| (c, c.image_box(camera, cam_from_world, w, h)));
         let mut image = frame.clone();
         let mut mask = vec![0u8; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let live = frame.get(x, y);
-                let mut out = live.map(from_srgb8);
-                if let Some(catcher) = &self.catcher {
-                    let ray = world_from_cam * Vector3::new((x as f64 - cx) / fx, (y as f64 - cy) / fy, 1.0);
-                    if let Some(p) = catcher.hit(&centre, &ray) {
-                        let keep = self.light_kept(&p.cast(), &catcher.plane.plane.normal.cast());
-                        if keep < self.options.shadow_mask_below {
-                            mask[y * w + x] = MASK_SHADOW;
+        image.as_mut_slice().par_chunks_mut(w).zip(mask.par_chunks_mut(w)).enumerate().for_each(
+            |(y, (row, row_mask))| {
+                for (x, (px, m)) in row.iter_mut().zip(row_mask.iter_mut()).enumerate() {
+                    let mut keep = 1.0;
+                    if let Some((catcher, [x0, y0, x1, y1])) = &catcher {
+                        if x >= *x0 && x <= *x1 && y >= *y0 && y <= *y1 {
+                            let ray = world_from_cam
+                                * Vector3::new((x as f64 - cx) / fx, (y as f64 - cy) / fy, 1.0);
+                            if let Some(p) = catcher.hit(&centre, &ray) {
+                                keep = self.light_kept(&p.cast(), &catcher.plane.plane.normal.cast());
+                            }
                         }
-                        out = out.map(|c| c * keep);
                     }
-                }
-                let covered = (0..4)
-                    .filter(|&k| {
-                        let s = (2 * y + k / 2) * 2 * w + 2 * x + k % 2;
-                        rendered.sample_objects[s] != NO_OBJECT
-                    })
-                    .count();
-                if covered > 0 {
-                    let alpha = covered as f32 / 4.0;
-                    let object = rendered.image.get(x, y).map(from_srgb8);
-                    out = std::array::from_fn(|c| alpha * object[c] + (1.0 - alpha) * out[c]);
-                    if covered >= 2 {
-                        mask[y * w + x] = MASK_OBJECT;
+                    let covered = (0..4)
+                        .filter(|&k| {
+                            rendered.sample_objects[(2 * y + k / 2) * 2 * w + 2 * x + k % 2] != NO_OBJECT
+                        })
+                        .count();
+                    if covered == 0 && keep >= 1.0 {
+                        continue; // unchanged, bit for bit
                     }
+                    if keep < self.options.shadow_mask_below {
+                        *m = MASK_SHADOW;
+                    }
+                    let mut out = px.map(|c| from_srgb8(c) * keep);
+                    if covered > 0 {
+                        let alpha = covered as f32 / 4.0;
+                        let object = rendered.image.get(x, y).map(from_srgb8);
+                        out = std::array::from_fn(|c| alpha * object[c] + (1.0 - alpha) * out[c]);
+                        if covered >= 2 {
+                            *m = MASK_OBJECT;
+                        }
+                    }
+                    *px = out.map(to_srgb8);
                 }
-                image.set(x, y, out.map(to_srgb8));
-            }
-        }
+            },
+        );
         Composite { image, mask, ms: [render_ms, clock.elapsed().as_secs_f64() * 1e3 - render_ms] }
     }
 
