@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
+use markerless_geom::robust::{ransac, AbsolutePoseEstimator, RansacOptions};
 use markerless_geom::{Camera, Se3};
 use markerless_image::{GrayF32Image, Pyramid};
 use markerless_render::Object;
@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use crate::composite::{Composite, CompositeOptions, Compositor};
 use crate::error::StudioError;
-use crate::localize::{LandmarkIndex, LocalizeOptions};
+use crate::localize::{image_units, LandmarkIndex, LocalizeOptions};
 use crate::map::StudioMap;
 
 /// Settings of the tracking.
@@ -199,9 +199,7 @@ impl Augmenter {
         if points.len() < self.options.min_tracked {
             return None;
         }
-        let (fx, fy) = self.camera.focal();
-        let units = ImageUnits { focal_px: 0.5 * (fx + fy), width_px: w, height_px: h };
-        let estimator = AbsolutePoseEstimator::new(&bearings, &points, units).ok()?;
+        let estimator = AbsolutePoseEstimator::new(&bearings, &points, image_units(&self.camera)).ok()?;
         let options = RansacOptions {
             threshold: self.options.threshold_px,
             min_inliers: self.options.min_tracked,

@@ -282,7 +282,7 @@ impl<'a> FeatureGrid<'a> {
 }
 
 /// Residual units of the TV camera: its mean focal length and picture size.
-fn image_units(camera: &Camera) -> ImageUnits {
+pub(crate) fn image_units(camera: &Camera) -> ImageUnits {
     let (fx, fy) = camera.focal();
     ImageUnits {
         focal_px: 0.5 * (fx + fy),
