@@ -40,7 +40,7 @@ pub struct CompositeOptions {
 
 impl Default for CompositeOptions {
     fn default() -> Self {
-        Self { ambient_share: 0.35, shadow_resolution: 512, shadow_mask_below: 0.9 }
+        Self { ambient_share: 0.35, shadow_resolution: 512, shadow_mask_below: 0.995 }
     }
 }
 
