@@ -331,4 +331,36 @@ fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
     for stage in ["decode", "track", "render", "composite", "encode"] {
         assert!(report["ms_per_frame"][stage].as_f64().unwrap() >= 0.0, "{report}");
     }
+
+    // In a live chain: raw frames in, raw composited frames out; a stream that stops mid-frame
+    // gives one error after the frames before it.
+    let (w, h) = (l.camera.width() as usize, l.camera.height() as usize);
+    let mut raw = Vec::new();
+    for frame in
+        markerless_video::open(&show, &markerless_video::OpenOptions::default()).unwrap().skip(36).take(6)
+    {
+        raw.extend(frame.unwrap().image.as_slice().iter().flatten());
+    }
+    for (input, complete) in [(raw.clone(), true), ([&raw[..], &raw[..w * h]].concat(), false)] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_markerless"))
+            .args(["augment", path(&map), "--video", "-", "--out", "-"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdin = child.stdin.take().unwrap();
+        let feeder = std::thread::spawn(move || std::io::Write::write_all(&mut stdin, &input));
+        let done = child.wait_with_output().unwrap();
+        feeder.join().unwrap().unwrap();
+        let message = String::from_utf8_lossy(&done.stderr).to_string();
+        assert_eq!(done.stdout.len(), 6 * w * h * 3, "six composited frames out: {message}");
+        if complete {
+            assert!(done.status.success(), "{message}");
+        } else {
+            assert_eq!(done.status.code(), Some(1), "{message}");
+            let last = message.trim_end().lines().last().unwrap_or_default();
+            assert!(last.starts_with("error: ") && last.contains("into frame 6"), "{message}");
+        }
+    }
 }

@@ -1,15 +1,17 @@
 //! `markerless augment`: a show video tracked against the map and composited with the placed
-//! object, into `DIR/composite.mp4`, `DIR/poses.csv`, `DIR/report.json` (and `DIR/masks/`).
+//! object, into `DIR/composite.mp4`, `DIR/poses.csv`, `DIR/report.json` (and `DIR/masks/`), or
+//! in a live chain from raw frames on standard input to raw frames on standard output.
 
-use std::io::Write;
+use std::io::{BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
+use markerless_image::RgbImage;
 use markerless_image::{save_gray, GrayImage};
 use markerless_studio::composite::load_object;
 use markerless_studio::{AugmentOptions, Augmenter, MapFolder, PoseSource};
-use markerless_video::{Mp4Writer, OpenOptions};
+use markerless_video::{Frame, FrameTimes, Mp4Writer, OpenOptions};
 use serde::Serialize;
 
 use crate::output::Output;
@@ -19,13 +21,19 @@ use crate::output::Output;
 pub struct Args {
     /// The map folder, learned (`markerless learn`) and with a placed object (`markerless place`).
     map: PathBuf,
-    /// The show: an MP4/MOV file or a folder of frames from the TV camera that learned the map.
+    /// The show: an MP4/MOV file or a folder of frames from the TV camera that learned the map;
+    /// `-` reads raw frames from standard input (rgb24, the map camera's size, e.g. from
+    /// `ffmpeg … -f rawvideo -pix_fmt rgb24 -`).
     #[arg(long)]
     video: PathBuf,
+    /// Frame rate of raw frames on standard input without `--frames`, Hz.
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
     /// The show frames' times (`frame,t` CSV, seconds; default: the video's).
     #[arg(long)]
     frames: Option<PathBuf>,
-    /// Output folder: composite.mp4, poses.csv, report.json (and masks/).
+    /// Output folder: composite.mp4, poses.csv, report.json (and masks/); `-` writes the raw
+    /// composited frames (rgb24) to standard output instead, and the report to standard error.
     #[arg(long)]
     out: PathBuf,
     /// Also write masks/NNNNNN.png per frame (255 = object, 128 = its shadow, 0 = unchanged).
@@ -70,27 +78,50 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let camera = map.tv.cameras.first().cloned().ok_or_else(|| {
         anyhow::anyhow!("{}: the TV model has no camera; learn the map again", args.map.display())
     })?;
-    let options = OpenOptions { frames_csv: args.frames.clone(), ..OpenOptions::default() };
-    let mut source = markerless_video::open(&args.video, &options)?;
-    let info = source.info().clone();
-    if (info.width, info.height) != (camera.width() as usize, camera.height() as usize) {
-        anyhow::bail!(
-            "{}: the show is {}x{} but the map's TV camera is {}x{}; pass the show of the camera that learned this map",
-            args.video.display(),
-            info.width,
-            info.height,
-            camera.width(),
-            camera.height()
-        );
+    let (w, h) = (camera.width() as usize, camera.height() as usize);
+    let (mut source, fps, frame_count): (
+        Box<dyn Iterator<Item = anyhow::Result<Frame>>>,
+        f64,
+        Option<usize>,
+    ) = if args.video.as_os_str() == "-" {
+        if !(args.fps.is_finite() && args.fps > 0.0) {
+            anyhow::bail!("--fps {}: give the frame rate of the raw frames in Hz, e.g. 25", args.fps);
+        }
+        let times = args.frames.as_deref().map(FrameTimes::read).transpose()?;
+        (Box::new(RawFrames { width: w, height: h, fps: args.fps, times, index: 0 }), args.fps, None)
+    } else {
+        let options = OpenOptions { frames_csv: args.frames.clone(), ..OpenOptions::default() };
+        let source = markerless_video::open(&args.video, &options)?;
+        let info = source.info().clone();
+        if (info.width, info.height) != (w, h) {
+            anyhow::bail!(
+                    "{}: the show is {}x{} but the map's TV camera is {w}x{h}; pass the show of the camera that learned this map",
+                    args.video.display(),
+                    info.width,
+                    info.height,
+                );
+        }
+        (Box::new(source.map(|f| f.map_err(anyhow::Error::from))), info.fps, info.frame_count)
+    };
+    let live = args.out.as_os_str() == "-";
+    if live && args.masks {
+        anyhow::bail!("--masks needs an output folder, not --out -");
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    if !live {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("cannot create {}", args.out.display()))?;
+    }
     if args.masks {
         std::fs::create_dir_all(args.out.join("masks"))?;
     }
     let mut augmenter = Augmenter::new(&map, camera, &parts, AugmentOptions::default())?;
-    let mut writer = Mp4Writer::create(&args.out.join("composite.mp4"), info.width, info.height, info.fps)?;
+    let mut sink = if live {
+        Sink::Raw(BufWriter::new(std::io::stdout().lock()))
+    } else {
+        Sink::Mp4(Mp4Writer::create(&args.out.join("composite.mp4"), w, h, fps)?)
+    };
     let mut poses = String::from("frame,t,qw,qx,qy,qz,cx,cy,cz\n");
-    let bar = out.progress(info.frame_count.unwrap_or(0) as u64, "augmenting");
+    let bar = out.progress(frame_count.unwrap_or(0) as u64, "augmenting");
     let (mut stages, mut frames, mut lost, mut relocalised) = (Stages::default(), 0usize, 0usize, 0usize);
     let clock = Instant::now();
     // Everything before a failure is written: the composite of the frames done, then the error.
@@ -105,7 +136,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
             stages.render += done.composite.ms[0];
             stages.composite += done.composite.ms[1];
             let t = Instant::now();
-            writer.write_frame(&done.composite.image)?;
+            sink.write(&done.composite.image)?;
             stages.encode += t.elapsed().as_secs_f64() * 1e3;
             match done.cam_from_world {
                 Some(pose) => {
@@ -120,7 +151,6 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
             }
             relocalised += usize::from(done.how == PoseSource::Relocalised);
             if args.masks {
-                let (w, h) = (info.width, info.height);
                 let mask = GrayImage::from_vec(w, h, done.composite.mask).expect("one mask value per pixel");
                 save_gray(&mask, &mask_file(&args.out, done.index))?;
             }
@@ -129,11 +159,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         }
     })();
     bar.finish_and_clear();
-    writer.finish()?;
-    let poses_file = args.out.join("poses.csv");
-    std::fs::File::create(&poses_file)
-        .and_then(|mut f| f.write_all(poses.as_bytes()))
-        .with_context(|| format!("cannot write {}", poses_file.display()))?;
+    sink.finish()?;
     let seconds = clock.elapsed().as_secs_f64();
     let per = |v: f64| v / frames.max(1) as f64;
     let report = Report {
@@ -150,7 +176,12 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
             encode: per(stages.encode),
         },
     };
-    std::fs::write(args.out.join("report.json"), serde_json::to_string_pretty(&report)? + "\n")?;
+    if !live {
+        let poses_file = args.out.join("poses.csv");
+        std::fs::write(&poses_file, poses)
+            .with_context(|| format!("cannot write {}", poses_file.display()))?;
+        std::fs::write(args.out.join("report.json"), serde_json::to_string_pretty(&report)? + "\n")?;
+    }
     result.with_context(|| {
         format!("{}: stopped after {frames} frames (their composite is written)", args.video.display())
     })?;
@@ -160,7 +191,90 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
         report.fps,
         args.out.join("composite.mp4").display()
     );
+    if live {
+        // Standard output carries the frames.
+        eprintln!("{human}");
+        return Ok(());
+    }
     out.emit(&report, &human)
+}
+
+/// Where composited frames go.
+enum Sink<'a> {
+    Mp4(Mp4Writer),
+    Raw(BufWriter<std::io::StdoutLock<'a>>),
+}
+
+impl Sink<'_> {
+    fn write(&mut self, image: &RgbImage) -> anyhow::Result<()> {
+        match self {
+            Sink::Mp4(w) => Ok(w.write_frame(image)?),
+            Sink::Raw(w) => {
+                let bytes: Vec<u8> = image.as_slice().iter().flatten().copied().collect();
+                w.write_all(&bytes).and_then(|()| w.flush()).context("standard output closed")
+            }
+        }
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        match self {
+            Sink::Mp4(w) => Ok(w.finish().map(|_| ())?),
+            Sink::Raw(mut w) => w.flush().context("standard output closed"),
+        }
+    }
+}
+
+/// Raw rgb24 frames of one size from standard input.
+struct RawFrames {
+    width: usize,
+    height: usize,
+    fps: f64,
+    times: Option<FrameTimes>,
+    index: usize,
+}
+
+impl Iterator for RawFrames {
+    type Item = anyhow::Result<Frame>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let mut bytes = vec![0u8; self.width * self.height * 3];
+        let mut filled = 0;
+        let mut input = std::io::stdin().lock();
+        while filled < bytes.len() {
+            match input.read(&mut bytes[filled..]) {
+                Ok(0) => break,
+                Ok(n) => filled += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Some(Err(anyhow::anyhow!("standard input: {e}"))),
+            }
+        }
+        if filled == 0 {
+            return None;
+        }
+        let index = self.index;
+        if filled < bytes.len() {
+            return Some(Err(anyhow::anyhow!(
+                "standard input ended {filled} bytes into frame {index}; each frame is {}x{}x3 bytes of rgb24",
+                self.width,
+                self.height
+            )));
+        }
+        self.index += 1;
+        let t = match &self.times {
+            None => index as f64 / self.fps,
+            Some(times) => match times.time_of(index) {
+                Some(t) => t,
+                None => {
+                    return Some(Err(anyhow::anyhow!(
+                        "--frames has no time for frame {index}; give every frame's time"
+                    )))
+                }
+            },
+        };
+        let pixels = bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let image = RgbImage::from_vec(self.width, self.height, pixels).expect("width × height pixels");
+        Some(Ok(Frame { index, t, image }))
+    }
 }
 
 fn mask_file(dir: &Path, frame: usize) -> PathBuf {
