@@ -118,7 +118,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let mut sink = if live {
         Sink::Raw(BufWriter::new(std::io::stdout().lock()))
     } else {
-        Sink::Mp4(Mp4Writer::create(&args.out.join("composite.mp4"), w, h, fps)?)
+        Sink::Mp4(Box::new(Mp4Writer::create(&args.out.join("composite.mp4"), w, h, fps)?))
     };
     let mut poses = String::from("frame,t,qw,qx,qy,qz,cx,cy,cz\n");
     let bar = out.progress(frame_count.unwrap_or(0) as u64, "augmenting");
@@ -201,7 +201,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
 
 /// Where composited frames go.
 enum Sink<'a> {
-    Mp4(Mp4Writer),
+    Mp4(Box<Mp4Writer>),
     Raw(BufWriter<std::io::StdoutLock<'a>>),
 }
 
