@@ -26,7 +26,7 @@ pub use augment::{AugmentOptions, AugmentedFrame, Augmenter, PoseSource};
 pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use localize::{LandmarkIndex, LocalizeOptions, Localized};
-pub use map::{describe_landmarks, Landmark, MapFolder, StudioMap};
+pub use map::{describe_landmarks, poses_csv, Landmark, MapFolder, StudioMap};
 pub use markerless_video::{Progress, Silent};
 pub use place::{
     place, preview, KnownLength, PlaceOptions, PlaceReport, PlaceRequest, PlacedObject, PlacedPlane,

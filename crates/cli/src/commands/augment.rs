@@ -10,7 +10,7 @@ use anyhow::Context;
 use markerless_image::RgbImage;
 use markerless_image::{save_gray, GrayImage};
 use markerless_studio::composite::load_object;
-use markerless_studio::{AugmentOptions, Augmenter, MapFolder, PoseSource};
+use markerless_studio::{poses_csv, AugmentOptions, Augmenter, MapFolder, PoseSource, PosedFrame};
 use markerless_video::{Frame, FrameTimes, Mp4Writer, OpenOptions};
 use serde::Serialize;
 
@@ -75,9 +75,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     })?;
     let path = if object.path.is_absolute() { object.path.clone() } else { args.map.join(&object.path) };
     let parts = load_object(&path)?;
-    let camera = map.tv.cameras.first().cloned().ok_or_else(|| {
-        anyhow::anyhow!("{}: the TV model has no camera; learn the map again", args.map.display())
-    })?;
+    let camera = map.tv_camera().with_context(|| args.map.display().to_string())?.clone();
     let (w, h) = (camera.width() as usize, camera.height() as usize);
     let (mut source, fps, frame_count): (
         Box<dyn Iterator<Item = anyhow::Result<Frame>>>,
@@ -120,7 +118,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     } else {
         Sink::Mp4(Box::new(Mp4Writer::create(&args.out.join("composite.mp4"), w, h, fps)?))
     };
-    let mut poses = String::from("frame,t,qw,qx,qy,qz,cx,cy,cz\n");
+    let mut poses = Vec::new();
     let bar = out.progress(frame_count.unwrap_or(0) as u64, "augmenting");
     let (mut stages, mut frames, mut lost, mut relocalised) = (Stages::default(), 0usize, 0usize, 0usize);
     let clock = Instant::now();
@@ -139,13 +137,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
             sink.write(&done.composite.image)?;
             stages.encode += t.elapsed().as_secs_f64() * 1e3;
             match done.cam_from_world {
-                Some(pose) => {
-                    let q = pose.rotation.inverse();
-                    let c = pose.centre();
-                    poses += &format!(
-                        "{},{},{},{},{},{},{},{},{}\n",
-                        done.index, done.t, q.w, q.i, q.j, q.k, c.x, c.y, c.z
-                    );
+                Some(cam_from_world) => {
+                    poses.push(PosedFrame { frame: done.index as u32, t: done.t, cam_from_world })
                 }
                 None => lost += 1,
             }
@@ -178,7 +171,7 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     };
     if !live {
         let poses_file = args.out.join("poses.csv");
-        std::fs::write(&poses_file, poses)
+        std::fs::write(&poses_file, poses_csv(&poses))
             .with_context(|| format!("cannot write {}", poses_file.display()))?;
         std::fs::write(args.out.join("report.json"), serde_json::to_string_pretty(&report)? + "\n")?;
     }

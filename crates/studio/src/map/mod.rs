@@ -10,8 +10,10 @@ mod landmarks;
 
 use std::path::{Path, PathBuf};
 
+use markerless_geom::{Camera, Sim3};
 use markerless_image::{load_rgb, save_rgb, RgbImage};
 use markerless_sfm::{colmap, Scene};
+use nalgebra::{UnitQuaternion, Vector3};
 
 pub use landmarks::{describe_landmarks, Landmark};
 
@@ -20,7 +22,7 @@ use crate::lamps::Lamp;
 use crate::place::{PlacedObject, PlacedPlane};
 use crate::rig::Rig;
 use crate::time_align::TimeAlignment;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{PosedFrame, Trajectory};
 
 /// What `learn` knows about a studio.
 #[derive(Clone, Debug, PartialEq)]
@@ -49,6 +51,51 @@ pub struct StudioMap {
     pub plane: Option<PlacedPlane>,
     /// The virtual object, once placed.
     pub object: Option<PlacedObject>,
+}
+
+impl StudioMap {
+    /// The TV camera (the intrinsics of the TV model).
+    pub fn tv_camera(&self) -> Result<&Camera, StudioError> {
+        self.tv.cameras.first().ok_or_else(|| {
+            StudioError::Options("the map's TV model has no camera; learn the map again".into())
+        })
+    }
+
+    /// The map with every length multiplied by `s` (the TV map frame scaled about its origin;
+    /// the fisheye reconstruction keeps its own units, its scale to the map grows by `s`).
+    pub fn scaled(&self, s: f64) -> StudioMap {
+        let mut m = self.clone();
+        let scaling = Sim3 { rotation: UnitQuaternion::identity(), translation: Vector3::zeros(), scale: s };
+        m.metres_per_unit = self.metres_per_unit.map(|v| v / s);
+        m.rig.tv_from_fisheye.translation *= s;
+        m.rig.fisheye_scale *= s;
+        m.rig.map_from_fisheye_world = Sim3 {
+            scale: s * self.rig.map_from_fisheye_world.scale,
+            translation: s * self.rig.map_from_fisheye_world.translation,
+            ..self.rig.map_from_fisheye_world
+        };
+        m.rig.lever_arm_std = self.rig.lever_arm_std.map(|v| v * s);
+        m.rig.centre_rms *= s;
+        for lamp in &mut m.lamps {
+            lamp.position = lamp.position.map(|v| v * s);
+            lamp.std *= s;
+        }
+        m.tv = self.tv.transformed(&scaling);
+        m.tv_trajectory = self.tv_trajectory.transformed(&scaling);
+        for l in &mut m.landmarks {
+            l.xyz = l.xyz.map(|v| v * s);
+        }
+        if let Some(p) = &mut m.plane {
+            p.plane.d *= s;
+            p.polygon.iter_mut().for_each(|v| *v *= s);
+            p.rms *= s;
+        }
+        if let Some(o) = &mut m.object {
+            o.world_from_object.translation *= s;
+            o.scale *= s;
+        }
+        m
+    }
 }
 
 /// The files of a map folder.
@@ -112,7 +159,7 @@ impl MapFolder {
             colmap::export(scene, &dir, colmap::Format::Text)?;
             scene.save(&dir.join("scene.bin"))?;
             let csv = self.dir.join(format!("{name}_poses.csv"));
-            std::fs::write(&csv, poses_csv(trajectory)).map_err(|e| io(&csv, e))?;
+            std::fs::write(&csv, poses_csv(trajectory.frames())).map_err(|e| io(&csv, e))?;
         }
         let bin = self.bin_file();
         std::fs::write(&bin, bin::encode(map)).map_err(|e| io(&bin, e))?;
@@ -182,9 +229,9 @@ fn io(path: &Path, e: std::io::Error) -> StudioError {
 }
 
 /// `frame,t,qw,qx,qy,qz,cx,cy,cz`: world_from_camera quaternion and camera centre per frame.
-fn poses_csv(trajectory: &Trajectory) -> String {
+pub fn poses_csv(frames: &[PosedFrame]) -> String {
     let mut out = String::from("frame,t,qw,qx,qy,qz,cx,cy,cz\n");
-    for f in trajectory.frames() {
+    for f in frames {
         let q = f.cam_from_world.rotation.inverse();
         let c = f.cam_from_world.centre();
         out += &format!("{},{},{},{},{},{},{},{},{}\n", f.frame, f.t, q.w, q.i, q.j, q.k, c.x, c.y, c.z);

@@ -10,7 +10,7 @@ mod region;
 use std::path::PathBuf;
 
 use markerless_geom::robust::{ransac, PlaneEstimator, RansacOptions};
-use markerless_geom::{Camera, Plane, Se3, Sim3};
+use markerless_geom::{Camera, Plane, Se3};
 use markerless_volume::{keyframe_depth, KeyframeDepth, StereoParams, View};
 use nalgebra::{Point3, Rotation3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
@@ -519,43 +519,5 @@ fn centroid(polygon: &[Vector3<f64>], n: &Vector3<f64>) -> Vector3<f64> {
         sum / area
     } else {
         polygon.iter().sum::<Vector3<f64>>() / polygon.len() as f64
-    }
-}
-
-impl StudioMap {
-    /// The map with every length multiplied by `s` (the TV map frame scaled about its origin;
-    /// the fisheye reconstruction keeps its own units, its scale to the map grows by `s`).
-    pub fn scaled(&self, s: f64) -> StudioMap {
-        let mut m = self.clone();
-        let scaling = Sim3 { rotation: UnitQuaternion::identity(), translation: Vector3::zeros(), scale: s };
-        m.metres_per_unit = self.metres_per_unit.map(|v| v / s);
-        m.rig.tv_from_fisheye.translation *= s;
-        m.rig.fisheye_scale *= s;
-        m.rig.map_from_fisheye_world = Sim3 {
-            scale: s * self.rig.map_from_fisheye_world.scale,
-            translation: s * self.rig.map_from_fisheye_world.translation,
-            ..self.rig.map_from_fisheye_world
-        };
-        m.rig.lever_arm_std = self.rig.lever_arm_std.map(|v| v * s);
-        m.rig.centre_rms *= s;
-        for lamp in &mut m.lamps {
-            lamp.position = lamp.position.map(|v| v * s);
-            lamp.std *= s;
-        }
-        m.tv = self.tv.transformed(&scaling);
-        m.tv_trajectory = self.tv_trajectory.transformed(&scaling);
-        for l in &mut m.landmarks {
-            l.xyz = l.xyz.map(|v| v * s);
-        }
-        if let Some(p) = &mut m.plane {
-            p.plane.d *= s;
-            p.polygon.iter_mut().for_each(|v| *v *= s);
-            p.rms *= s;
-        }
-        if let Some(o) = &mut m.object {
-            o.world_from_object.translation *= s;
-            o.scale *= s;
-        }
-        m
     }
 }

@@ -6,7 +6,6 @@ mod serve;
 
 use std::path::{Path, PathBuf};
 
-use markerless_geom::Camera;
 use markerless_image::save_rgb;
 use markerless_studio::composite::load_object;
 use markerless_studio::{
@@ -104,15 +103,6 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     out.emit(&placed.report, &placed.summary(&preview_path))
 }
 
-/// The TV camera of a map.
-fn tv_camera(map: &StudioMap, dir: &Path) -> anyhow::Result<Camera> {
-    map.tv
-        .cameras
-        .first()
-        .cloned()
-        .ok_or_else(|| anyhow::anyhow!("{}: the TV model has no camera; learn the map again", dir.display()))
-}
-
 /// One placement, not yet written: the new map, what was found and the preview picture.
 struct Placed {
     map: StudioMap,
@@ -123,10 +113,10 @@ struct Placed {
 
 impl Placed {
     fn new(map: &StudioMap, request: &PlaceRequest, seed: u64) -> anyhow::Result<Self> {
-        let camera = tv_camera(map, Path::new("MAP"))?;
+        let camera = map.tv_camera()?;
         let options = PlaceOptions { seed, ..PlaceOptions::default() };
-        let (placed, report) = place(map, &camera, request, &options)?;
-        let shown = preview(&placed, &camera, &load_object(&request.object)?)?;
+        let (placed, report) = place(map, camera, request, &options)?;
+        let shown = preview(&placed, camera, &load_object(&request.object)?)?;
         Ok(Self { map: placed, report, preview: shown.image, object: request.object.clone() })
     }
 

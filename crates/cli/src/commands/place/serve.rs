@@ -16,7 +16,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use tiny_http::{Header, Method, Request, Response, Server};
 
-use super::{tv_camera, Args, Placed};
+use super::{Args, Placed};
 
 const PAGE: &str = include_str!("page.html");
 
@@ -84,7 +84,7 @@ struct State<'a> {
 pub fn serve(args: &Args, object: &Path) -> anyhow::Result<()> {
     let folder = MapFolder::at(&args.map);
     let mut map = folder.load()?;
-    let camera = tv_camera(&map, &args.map)?;
+    let camera = map.tv_camera()?.clone();
     markerless_studio::composite::load_object(object)?;
     let server = Server::http(("127.0.0.1", args.port)).map_err(|e| {
         anyhow::anyhow!("--port {}: cannot listen on 127.0.0.1: {e}; pass another port", args.port)
@@ -173,7 +173,7 @@ fn choice(request: &mut Request) -> anyhow::Result<Choice> {
         .map_err(|e| anyhow::anyhow!("the page sent a placement that does not parse: {e}"))
 }
 
-fn keyframe(folder: &MapFolder, map: &StudioMap, path: &str) -> Response<std::io::Cursor<Vec<u8>>> {
+fn keyframe(folder: &MapFolder, map: &StudioMap, path: &str) -> Answer {
     let name = path.trim_start_matches("/keyframes/").trim_end_matches(".png");
     let frame = name.parse::<u32>().ok().filter(|k| map.tv.frames.iter().any(|f| f.index == *k));
     match frame.map(|k| std::fs::read(folder.keyframe_image_file(k))) {
