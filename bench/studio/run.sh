@@ -7,13 +7,19 @@
 # bench/out/studio/seed<N>/{map,compare.json,hand_eye.json,map-placed,place.json}; then
 # `markerless augment` of the show with that placement against the true show poses and masks
 # (bench/studio/augment_compare.py; show/, augment.json).
+# Speed: the tracker alone (the bench_tracking example, frames decoded beforehand) side by side
+# with an OpenCV loop doing the same per-frame work (bench/studio/track_opencv.py: LK of the same
+# points + solvePnPRansac; tracking.json, track_opencv.json), and the live chain — raw rgb24
+# frames in on standard input, composited frames out on standard output (live.txt).
 # Usage: bench/studio/run.sh [SEEDS…]   (default: 1 2 3); ROUTE=virtual-perspective for the
 # published fisheye route (maps into map-virtual-perspective/, results *-virtual-perspective.json);
-# LENS=kannala-brandt for studios filmed with a Kannala–Brandt fisheye (bench/out/studio-kb/).
+# LENS=kannala-brandt for studios filmed with a Kannala–Brandt fisheye (bench/out/studio-kb/);
+# SIZE=1920x1080 for the TV camera at that size (bench/out/studio-1920x1080/).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 LENS=${LENS:-equidistant}
-OUT=bench/out/studio$([ "$LENS" = equidistant ] && echo "" || echo "-kb")
+SIZE=${SIZE:-960x540}
+OUT=bench/out/studio$([ "$LENS" = equidistant ] && echo "" || echo "-kb")$([ "$SIZE" = 960x540 ] && echo "" || echo "-$SIZE")
 VENV=bench/.venv
 SEEDS=${*:-1 2 3}
 ROUTE=${ROUTE:-native}
@@ -25,12 +31,14 @@ if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>
 fi
 PY="$VENV/bin/python"
 cargo build --release -q -p markerless
+cargo build --release -q -p markerless-studio --example bench_tracking
 BIN=target/release/markerless
 for seed in $SEEDS; do
   dir="$OUT/seed$seed"
   rec="$dir/recording"
   mkdir -p "$dir"
-  [ -f "$rec/gt.json" ] || "$BIN" simulate studio --out "$rec" --seed "$seed" --fisheye-model "$LENS"
+  [ -f "$rec/gt.json" ] || "$BIN" simulate studio --out "$rec" --seed "$seed" --fisheye-model "$LENS" \
+    --width "${SIZE%x*}" --height "${SIZE#*x}"
   /usr/bin/time -f "%e s wall, %U s user, %M KB peak" -o "$dir/time$SUFFIX.txt" \
     "$BIN" learn --tv "$rec/learn/tv.mp4" --tv-camera "$rec/tv.json" --tv-frames "$rec/learn/tv_frames.csv" \
       --fisheye "$rec/learn/fisheye.mp4" --fisheye-camera "$rec/fisheye.json" \
@@ -44,6 +52,11 @@ for seed in $SEEDS; do
   "$BIN" augment "$dir/map-placed$SUFFIX" --video "$rec/show/tv.mp4" --frames "$rec/show/tv_frames.csv" \
     --out "$dir/show$SUFFIX" --masks --json > /dev/null
   "$PY" bench/studio/augment_compare.py "$dir/map-placed$SUFFIX" "$rec" "$dir/show$SUFFIX" > "$dir/augment$SUFFIX.json"
+  target/release/examples/bench_tracking "$dir/map-placed$SUFFIX" "$rec/show/tv.mp4" "$dir/tracking$SUFFIX.json" > /dev/null
+  "$PY" bench/studio/track_opencv.py "$dir/map-placed$SUFFIX" "$rec" "$dir/tracking$SUFFIX.json" > "$dir/track_opencv$SUFFIX.json"
+  ffmpeg -loglevel error -y -i "$rec/show/tv.mp4" -f rawvideo -pix_fmt rgb24 "$dir/show.rgb"
+  "$BIN" augment "$dir/map-placed$SUFFIX" --video - --out - < "$dir/show.rgb" > /dev/null 2> "$dir/live$SUFFIX.txt"
+  rm -f "$dir/show.rgb"
   echo "seed $seed ($ROUTE): $(cat "$dir/time$SUFFIX.txt")"
   "$PY" - "$dir" "$SUFFIX" <<'PYEOF'
 import json, sys
@@ -64,5 +77,15 @@ print(f"  augment: {a['frames_posed']} of {a['frames']} show frames posed, centr
       f"{a['centre_error_mm']['max']:.1f} mm, rotation median/max {a['rotation_error_deg']['median']:.3f}/{a['rotation_error_deg']['max']:.3f}°, "
       f"jitter {a['jitter_mm_rms']:.2f} mm RMS, object/shadow mask IoU {a['object_mask_iou']:.3f}/{a['shadow_mask_iou']:.3f}, "
       f"{a['report']['fps']:.1f} fps")
+r = a['report']['ms_per_frame']
+print("  augment MP4 ms per frame (stages overlap): " + ", ".join(f"{k} {v:.1f}" for k, v in r.items()) +
+      f"; {a['report']['latency_frames']} frames in flight")
+t = json.load(open(f"{d}/track_opencv{s}.json"))
+print(f"  tracker alone: {t['markerless_ms_mean']:.2f} ms vs OpenCV loop {t['opencv_ms_mean']:.2f} ms per frame "
+      f"({t['points_per_frame']:.0f} points), ratio {t['ratio_markerless_over_opencv']:.2f}; "
+      f"OpenCV's poses {t['opencv_vs_markerless_rotation_deg_median']:.4f}° from ours")
+import re
+live = open(f"{d}/live{s}.txt").read()
+print("  live chain (raw rgb24 in and out): " + re.search(r"at ([0-9.]+) fps, (\d+) frames in flight", live).group(0))
 PYEOF
 done

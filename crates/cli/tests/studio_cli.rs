@@ -296,6 +296,53 @@ fn the_place_page_driven_in_chromium_saves_what_its_flags_save() {
     }
 }
 
+/// The FreeD D1 packets on `listener`, decoded by the published layout, are the poses of
+/// `poses.csv` in the placed object's frame, one per posed frame.
+fn freed_packets_carry_the_poses(listener: &std::net::UdpSocket, map: &Path, poses: &str) {
+    let placed: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(map.join("map.json")).unwrap()).unwrap();
+    let q = numbers(&placed["object"]["q_world_object"]);
+    let world_from_object = Se3::new(
+        quat_from_wxyz(&[q[0], q[1], q[2], q[3]]).unwrap(),
+        Vector3::from_vec(numbers(&placed["object"]["t_world_object"])),
+    );
+    listener.set_nonblocking(true).unwrap();
+    let mut packets = std::collections::HashMap::new();
+    let mut buffer = [0u8; 64];
+    while let Ok(n) = listener.recv(&mut buffer) {
+        assert_eq!(n, 29, "a D1 message is 29 bytes");
+        let m = &buffer[..29];
+        assert_eq!(m[0], 0xD1);
+        assert_eq!(m.iter().fold(0u8, |s, b| s.wrapping_add(*b)), 0x40, "checksum");
+        let field = |k: usize| {
+            let v = i32::from_be_bytes([0, m[k], m[k + 1], m[k + 2]]);
+            f64::from(if v >= 1 << 23 { v - (1 << 24) } else { v })
+        };
+        let frame = u16::from_be_bytes([m[26], m[27]]);
+        let angles = [field(2), field(5), field(8)].map(|v| v / 32768.0);
+        let position = [field(11), field(14), field(17)].map(|v| v / 64.0);
+        packets.insert(frame, (angles, position));
+    }
+    let lines: Vec<&str> = poses.lines().skip(1).collect();
+    assert_eq!(packets.len(), lines.len(), "one packet per posed frame");
+    for line in lines {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let (angles, position) = packets[&(v[0] as u16)];
+        let object_from_cam =
+            world_from_object.rotation.inverse() * quat_from_wxyz(&[v[2], v[3], v[4], v[5]]).unwrap();
+        let centre = world_from_object.inverse().act(&Vector3::new(v[6], v[7], v[8])) * 1e3;
+        for k in 0..3 {
+            assert!((position[k] - centre[k]).abs() < 0.02, "frame {}: {position:?} vs {centre}", v[0]);
+        }
+        let (d, r) = (object_from_cam * Vector3::z(), object_from_cam * Vector3::x());
+        let level = Vector3::new(d.y, -d.x, 0.0).normalize();
+        let expected = [d.x.atan2(d.y), d.z.asin(), d.dot(&level.cross(&r)).atan2(level.dot(&r))];
+        for k in 0..3 {
+            assert!((angles[k] - expected[k].to_degrees()).abs() < 1e-4, "frame {}: {angles:?}", v[0]);
+        }
+    }
+}
+
 #[test]
 fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
     let l = learned();
@@ -313,8 +360,33 @@ fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
     json(&["place", path(&map), "--keyframe", &keyframe, "--rect", &rect, "--object", path(&toy_car())]);
     let other = l.rec.join("learn/fisheye.mp4");
     refused(&["augment", path(&map), "--video", path(&other), "--out", path(&out)], "256x256");
+    // A map of another version, and one whose binary part is cut short: one error each, no
+    // output folder.
+    let old = dir.path().join("old-map");
+    copy_dir(&map, &old);
+    let text = std::fs::read_to_string(old.join("map.json")).unwrap();
+    assert!(text.contains("\"version\": 1"), "{text}");
+    std::fs::write(old.join("map.json"), text.replace("\"version\": 1", "\"version\": 2")).unwrap();
+    refused(&["augment", path(&old), "--video", path(&show), "--out", path(&out)], "re-run `markerless learn`");
+    std::fs::write(old.join("map.json"), text).unwrap();
+    let bin = std::fs::read(old.join("map.bin")).unwrap();
+    std::fs::write(old.join("map.bin"), &bin[..bin.len() / 2]).unwrap();
+    refused(&["augment", path(&old), "--video", path(&show), "--out", path(&out)], "map.bin");
+    assert!(!out.exists());
 
-    let report = json(&["augment", path(&map), "--video", path(&show), "--out", path(&out), "--masks"]);
+    let listener = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let freed = listener.local_addr().unwrap().to_string();
+    let report = json(&[
+        "augment",
+        path(&map),
+        "--video",
+        path(&show),
+        "--out",
+        path(&out),
+        "--masks",
+        "--freed",
+        &freed,
+    ]);
     let frames = markerless_video::open(&show, &markerless_video::OpenOptions::default()).unwrap().count();
     assert_eq!(report["frames"], frames, "{report}");
     let written =
@@ -331,6 +403,7 @@ fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
     for stage in ["decode", "track", "render", "composite", "encode"] {
         assert!(report["ms_per_frame"][stage].as_f64().unwrap() >= 0.0, "{report}");
     }
+    freed_packets_carry_the_poses(&listener, &map, &poses);
 
     // In a live chain: raw frames in, raw composited frames out; a stream that stops mid-frame
     // gives one error after the frames before it.

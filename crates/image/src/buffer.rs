@@ -142,9 +142,17 @@ impl RgbImage {
         self.map(|p| (luma(p) + 0.5) as u8)
     }
 
-    /// Grey version by the BT.601 weights, unrounded (0–255).
+    /// Grey version by the BT.601 weights, unrounded (0–255); rows converted in parallel.
     pub fn to_gray_f32(&self) -> GrayF32Image {
-        self.map(luma)
+        use rayon::prelude::*;
+        let (w, h) = self.size();
+        let mut out = vec![0.0f32; w * h];
+        out.par_chunks_mut(w.max(1)).zip(self.as_slice().par_chunks(w.max(1))).for_each(|(o, i)| {
+            for (o, &p) in o.iter_mut().zip(i) {
+                *o = luma(p);
+            }
+        });
+        Image::from_vec(w, h, out).expect("one grey value per pixel")
     }
 }
 

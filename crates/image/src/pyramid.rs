@@ -62,6 +62,11 @@ pub struct Pyramid {
 impl Pyramid {
     /// Builds up to `levels` levels (fewer when an image side would drop below 4 pixels).
     pub fn build(img: &GrayF32Image, levels: usize) -> Result<Self, PyramidError> {
+        Self::from_base(img.clone(), levels)
+    }
+
+    /// [`Pyramid::build`] on a base image it keeps (no copy).
+    pub fn from_base(img: GrayF32Image, levels: usize) -> Result<Self, PyramidError> {
         if levels == 0 {
             return Err(PyramidError::NoLevels);
         }
@@ -69,7 +74,7 @@ impl Pyramid {
             return Err(PyramidError::Empty(img.width(), img.height()));
         }
         let mut out = Vec::with_capacity(levels);
-        out.push(img.clone());
+        out.push(img);
         while out.len() < levels {
             let last = &out[out.len() - 1];
             if last.width() < 8 || last.height() < 8 {

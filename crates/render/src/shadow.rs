@@ -173,14 +173,25 @@ impl CubeShadowMap {
         self.centre
     }
 
+    /// A sphere (centre, radius; world, m) holding every caster, `None` without casters: a
+    /// point whose light path from the centre misses it is lit.
+    pub fn caster_bound(&self) -> Option<(Point3<f32>, f32)> {
+        self.bound
+    }
+
+    /// How far [`CubeShadowMap::lit`] moves world point `p` off its surface towards its
+    /// normal before the look-up (1.5 texels at its distance), m.
+    pub fn surface_offset(&self, p: &Point3<f32>) -> f32 {
+        1.5 * (p - self.centre).amax().max(1e-6) / self.focal
+    }
+
     /// Fraction in [0, 1] of this light reaching world point `p` on a surface with unit
-    /// `normal` (world), 2×2 PCF. The point is pushed off the surface by a texel and compared
+    /// `normal` (world), 2×2 PCF. The point is pushed off the surface ([`CubeShadowMap::surface_offset`]) and compared
     /// with a depth tolerance of two texels at its distance, against self-shadowing.
     pub fn lit(&self, p: &Point3<f32>, normal: &Vector3<f32>) -> f32 {
-        let d = p - self.centre;
-        let dist = d.amax().max(1e-6);
-        let texel = dist / self.focal;
-        let q = p + normal * (1.5 * texel);
+        let offset = self.surface_offset(p);
+        let texel = offset / 1.5;
+        let q = p + normal * offset;
         let d = q - self.centre;
         // The light's path from the centre to q misses every caster: lit.
         let Some((c, r)) = self.bound else { return 1.0 };

@@ -8,9 +8,9 @@ use std::time::Instant;
 
 use markerless_geom::robust::{ransac, AbsolutePoseEstimator, RansacOptions};
 use markerless_geom::{Camera, Se3};
-use markerless_image::{GrayF32Image, Pyramid};
+use markerless_image::{Pyramid, RgbImage};
 use markerless_render::Object;
-use markerless_track::{track_points_fb, LkParams};
+use markerless_track::{track_points_fb_predicted, LkParams};
 use markerless_video::Frame;
 use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
@@ -35,6 +35,9 @@ pub struct AugmentOptions {
     pub min_tracked: usize,
     /// Map points kept this far from the picture's border, pixels.
     pub margin_px: f64,
+    /// Most map points followed per frame, spread over a 16 × 9 grid of the picture (those
+    /// measured in the last frame first).
+    pub max_points: usize,
     /// The compositing.
     pub composite: CompositeOptions,
 }
@@ -48,6 +51,7 @@ impl Default for AugmentOptions {
             threshold_px: 2.0,
             min_tracked: 40,
             margin_px: 12.0,
+            max_points: 1500,
             composite: CompositeOptions::default(),
         }
     }
@@ -86,84 +90,83 @@ pub enum PoseSource {
 /// Map points measured in a frame: index into the TV model's points and pixel.
 type Measured = Vec<(usize, [f32; 2])>;
 
-/// The tracker and compositor of one show.
-pub struct Augmenter {
+/// The TV camera followed through a show: relocalised against the landmarks, then tracked.
+pub struct Tracker {
     camera: Camera,
     index: LandmarkIndex,
     points: Vec<Vector3<f64>>,
-    compositor: Compositor,
     options: AugmentOptions,
     /// The last posed frame: its pyramid, pose and the map points measured in it (index,
     /// pixel) — followed from where they were seen, not from where the pose projects them, so
     /// that a pose error does not carry over.
     last: Option<(Pyramid, Se3, Measured)>,
+    /// The camera's motion from the frame before the last to the last (`cam_from_cam`;
+    /// identity after a relocalisation), predicting the next.
+    motion: Se3,
 }
 
-impl Augmenter {
-    /// Tracks frames of the map's TV `camera` and composites the placed object (`parts`, from
-    /// [`crate::composite::load_object`]).
-    pub fn new(
-        map: &StudioMap,
-        camera: Camera,
-        parts: &[Object],
-        options: AugmentOptions,
-    ) -> Result<Self, StudioError> {
+/// A frame's pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackedPose {
+    /// `cam_from_world` in the map frame; `None` for a lost frame.
+    pub cam_from_world: Option<Se3>,
+    /// How it was found.
+    pub how: PoseSource,
+    /// Map points it explains.
+    pub inliers: usize,
+    /// Milliseconds spent tracking (or relocalising) the frame.
+    pub ms: f64,
+}
+
+impl Tracker {
+    /// Follows frames of the map's TV `camera`.
+    pub fn new(map: &StudioMap, camera: Camera, options: AugmentOptions) -> Result<Self, StudioError> {
         options.lk.validate().map_err(|e| StudioError::Options(e.to_string()))?;
         Ok(Self {
             index: LandmarkIndex::new(&map.landmarks),
             points: map.tv.points.iter().map(|p| p.xyz).collect(),
-            compositor: Compositor::new(map, parts, &options.composite)?,
             camera,
             options,
             last: None,
+            motion: Se3::identity(),
         })
     }
 
-    /// Poses and composites the next frame of the show (frames in order).
-    pub fn push(&mut self, frame: &Frame) -> Result<AugmentedFrame, StudioError> {
-        let (w, h) = frame.image.size();
+    /// The pose of the next frame of the show (frames in order), `index` naming it in errors.
+    pub fn push(&mut self, image: &RgbImage, index: usize) -> Result<TrackedPose, StudioError> {
+        let (w, h) = image.size();
         if (w, h) != (self.camera.width() as usize, self.camera.height() as usize) {
             return Err(StudioError::Options(format!(
-                "frame {} is {w}x{h} but the map's TV camera is {}x{}; pass the show of the camera that learned this map",
-                frame.index,
+                "frame {index} is {w}x{h} but the map's TV camera is {}x{}; pass the show of the camera that learned this map",
                 self.camera.width(),
                 self.camera.height()
             )));
         }
         let clock = Instant::now();
-        let gray: GrayF32Image = frame.image.to_gray_f32();
-        let pyramid =
-            Pyramid::build(&gray, self.options.lk.levels).map_err(|e| StudioError::Options(e.to_string()))?;
+        let pyramid = Pyramid::from_base(image.to_gray_f32(), self.options.lk.levels)
+            .map_err(|e| StudioError::Options(e.to_string()))?;
         let tracked =
             self.last.as_ref().and_then(|(last, pose, seen)| self.track(last, pose, seen, &pyramid));
         let (pose, how, measured) = match tracked {
             Some((pose, measured)) => (Some(pose), PoseSource::Tracked, measured),
-            None => match self.index.localize(&frame.image.to_gray(), &self.camera, &self.options.localize) {
+            None => match self.index.localize(&image.to_gray(), &self.camera, &self.options.localize) {
                 Ok(found) => (Some(found.cam_from_world), PoseSource::Relocalised, Vec::new()),
                 Err(_) => (None, PoseSource::Lost, Vec::new()),
             },
         };
         let inliers = measured.len();
-        self.last = pose.map(|p| (pyramid, p, measured));
-        let track_ms = clock.elapsed().as_secs_f64() * 1e3;
-        let composite = match &pose {
-            Some(p) => self.compositor.composite(&frame.image, &self.camera, p),
-            None => Composite { image: frame.image.clone(), mask: vec![0; w * h], ms: [0.0; 2] },
+        self.motion = match (how, &self.last, pose) {
+            (PoseSource::Tracked, Some((_, before, _)), Some(now)) => now * before.inverse(),
+            _ => Se3::identity(),
         };
-        Ok(AugmentedFrame {
-            index: frame.index,
-            t: frame.t,
-            cam_from_world: pose,
-            how,
-            inliers,
-            composite,
-            track_ms,
-        })
+        self.last = pose.map(|p| (pyramid, p, measured));
+        Ok(TrackedPose { cam_from_world: pose, how, inliers, ms: clock.elapsed().as_secs_f64() * 1e3 })
     }
 
     /// The pose of the new frame from the map points of the last one, followed by KLT — those
-    /// measured there from where they were, the others `pose` sees from their projection — and
-    /// the inliers' pixels in the new frame; `None` when too few survive.
+    /// measured there from where they were, the others `pose` sees from their projection, each
+    /// searched first where the last motion repeated would move it — and the inliers' pixels in
+    /// the new frame; `None` when too few survive.
     fn track(
         &self,
         last: &Pyramid,
@@ -186,7 +189,21 @@ impl Augmenter {
                 at.push([px.x as f32, px.y as f32]);
             }
         }
-        let moved = track_points_fb(last, next, &at, None, &self.options.lk, self.options.fb_error_px);
+        let (seen, at) = spread(&seen, &at, (w, h), self.options.max_points);
+        let predicted = self.motion * *pose;
+        let guesses: Vec<[f32; 2]> = seen
+            .iter()
+            .zip(&at)
+            .map(|(&i, a)| {
+                let p = &self.points[i];
+                match (self.camera.project(&pose.act(p)), self.camera.project(&predicted.act(p))) {
+                    (Some(from), Some(to)) => [a[0] + (to.x - from.x) as f32, a[1] + (to.y - from.y) as f32],
+                    _ => *a,
+                }
+            })
+            .collect();
+        let moved =
+            track_points_fb_predicted(last, next, &at, &guesses, &self.options.lk, self.options.fb_error_px);
         let (mut bearings, mut points, mut followed) = (Vec::new(), Vec::new(), Vec::new());
         for (&i, q) in seen.iter().zip(&moved) {
             let Some(q) = q.filter(|q| inside(q[0] as f64, q[1] as f64)) else { continue };
@@ -209,4 +226,66 @@ impl Augmenter {
         let kept: Measured = found.inliers.iter().map(|&k| followed[k]).collect();
         (kept.len() >= self.options.min_tracked).then_some((found.model, kept))
     }
+}
+
+/// The tracker and compositor of one show.
+pub struct Augmenter {
+    tracker: Tracker,
+    compositor: Compositor,
+}
+
+impl Augmenter {
+    /// Tracks frames of the map's TV `camera` and composites the placed object (`parts`, from
+    /// [`crate::composite::load_object`]).
+    pub fn new(
+        map: &StudioMap,
+        camera: Camera,
+        parts: &[Object],
+        options: AugmentOptions,
+    ) -> Result<Self, StudioError> {
+        let compositor = Compositor::new(map, parts, &options.composite)?;
+        Ok(Self { tracker: Tracker::new(map, camera, options)?, compositor })
+    }
+
+    /// Poses and composites the next frame of the show (frames in order).
+    pub fn push(&mut self, frame: Frame) -> Result<AugmentedFrame, StudioError> {
+        let pose = self.tracker.push(&frame.image, frame.index)?;
+        let (w, h) = frame.image.size();
+        let composite = match &pose.cam_from_world {
+            Some(p) => self.compositor.composite(frame.image, &self.tracker.camera, p),
+            None => Composite { image: frame.image, mask: vec![0; w * h], ms: [0.0; 2] },
+        };
+        Ok(AugmentedFrame {
+            index: frame.index,
+            t: frame.t,
+            cam_from_world: pose.cam_from_world,
+            how: pose.how,
+            inliers: pose.inliers,
+            composite,
+            track_ms: pose.ms,
+        })
+    }
+}
+
+/// At most `max` of the points (`ids`, pixels `at` in a `w` × `h` picture), in their order,
+/// no more than an equal share in each cell of a 16 × 9 grid.
+fn spread(ids: &[usize], at: &[[f32; 2]], (w, h): (f64, f64), max: usize) -> (Vec<usize>, Vec<[f32; 2]>) {
+    const CELLS: (usize, usize) = (16, 9);
+    if ids.len() <= max {
+        return (ids.to_vec(), at.to_vec());
+    }
+    let share = max.div_ceil(CELLS.0 * CELLS.1);
+    let mut count = vec![0usize; CELLS.0 * CELLS.1];
+    ids.iter()
+        .zip(at)
+        .filter(|(_, p)| {
+            let cx = ((f64::from(p[0]) / w * CELLS.0 as f64) as usize).min(CELLS.0 - 1);
+            let cy = ((f64::from(p[1]) / h * CELLS.1 as f64) as usize).min(CELLS.1 - 1);
+            let c = &mut count[cy * CELLS.0 + cx];
+            *c += 1;
+            *c <= share
+        })
+        .take(max)
+        .map(|(&i, &p)| (i, p))
+        .unzip()
 }

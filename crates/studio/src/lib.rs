@@ -11,6 +11,7 @@
 mod augment;
 pub mod composite;
 mod error;
+pub mod freed;
 pub mod lamps;
 mod learn;
 mod localize;
@@ -22,7 +23,7 @@ mod stream;
 pub mod time_align;
 mod trajectory;
 
-pub use augment::{AugmentOptions, AugmentedFrame, Augmenter, PoseSource};
+pub use augment::{AugmentOptions, AugmentedFrame, Augmenter, PoseSource, TrackedPose, Tracker};
 pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use localize::{LandmarkIndex, LocalizeOptions, Localized};

@@ -479,11 +479,11 @@ fn the_show_is_tracked_in_the_map_frame_and_the_object_lands_on_the_true_mask() 
     let (mut both, mut any) = (0usize, 0usize);
     for frame in markerless_video::open(&video, &markerless_video::OpenOptions::default()).unwrap() {
         let frame = frame.unwrap();
-        let done = augmenter.push(&frame).unwrap();
+        let done = augmenter.push(frame).unwrap();
         let Some(pose) = done.cam_from_world else { continue };
         posed += 1;
         tracked += usize::from(done.how == markerless_studio::PoseSource::Tracked);
-        let truth = &l.truth.show.tv_frames[frame.index];
+        let truth = &l.truth.show.tv_frames[done.index];
         let world_from_cam = pose.inverse();
         let centre_error =
             (to_world.act(&world_from_cam.translation) - Vector3::from(truth.t_world_from_camera)).norm();
@@ -495,7 +495,7 @@ fn the_show_is_tracked_in_the_map_frame_and_the_object_lands_on_the_true_mask() 
         worst_mm = worst_mm.max(1e3 * centre_error);
         worst_deg = worst_deg.max(rotation_error);
         let true_mask =
-            markerless_image::load_gray(&l.recording.join(format!("show/aug_mask/{:06}.png", frame.index)))
+            markerless_image::load_gray(&l.recording.join(format!("show/aug_mask/{:06}.png", done.index)))
                 .unwrap();
         for (m, t) in done.composite.mask.iter().zip(true_mask.as_slice()) {
             both += usize::from(*m == 255 && *t == 255);

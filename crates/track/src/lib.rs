@@ -16,7 +16,7 @@ mod video;
 
 pub use epipolar::{epipolar_inliers, MIN_MATCHES};
 pub use keyframe::{KeyframePolicy, KeyframePolicyError};
-pub use lk::{track_points, track_points_fb, LkParams, LkParamsError};
+pub use lk::{track_points, track_points_fb, track_points_fb_predicted, LkParams, LkParamsError};
 pub use tracker::{FrameStats, ImageCircle, TrackError, Tracker, TrackerConfig};
 pub use tracks::{Observation, Track, Tracks, TracksCorruption, TracksFileError, TracksRuleError};
 pub use video::{track_video, TrackVideoError, TrackedVideo};

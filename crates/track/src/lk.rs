@@ -393,11 +393,40 @@ pub fn track_points_fb(
     params: &LkParams,
     max_error: f32,
 ) -> Vec<Option<[f32; 2]>> {
+    round_trip(prev, next, points, guesses, params, params, max_error)
+}
+
+/// [`track_points_fb`] for `guesses` that already put each point near its match (a predicted
+/// motion): the way back is searched on the finest level only, from the start point, so the
+/// check costs one level instead of all; a forward result more than about half a window off
+/// does not come back and is dropped.
+pub fn track_points_fb_predicted(
+    prev: &Pyramid,
+    next: &Pyramid,
+    points: &[[f32; 2]],
+    guesses: &[[f32; 2]],
+    params: &LkParams,
+    max_error: f32,
+) -> Vec<Option<[f32; 2]>> {
+    let back = LkParams { levels: 1, ..*params };
+    round_trip(prev, next, points, Some(guesses), params, &back, max_error)
+}
+
+/// The forward search with `params`, the way back with `back`.
+fn round_trip(
+    prev: &Pyramid,
+    next: &Pyramid,
+    points: &[[f32; 2]],
+    guesses: Option<&[[f32; 2]]>,
+    params: &LkParams,
+    back: &LkParams,
+    max_error: f32,
+) -> Vec<Option<[f32; 2]>> {
     let forward = track_points(prev, next, points, guesses, params);
     let (idx, found): (Vec<usize>, Vec<[f32; 2]>) =
         forward.iter().enumerate().filter_map(|(i, q)| q.map(|q| (i, q))).unzip();
     let back_guesses: Option<Vec<[f32; 2]>> = guesses.map(|_| idx.iter().map(|&i| points[i]).collect());
-    let backward = track_points(next, prev, &found, back_guesses.as_deref(), params);
+    let backward = track_points(next, prev, &found, back_guesses.as_deref(), back);
     let mut out = vec![None; points.len()];
     for ((&i, &q), back) in idx.iter().zip(&found).zip(backward) {
         if let Some(b) = back {

@@ -2,6 +2,7 @@
 //! decoders (OpenH264, FFmpeg) assume for untagged streams.
 
 use markerless_image::RgbImage;
+use rayon::prelude::*;
 
 /// Planar I420 buffer: full-size Y, then half-size U and V planes.
 pub(crate) struct Yuv420 {
@@ -20,18 +21,19 @@ impl Yuv420 {
     }
 
     /// Converts `image` (same even size) into the planes; chroma is the 2×2 block average.
+    /// Rows are converted in parallel.
     pub fn fill_from(&mut self, image: &RgbImage) {
         debug_assert_eq!(image.size(), (self.width, self.height));
         let (w, half_w) = (self.width, self.width / 2);
-        for (y_row, rgb_row) in self.y.chunks_exact_mut(w).zip(image.as_slice().chunks_exact(w)) {
+        let rgb = image.as_slice();
+        self.y.par_chunks_mut(w).zip(rgb.par_chunks(w)).for_each(|(y_row, rgb_row)| {
             for (out, &[r, g, b]) in y_row.iter_mut().zip(rgb_row) {
                 let (r, g, b) = (f32::from(r), f32::from(g), f32::from(b));
                 *out = quantize(16.0 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0);
             }
-        }
-        let rows = image.as_slice().chunks_exact(2 * w);
-        let planes = self.u.chunks_exact_mut(half_w).zip(self.v.chunks_exact_mut(half_w));
-        for (pair, (u_row, v_row)) in rows.zip(planes) {
+        });
+        let planes = self.u.par_chunks_mut(half_w).zip(self.v.par_chunks_mut(half_w));
+        rgb.par_chunks(2 * w).zip(planes).for_each(|(pair, (u_row, v_row))| {
             let (top, bottom) = pair.split_at(w);
             for (i, (u, v)) in u_row.iter_mut().zip(v_row.iter_mut()).enumerate() {
                 let mut sum = [0f32; 3];
@@ -44,12 +46,14 @@ impl Yuv420 {
                 *u = quantize(128.0 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0);
                 *v = quantize(128.0 + (112.0 * r - 93.786 * g - 18.214 * b) / 255.0);
             }
-        }
+        });
     }
 }
 
+/// `value` rounded to the nearest code, half up, clamped to 0–255 (the cast saturates).
+#[inline]
 fn quantize(value: f32) -> u8 {
-    value.round().clamp(0.0, 255.0) as u8
+    (value + 0.5) as u8
 }
 
 #[cfg(test)]

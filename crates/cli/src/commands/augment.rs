@@ -4,12 +4,15 @@
 
 use std::io::{BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender};
 use std::time::Instant;
 
 use anyhow::Context;
 use markerless_image::RgbImage;
 use markerless_image::{save_gray, GrayImage};
-use markerless_studio::composite::load_object;
+use markerless_studio::composite::{load_object, Composite};
+use markerless_studio::freed::FreedSender;
 use markerless_studio::{poses_csv, AugmentOptions, Augmenter, MapFolder, PoseSource, PosedFrame};
 use markerless_video::{Frame, FrameTimes, Mp4Writer, OpenOptions};
 use serde::Serialize;
@@ -39,6 +42,10 @@ pub struct Args {
     /// Also write masks/NNNNNN.png per frame (255 = object, 128 = its shadow, 0 = unchanged).
     #[arg(long)]
     masks: bool,
+    /// Also send each posed frame's pose as a FreeD D1 packet over UDP to HOST:PORT (studio
+    /// frame of the placed object, millimetres; see docs/FORMATS.md).
+    #[arg(long, value_name = "HOST:PORT")]
+    freed: Option<String>,
 }
 
 /// `report.json` of `augment`.
@@ -77,8 +84,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let parts = load_object(&path)?;
     let camera = map.tv_camera().with_context(|| args.map.display().to_string())?.clone();
     let (w, h) = (camera.width() as usize, camera.height() as usize);
-    let (mut source, fps, frame_count): (
-        Box<dyn Iterator<Item = anyhow::Result<Frame>>>,
+    let (source, fps, frame_count): (
+        Box<dyn Iterator<Item = anyhow::Result<Frame>> + Send>,
         f64,
         Option<usize>,
     ) = if args.video.as_os_str() == "-" {
@@ -105,6 +112,8 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     if live && args.masks {
         anyhow::bail!("--masks needs an output folder, not --out -");
     }
+    let freed = args.freed.as_deref().map(|a| FreedSender::new(a, &map)).transpose()?;
+    let mut augmenter = Augmenter::new(&map, camera, &parts, AugmentOptions::default())?;
     if !live {
         std::fs::create_dir_all(&args.out)
             .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -112,77 +121,101 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     if args.masks {
         std::fs::create_dir_all(args.out.join("masks"))?;
     }
-    let mut augmenter = Augmenter::new(&map, camera, &parts, AugmentOptions::default())?;
-    let mut sink = if live {
-        Sink::Raw(BufWriter::new(std::io::stdout().lock()))
+    let sink = if live {
+        Sink::Raw(BufWriter::new(std::io::stdout()))
     } else {
         Sink::Mp4(Box::new(Mp4Writer::create(&args.out.join("composite.mp4"), w, h, fps)?))
     };
-    let mut poses = Vec::new();
     let bar = out.progress(frame_count.unwrap_or(0) as u64, "augmenting");
-    let (mut stages, mut frames, mut lost, mut relocalised) = (Stages::default(), 0usize, 0usize, 0usize);
     let clock = Instant::now();
-    // Everything before a failure is written: the composite of the frames done, then the error.
-    let result = (|| -> anyhow::Result<()> {
-        loop {
-            let t = Instant::now();
-            let Some(frame) = source.next() else { return Ok(()) };
-            let frame = frame?;
-            stages.decode += t.elapsed().as_secs_f64() * 1e3;
-            let done = augmenter.push(&frame)?;
-            stages.track += done.track_ms;
-            stages.render += done.composite.ms[0];
-            stages.composite += done.composite.ms[1];
-            let t = Instant::now();
-            sink.write(&done.composite.image)?;
-            stages.encode += t.elapsed().as_secs_f64() * 1e3;
-            match done.cam_from_world {
-                Some(cam_from_world) => {
-                    poses.push(PosedFrame { frame: done.index as u32, t: done.t, cam_from_world })
+    let pipeline = Pipeline::default();
+    // Three stages in their own threads, one frame handed on at a time: decoding, tracking and
+    // compositing, encoding. Everything before a failure is written, then the error.
+    let (t, done, decode_ms, encoded) = std::thread::scope(|scope| {
+        let (frames_in, frames) = std::sync::mpsc::sync_channel::<anyhow::Result<Frame>>(1);
+        let (results, results_out) = std::sync::mpsc::sync_channel::<(usize, Composite)>(1);
+        let decoder = scope.spawn(|| pipeline.decode(source, frames_in));
+        let encoder =
+            scope.spawn(|| pipeline.encode(sink, results_out, args.masks.then_some(args.out.as_path())));
+        let mut tracked = Tracked::default();
+        let done = (|| -> anyhow::Result<()> {
+            for frame in frames {
+                let done = augmenter.push(frame?)?;
+                tracked.stages.track += done.track_ms;
+                tracked.stages.render += done.composite.ms[0];
+                tracked.stages.composite += done.composite.ms[1];
+                match done.cam_from_world {
+                    Some(cam_from_world) => {
+                        if let Some(freed) = &freed {
+                            freed.send(done.index, &cam_from_world)?;
+                        }
+                        tracked.poses.push(PosedFrame { frame: done.index as u32, t: done.t, cam_from_world })
+                    }
+                    None => tracked.lost += 1,
                 }
-                None => lost += 1,
+                tracked.relocalised += usize::from(done.how == PoseSource::Relocalised);
+                if results.send((done.index, done.composite)).is_err() {
+                    break; // the encoder stopped: its error is reported below
+                }
+                bar.inc(1);
             }
-            relocalised += usize::from(done.how == PoseSource::Relocalised);
-            if args.masks {
-                let mask = GrayImage::from_vec(w, h, done.composite.mask).expect("one mask value per pixel");
-                save_gray(&mask, &mask_file(&args.out, done.index))?;
-            }
-            frames += 1;
-            bar.inc(1);
-        }
-    })();
+            Ok(())
+        })();
+        drop(results);
+        // A failed tracking stage leaves the decoder waiting: dropping `frames` (moved into the
+        // loop above) has already told it to stop.
+        let encoded = encoder.join().expect("the encoding thread does not panic");
+        let decoded = decoder.join().expect("the decoding thread does not panic");
+        (tracked, done, decoded, encoded)
+    });
     bar.finish_and_clear();
-    sink.finish()?;
     let seconds = clock.elapsed().as_secs_f64();
+    let (encoding, written) = match encoded {
+        Ok(e) => (Ok(()), e),
+        Err((e, n)) => (Err(e), n),
+    };
+    let frames = written.frames;
     let per = |v: f64| v / frames.max(1) as f64;
     let report = Report {
         frames,
-        lost_frames: lost,
-        relocalisations: relocalised,
+        lost_frames: t.lost,
+        relocalisations: t.relocalised,
         fps: frames as f64 / seconds.max(1e-9),
-        latency_frames: 1,
+        latency_frames: pipeline.latency.load(Ordering::Relaxed),
         ms_per_frame: Stages {
-            decode: per(stages.decode),
-            track: per(stages.track),
-            render: per(stages.render),
-            composite: per(stages.composite),
-            encode: per(stages.encode),
+            decode: per(decode_ms),
+            track: per(t.stages.track),
+            render: per(t.stages.render),
+            composite: per(t.stages.composite),
+            encode: per(written.ms),
         },
     };
     if !live {
         let poses_file = args.out.join("poses.csv");
-        std::fs::write(&poses_file, poses_csv(&poses))
+        std::fs::write(&poses_file, poses_csv(&t.poses))
             .with_context(|| format!("cannot write {}", poses_file.display()))?;
         std::fs::write(args.out.join("report.json"), serde_json::to_string_pretty(&report)? + "\n")?;
     }
-    result.with_context(|| {
-        format!("{}: stopped after {frames} frames (their composite is written)", args.video.display())
-    })?;
+    let stopped = |e: anyhow::Error| {
+        e.context(format!(
+            "{}: stopped after {frames} frames (their composite is written)",
+            args.video.display()
+        ))
+    };
+    encoding.map_err(stopped)?;
+    done.map_err(stopped)?;
+    let to = if live {
+        "standard output".to_string()
+    } else {
+        args.out.join("composite.mp4").display().to_string()
+    };
     let human = format!(
-        "augmented {frames} frames of {} ({lost} lost, {relocalised} relocalisations) at {:.1} fps -> {}",
+        "augmented {frames} frames of {} ({} lost, {} relocalisations) at {:.1} fps, {} frames in flight -> {to}",
         args.video.display(),
+        t.lost,
+        t.relocalised,
         report.fps,
-        args.out.join("composite.mp4").display()
+        report.latency_frames,
     );
     if live {
         // Standard output carries the frames.
@@ -192,19 +225,99 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     out.emit(&report, &human)
 }
 
-/// Where composited frames go.
-enum Sink<'a> {
-    Mp4(Box<Mp4Writer>),
-    Raw(BufWriter<std::io::StdoutLock<'a>>),
+/// What the tracking stage gathered.
+#[derive(Default)]
+struct Tracked {
+    poses: Vec<PosedFrame>,
+    lost: usize,
+    relocalised: usize,
+    stages: Stages,
 }
 
-impl Sink<'_> {
+/// What the encoding stage wrote: frames, and milliseconds spent writing them.
+#[derive(Default)]
+struct Written {
+    frames: usize,
+    ms: f64,
+}
+
+/// Counts shared by the stages: frames read from the input, frames written, and the most
+/// frames ever read but not yet written (the latency).
+#[derive(Default)]
+struct Pipeline {
+    read: AtomicUsize,
+    latency: AtomicUsize,
+}
+
+impl Pipeline {
+    /// Reads frames into `to` until the input ends, fails or nobody listens; milliseconds spent
+    /// reading.
+    fn decode(
+        &self,
+        source: Box<dyn Iterator<Item = anyhow::Result<Frame>> + Send>,
+        to: SyncSender<anyhow::Result<Frame>>,
+    ) -> f64 {
+        let mut ms = 0.0;
+        let mut source = source;
+        loop {
+            let t = Instant::now();
+            let Some(frame) = source.next() else { return ms };
+            ms += t.elapsed().as_secs_f64() * 1e3;
+            let failed = frame.is_err();
+            self.read.fetch_add(1, Ordering::Relaxed);
+            if to.send(frame).is_err() || failed {
+                return ms;
+            }
+        }
+    }
+
+    /// Writes the composited frames (and masks into `masks_dir`) as they come; on a failure,
+    /// the error and what was written before it.
+    fn encode(
+        &self,
+        mut sink: Sink,
+        from: Receiver<(usize, Composite)>,
+        masks_dir: Option<&Path>,
+    ) -> Result<Written, (anyhow::Error, Written)> {
+        let mut written = Written::default();
+        for (index, composite) in from {
+            let t = Instant::now();
+            if let Err(e) = sink.write(&composite.image) {
+                return Err((e, written));
+            }
+            written.ms += t.elapsed().as_secs_f64() * 1e3;
+            written.frames += 1;
+            let in_flight = self.read.load(Ordering::Relaxed) + 1 - written.frames;
+            self.latency.fetch_max(in_flight, Ordering::Relaxed);
+            if let Some(dir) = masks_dir {
+                let (w, h) = composite.image.size();
+                let mask = GrayImage::from_vec(w, h, composite.mask).expect("one mask value per pixel");
+                if let Err(e) = save_gray(&mask, &mask_file(dir, index)) {
+                    return Err((e.into(), written));
+                }
+            }
+        }
+        match sink.finish() {
+            Ok(()) => Ok(written),
+            Err(e) => Err((e, written)),
+        }
+    }
+}
+
+/// Where composited frames go.
+enum Sink {
+    Mp4(Box<Mp4Writer>),
+    Raw(BufWriter<std::io::Stdout>),
+}
+
+impl Sink {
     fn write(&mut self, image: &RgbImage) -> anyhow::Result<()> {
         match self {
             Sink::Mp4(w) => Ok(w.write_frame(image)?),
             Sink::Raw(w) => {
-                let bytes: Vec<u8> = image.as_slice().iter().flatten().copied().collect();
-                w.write_all(&bytes).and_then(|()| w.flush()).context("standard output closed")
+                w.write_all(image.as_slice().as_flattened())
+                    .and_then(|()| w.flush())
+                    .context("standard output closed")
             }
         }
     }
@@ -230,7 +343,8 @@ impl Iterator for RawFrames {
     type Item = anyhow::Result<Frame>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        let mut bytes = vec![0u8; self.width * self.height * 3];
+        let mut pixels = vec![[0u8; 3]; self.width * self.height];
+        let bytes = pixels.as_flattened_mut();
         let mut filled = 0;
         let mut input = std::io::stdin().lock();
         while filled < bytes.len() {
@@ -264,7 +378,6 @@ impl Iterator for RawFrames {
                 }
             },
         };
-        let pixels = bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
         let image = RgbImage::from_vec(self.width, self.height, pixels).expect("width × height pixels");
         Some(Ok(Frame { index, t, image }))
     }

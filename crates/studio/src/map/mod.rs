@@ -14,6 +14,7 @@ use markerless_geom::{Camera, Sim3};
 use markerless_image::{load_rgb, save_rgb, RgbImage};
 use markerless_sfm::{colmap, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
 
 pub use landmarks::{describe_landmarks, Landmark};
 
@@ -195,7 +196,7 @@ impl MapFolder {
         let tv = scene("tv")?;
         let keyframe_images = tv
             .frames
-            .iter()
+            .par_iter()
             .map(|f| {
                 let path = self.keyframe_image_file(f.index);
                 let image = load_rgb(&path).map_err(|e| StudioError::MapFile {

@@ -309,7 +309,7 @@ pub fn preview(
         StudioError::Options(format!("the plane's keyframe {} is not in the map", plane.keyframe))
     })?;
     let compositor = Compositor::new(map, parts, &CompositeOptions::default())?;
-    let frame = &map.keyframe_images[index].1;
+    let frame = map.keyframe_images[index].1.clone();
     Ok(compositor.composite(frame, camera, &map.tv.frames[index].cam_from_world))
 }
 
