@@ -367,7 +367,10 @@ fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
     let text = std::fs::read_to_string(old.join("map.json")).unwrap();
     assert!(text.contains("\"version\": 1"), "{text}");
     std::fs::write(old.join("map.json"), text.replace("\"version\": 1", "\"version\": 2")).unwrap();
-    refused(&["augment", path(&old), "--video", path(&show), "--out", path(&out)], "re-run `markerless learn`");
+    refused(
+        &["augment", path(&old), "--video", path(&show), "--out", path(&out)],
+        "re-run `markerless learn`",
+    );
     std::fs::write(old.join("map.json"), text).unwrap();
     let bin = std::fs::read(old.join("map.bin")).unwrap();
     std::fs::write(old.join("map.bin"), &bin[..bin.len() / 2]).unwrap();

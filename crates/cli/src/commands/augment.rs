@@ -314,11 +314,10 @@ impl Sink {
     fn write(&mut self, image: &RgbImage) -> anyhow::Result<()> {
         match self {
             Sink::Mp4(w) => Ok(w.write_frame(image)?),
-            Sink::Raw(w) => {
-                w.write_all(image.as_slice().as_flattened())
-                    .and_then(|()| w.flush())
-                    .context("standard output closed")
-            }
+            Sink::Raw(w) => w
+                .write_all(image.as_slice().as_flattened())
+                .and_then(|()| w.flush())
+                .context("standard output closed"),
         }
     }
 
