@@ -10,17 +10,13 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=../shared/data/opencv_samples/chessboard_stereo_calib
 OUT=bench/out/calib
-VENV=bench/.venv
 mkdir -p "$OUT"
 if [ ! -d "$DATA" ]; then
   echo "missing $DATA (the shared OpenCV sample data); nothing to benchmark" >&2
   exit 1
 fi
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q opencv-python-headless numpy
-fi
-PY="$VENV/bin/python"
+. bench/venv.sh
+bench_venv cv2,numpy opencv-python-headless numpy
 cargo build --release -q -p markerless
 BIN=target/release/markerless
 

@@ -11,7 +11,6 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=../shared/data
 OUT=bench/out/features
-VENV=bench/.venv
 REPS=${REPS:-3}
 mkdir -p "$OUT"
 
@@ -19,11 +18,8 @@ if [ ! -d "$DATA/opencv_samples" ] || [ ! -d "$DATA/middlebury_mview" ]; then
   echo "missing $DATA/opencv_samples or $DATA/middlebury_mview (the shared data); nothing to benchmark" >&2
   exit 1
 fi
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q opencv-python-headless numpy
-fi
-PY="$VENV/bin/python"
+. bench/venv.sh
+bench_venv cv2,numpy opencv-python-headless numpy
 
 cargo build --release -q -p markerless-features --example bench_features
 BIN="${CARGO_TARGET_DIR:-target}/release/examples/bench_features"

@@ -6,11 +6,8 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 SMOKE="${1:-}"
 OUT=bench/out/geom
-VENV=bench/.venv
-if [ ! -x "$VENV/bin/python" ]; then
-  python3 -m venv "$VENV"
-fi
-"$VENV/bin/python" -m pip install -q numpy poselib
+. bench/venv.sh
+bench_venv poselib,numpy numpy poselib
 mkdir -p "$OUT"
 if [ "$SMOKE" = "--smoke" ]; then
   "$VENV/bin/python" bench/geom/gen_problems.py "$OUT" 40

@@ -10,12 +10,9 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 SEEDS=${*:-1 2 3 4 5}
 OUT=bench/out/pipeline
-VENV=bench/.venv
 mkdir -p "$OUT"
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q numpy
-fi
+. bench/venv.sh
+bench_venv numpy numpy
 cargo build --release -q
 BIN=target/release/markerless
 for seed in $SEEDS; do

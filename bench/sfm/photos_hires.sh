@@ -11,18 +11,14 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=${1:-../shared/data/monstree_phone}
 OUT=bench/out/sfm_hires
-VENV=bench/.venv
 THREADS=2
 mkdir -p "$OUT"
 if [ ! -d "$DATA" ]; then
   echo "missing $DATA (the shared data); nothing to benchmark" >&2
   exit 1
 fi
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import pycolmap, numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q pycolmap numpy
-fi
-PY="$VENV/bin/python"
+. bench/venv.sh
+bench_venv pycolmap,numpy pycolmap numpy
 cargo build --release -q -p markerless
 BIN=target/release/markerless
 

@@ -9,7 +9,6 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=../shared/data/middlebury_mview
 OUT=bench/out/sfm
-VENV=bench/.venv
 REPS=${REPS:-3}
 THREADS=2
 mkdir -p "$OUT"
@@ -18,11 +17,8 @@ if [ ! -d "$DATA" ]; then
   echo "missing $DATA (the shared data); nothing to benchmark" >&2
   exit 1
 fi
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import pycolmap, numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q pycolmap numpy
-fi
-PY="$VENV/bin/python"
+. bench/venv.sh
+bench_venv pycolmap,numpy pycolmap numpy
 
 # The ordinary release build (`-C target-cpu=native` measured no faster on this input).
 cargo build --release -q -p markerless

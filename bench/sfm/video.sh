@@ -9,18 +9,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 OUT=bench/out/sfm_video
-VENV=bench/.venv
 SEED=${SEED:-1}
 STEP=${STEP:-3}
 REPS=${REPS:-2}
 THREADS=2
 mkdir -p "$OUT"
 
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import pycolmap, numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q pycolmap numpy
-fi
-PY="$VENV/bin/python"
+. bench/venv.sh
+bench_venv pycolmap,numpy pycolmap numpy
 command -v ffmpeg > /dev/null || { echo "ffmpeg is needed to extract the frames for COLMAP (apt-get install ffmpeg)" >&2; exit 1; }
 
 cargo build --release -q -p markerless

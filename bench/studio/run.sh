@@ -77,6 +77,10 @@ print(f"  augment: {a['frames_posed']} of {a['frames']} show frames posed, centr
       f"{a['centre_error_mm']['max']:.1f} mm, rotation median/max {a['rotation_error_deg']['median']:.3f}/{a['rotation_error_deg']['max']:.3f}°, "
       f"jitter {a['jitter_mm_rms']:.2f} mm RMS, object/shadow mask IoU {a['object_mask_iou']:.3f}/{a['shadow_mask_iou']:.3f}, "
       f"{a['report']['fps']:.1f} fps")
+p = a['pose_aligned']
+print(f"  augment, similarity fitted on the learn orientations too: centre median/max {p['centre_error_mm']['median']:.1f}/"
+      f"{p['centre_error_mm']['max']:.1f} mm, rotation median/max {p['rotation_error_deg']['median']:.3f}/{p['rotation_error_deg']['max']:.3f}° "
+      f"(the two similarities' rotations differ by {p['alignment_rotation_difference_deg']:.3f}°)")
 r = a['report']['ms_per_frame']
 print("  augment MP4 ms per frame (stages overlap): " + ", ".join(f"{k} {v:.1f}" for k, v in r.items()) +
       f"; {a['report']['latency_frames']} frames in flight")

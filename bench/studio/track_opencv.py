@@ -19,6 +19,8 @@ import time
 import cv2
 import numpy as np
 
+from compare import angle, quat_to_rot
+
 
 def map_points(map_dir):
     """X, Y, Z of every point of MAP/tv/points3D.txt."""
@@ -47,11 +49,6 @@ def spread(pixels, width, height, cap):
             if len(keep) == cap:
                 break
     return np.array(keep)
-
-
-def rotation_deg(r1, r2):
-    c = (np.trace(r1.T @ r2) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
 
 
 def main():
@@ -84,9 +81,9 @@ def main():
         last = poses.get(index - 1)
         if previous is not None and last is not None:
             q = last[:4]
-            rvec, _ = cv2.Rodrigues(quaternion_matrix(q))
+            rvec, _ = cv2.Rodrigues(quat_to_rot(q))
             tvec = np.array(last[4:], dtype=np.float64)
-            depth = (points @ quaternion_matrix(q).T + tvec)[:, 2]
+            depth = (points @ quat_to_rot(q).T + tvec)[:, 2]
             px, _ = cv2.projectPoints(points, rvec, tvec, k, dist)
             px = px.reshape(-1, 2)
             inside = (depth > 0) & (px[:, 0] >= margin) & (px[:, 1] >= margin) & (px[:, 0] < w - margin) & (px[:, 1] < h - margin)
@@ -106,7 +103,7 @@ def main():
             mine = poses.get(index)
             if ok and mine is not None:
                 r, _ = cv2.Rodrigues(rvec)
-                errors.append(rotation_deg(r, quaternion_matrix(mine[:4])))
+                errors.append(float(angle(r.T @ quat_to_rot(mine[:4]))))
         previous = pyramid
     ours_ms = ours["ms_mean"]
     cv_ms = float(np.mean(times))
@@ -122,16 +119,6 @@ def main():
         "threads": ours["threads"],
         "opencv": cv2.__version__,
     }, indent=1))
-
-
-def quaternion_matrix(q):
-    """Rotation matrix of the Hamilton quaternion [w, x, y, z]."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 DATA=../shared/data/opencv_samples
 OUT=bench/out/track
-VENV=bench/.venv
 REPS=${REPS:-3}
 FRAMES=${FRAMES:-41}
 mkdir -p "$OUT"
@@ -19,11 +18,8 @@ if [ ! -d "$DATA" ]; then
   echo "missing $DATA (the shared OpenCV sample data); nothing to benchmark" >&2
   exit 1
 fi
-if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import cv2, numpy" 2>/dev/null; then
-  python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q opencv-python-headless numpy
-fi
-PY="$VENV/bin/python"
+. bench/venv.sh
+bench_venv cv2,numpy opencv-python-headless numpy
 
 # The first FRAMES frames of OpenCV's vtest.avi (768x576), grey, scaled to both sizes.
 for size in 1920x1080 960x540; do
