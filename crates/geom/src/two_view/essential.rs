@@ -68,11 +68,12 @@ pub fn decompose_essential(e: &Matrix3<f64>) -> Result<[Se3; 4], GeomError> {
     Ok([Se3::new(ra, t), Se3::new(ra, -t), Se3::new(rb, t), Se3::new(rb, -t)])
 }
 
-/// The four relative poses of an essential matrix known to be exact up to scale (singular values
-/// σ, σ, 0, as the 5-point solutions are), without an SVD: `t` spans the left null space,
-/// and for `E = [t]× R` scaled to `|E|_F = √2`, `R = cof(E) − [t]× E`; the twisted pair is
-/// `(2 t tᵀ − I) R`. `None` when `E` has rank < 2.
-pub(super) fn decompose_exact_essential(e: &Matrix3<f64>) -> Option<[Se3; 4]> {
+/// The two rotations and the unit translation of an essential matrix known to be exact up to
+/// scale (singular values σ, σ, 0, as the 5-point solutions are), without an SVD: `t` spans
+/// the left null space, and for `E = [t]× R` scaled to `|E|_F = √2`, `R = cof(E) − [t]× E`;
+/// the twisted rotation is `(2 t tᵀ − I) R`. The four poses pair each rotation with `±t`.
+/// `None` when `E` has rank < 2.
+pub(super) fn decompose_exact_essential(e: &Matrix3<f64>) -> Option<([Matrix3<f64>; 2], Vector3<f64>)> {
     let (c0, c1, c2) = (e.column(0), e.column(1), e.column(2));
     let t = [c0.cross(&c1), c1.cross(&c2), c2.cross(&c0)]
         .into_iter()
@@ -90,14 +91,37 @@ pub(super) fn decompose_exact_essential(e: &Matrix3<f64>) -> Option<[Se3; 4]> {
     ]);
     let ra = cofactor - crate::lie::hat(&t) * e;
     let rb = (t * t.transpose() * 2.0 - Matrix3::identity()) * ra;
-    let rot = |m: Matrix3<f64>| UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
-    let (ra, rb) = (rot(ra), rot(rb));
-    Some([Se3::new(ra, t), Se3::new(ra, -t), Se3::new(rb, t), Se3::new(rb, -t)])
+    Some(([ra, rb], t))
 }
 
-/// Whether every correspondence triangulates in front of both cameras of `rel`.
-pub(super) fn all_in_front(rel: &Se3, b1: &[Vector3<f64>], b2: &[Vector3<f64>]) -> bool {
-    b1.iter().zip(b2).all(|(p, q)| matches!(ray_depths(rel, p, q), Some((d1, d2)) if d1 > 0.0 && d2 > 0.0))
+/// Which of `±t` puts every correspondence in front of both cameras of `(r, ±t)`: `Some(1.0)`
+/// for `t`, `Some(-1.0)` for `−t`, `None` for neither. The depths of [`ray_depths`] flip sign
+/// with `t`, so one pass over the data decides both.
+pub(super) fn front_sign(
+    r: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+) -> Option<f64> {
+    let (mut plus, mut minus) = (true, true);
+    for (p, q) in b1.iter().zip(b2) {
+        // Least squares d1 u + t = d2 q (u = R p): numerators of d1 and d2 over a positive
+        // determinant.
+        let u = r * p;
+        let (uu, qq, uq) = (u.norm_squared(), q.norm_squared(), u.dot(q));
+        let det = uu * qq - uq * uq;
+        if det <= 1e-14 * uu * qq {
+            return None;
+        }
+        let (ut, qt) = (u.dot(t), q.dot(t));
+        let (d1, d2) = (uq * qt - qq * ut, uu * qt - uq * ut);
+        plus &= d1 > 0.0 && d2 > 0.0;
+        minus &= d1 < 0.0 && d2 < 0.0;
+        if !(plus || minus) {
+            return None;
+        }
+    }
+    Some(if plus { 1.0 } else { -1.0 })
 }
 
 /// Number of correspondences triangulating in front of both cameras of `rel = cam2_from_cam1`.

@@ -3,13 +3,13 @@
 //! in Nistér's monomial order, the degree-10 polynomial `det B(z) = 0` and its real roots by
 //! Sturm sequences. Fixed-size arrays throughout: no heap allocation per solve.
 
-use super::essential::{all_in_front, decompose_exact_essential};
+use super::essential::{decompose_exact_essential, front_sign};
 use crate::error::{check_finite, check_pairs};
 use crate::lie::Se3;
 use crate::linalg::{mat3_from_row_major, max_abs, null_space};
 use crate::poly::{real_roots, MAX_DEGREE};
 use crate::GeomError;
-use nalgebra::{Matrix3, SVector, Vector3};
+use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
 
 /// Polynomial in (x, y, z) of degree ≤ 1: coefficients of `[x, y, z, 1]`.
 type Linear = [f64; 4];
@@ -445,8 +445,13 @@ pub(crate) fn for_each_pose_5point(
     mut found: impl FnMut(Se3),
 ) -> Result<(), GeomError> {
     for e in solve_5point(b1, b2)?.as_slice() {
-        let Some(candidates) = decompose_exact_essential(e) else { continue };
-        candidates.into_iter().filter(|c| all_in_front(c, b1, b2)).for_each(&mut found);
+        let Some((rotations, t)) = decompose_exact_essential(e) else { continue };
+        for r in &rotations {
+            if let Some(sign) = front_sign(r, &t, b1, b2) {
+                let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+                found(Se3::new(q, t * sign));
+            }
+        }
     }
     Ok(())
 }
