@@ -229,7 +229,10 @@ fn main() -> Res<()> {
                         ransac(&est, &options).map(|r| r.model).ok()
                     }
                     RansacInput::Relative(x1) => {
-                        let est = RelativePoseEstimator::new(&unproject(x1), &unproject(x2), units).ok()?;
+                        // A pose, so inliers must triangulate in front (as PoseLib scores them).
+                        let est = RelativePoseEstimator::new(&unproject(x1), &unproject(x2), units)
+                            .ok()?
+                            .with_cheirality();
                         ransac(&est, &options).map(|r| r.model.pose).ok()
                     }
                 }

@@ -149,6 +149,50 @@ fn relative_pose_with_outliers_ransac_and_ac_ransac() {
 }
 
 #[test]
+fn cheirality_makes_pairs_behind_the_cameras_outliers() {
+    let rel = Se3::new(rotation_by(&mut rng(55), 0.2), Vector3::new(1.0, 0.0, 0.2).normalize());
+    let x = Vector3::new(0.3, -0.2, 5.0);
+    let (front1, front2) = (x.normalize(), rel.act(&x).normalize());
+    // The mirrored pair satisfies the same epipolar constraint but lies behind both cameras.
+    let b1 = [front1, -front1, Vector3::z(), Vector3::x(), Vector3::y()];
+    let b2 = [front2, -front2, Vector3::z(), Vector3::x(), Vector3::y()];
+    let plain = RelativePoseEstimator::new(&b1, &b2, UNITS).unwrap();
+    let posed = RelativePoseEstimator::new(&b1, &b2, UNITS).unwrap().with_cheirality();
+    let model = EssentialPose::from(rel);
+    assert!(plain.residual(&model, 0) < 1e-18 && plain.residual(&model, 1) < 1e-18);
+    assert_eq!(posed.residual(&model, 0), plain.residual(&model, 0));
+    assert_eq!(posed.residual(&model, 1), f64::INFINITY);
+    assert!(posed.residual_within(&model, 0, 1.0).is_some());
+    assert_eq!(posed.residual_within(&model, 1, 1.0), None);
+}
+
+#[test]
+fn capped_relative_pose_ransac_at_75_percent_outliers() {
+    let mut r = rng(56);
+    let rel = Se3::new(rotation_by(&mut r, 0.3), Vector3::new(0.3, 1.0, -0.2).normalize());
+    let n = 200;
+    let (mut b1, mut b2) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        let x =
+            Vector3::new(uniform(&mut r, -2.0, 2.0), uniform(&mut r, -1.5, 1.5), uniform(&mut r, 3.0, 8.0));
+        b1.push(noisy_bearing(&mut r, &x));
+        b2.push(if i >= 3 * n / 4 { noisy_bearing(&mut r, &rel.act(&x)) } else { random_bearing(&mut r) });
+    }
+    let est = RelativePoseEstimator::new(&b1, &b2, UNITS).unwrap().with_cheirality();
+    // 3000 iterations draw about three all-inlier samples: the cap, not the confidence, stops.
+    let options = RansacOptions { threshold: 2.0, max_iterations: 3000, seed: 1, ..Default::default() };
+    let res = ransac(&est, &options).unwrap();
+    assert_eq!(res.stats.iterations, 3000);
+    let rot = rotation_distance(&res.model.pose.rotation, &rel.rotation).to_degrees();
+    let dir = angle_between(&res.model.pose.translation, &rel.translation).to_degrees();
+    assert!(rot < 1.0 && dir < 3.0, "rotation {rot}°, translation direction {dir}°");
+    for &i in &res.inliers {
+        let point = triangulate::triangulate_midpoint(&Se3::identity(), &b1[i], &res.model.pose, &b2[i]);
+        assert!(point.is_ok(), "inlier {i} triangulates behind a camera");
+    }
+}
+
+#[test]
 fn homography_and_fundamental_with_outliers() {
     let mut r = rng(54);
     let rel = Se3::new(rotation_by(&mut r, 0.15), Vector3::new(0.6, 0.1, 0.1));

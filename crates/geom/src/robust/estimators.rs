@@ -8,7 +8,7 @@ use crate::lie::{hat, Se3};
 use crate::plane::Plane;
 use crate::two_view::{
     for_each_pose_5point, fundamental_7point, fundamental_8point, homography_dlt, homography_transfer_error,
-    refine_relative_pose, refine_relative_pose_truncated, sampson_error, spherical_sampson,
+    refine_relative_pose, refine_relative_pose_truncated, sampson_error,
 };
 use crate::GeomError;
 use nalgebra::{Matrix3, Point3, Vector2, Vector3};
@@ -128,23 +128,35 @@ impl Estimator for AbsolutePoseEstimator<'_> {
 pub struct EssentialPose {
     /// Relative pose.
     pub pose: Se3,
+    /// `R` of the pose as a matrix.
+    pub rotation: Matrix3<f64>,
     /// `E = [t]× R`.
     pub essential: Matrix3<f64>,
 }
 
 impl From<Se3> for EssentialPose {
     fn from(pose: Se3) -> Self {
-        let essential = hat(&pose.translation) * pose.rotation.to_rotation_matrix().into_inner();
-        Self { pose, essential }
+        let rotation = pose.rotation.to_rotation_matrix().into_inner();
+        Self { pose, rotation, essential: hat(&pose.translation) * rotation }
     }
 }
 
-/// Relative pose from bearing pairs: 5-point samples, spherical Sampson residuals in pixels,
-/// LM refit.
+/// Whether the unit bearing pair triangulates in front of both cameras of `model`: the
+/// least-squares depths of `d1 u + t = d2 b2` (`u = R b1`) share the positive denominator
+/// `1 − (u·b2)²`, so their numerators decide; parallel rays are not in front.
+fn in_front(model: &EssentialPose, b1: &Vector3<f64>, b2: &Vector3<f64>) -> bool {
+    let (u, t) = (model.rotation * b1, &model.pose.translation);
+    let (ub, ut, bt) = (u.dot(b2), u.dot(t), b2.dot(t));
+    1.0 - ub * ub > 1e-14 && ub * bt - ut > 0.0 && bt - ub * ut > 0.0
+}
+
+/// Relative pose from bearing pairs: 5-point samples, spherical Sampson residuals in pixels
+/// (optionally infinite behind either camera), LM refit.
 pub struct RelativePoseEstimator {
     b1: Vec<Vector3<f64>>,
     b2: Vec<Vector3<f64>>,
     units: ImageUnits,
+    cheirality: bool,
 }
 
 impl RelativePoseEstimator {
@@ -155,7 +167,29 @@ impl RelativePoseEstimator {
         check_finite(METHOD, b1.iter().chain(b2))?;
         units.check(METHOD)?;
         let unit = |v: &[Vector3<f64>]| v.iter().map(|b| b.normalize()).collect();
-        Ok(Self { b1: unit(b1), b2: unit(b2), units })
+        Ok(Self { b1: unit(b1), b2: unit(b2), units, cheirality: false })
+    }
+
+    /// Squared spherical Sampson error ([`crate::two_view::spherical_sampson`]) of pair `i`, in
+    /// pixels².
+    fn sampson_px2(&self, model: &EssentialPose, i: usize) -> f64 {
+        let (b1, b2) = (&self.b1[i], &self.b2[i]);
+        let (n2, n1) = (model.essential * b1, model.essential.tr_mul(b2));
+        let c = b2.dot(&n2);
+        // Unit bearings: b1·n1 = b2·n2 = c, so the tangent-plane parts have |nᵢ|² − c².
+        let d2 = n1.norm_squared() + n2.norm_squared() - 2.0 * c * c;
+        if d2 <= 0.0 {
+            return if c == 0.0 { 0.0 } else { f64::INFINITY };
+        }
+        c * c / d2 * (self.units.focal_px * self.units.focal_px)
+    }
+
+    /// Makes the residual of a pair that triangulates behind either camera infinite, so such
+    /// a pair is never an inlier of a pose (an essential matrix alone, as in two-view
+    /// verification, does not fix that side).
+    pub fn with_cheirality(mut self) -> Self {
+        self.cheirality = true;
+        self
     }
 }
 
@@ -178,7 +212,15 @@ impl Estimator for RelativePoseEstimator {
     }
 
     fn residual(&self, model: &EssentialPose, i: usize) -> f64 {
-        (spherical_sampson(&model.essential, &self.b1[i], &self.b2[i]) * self.units.focal_px).powi(2)
+        if self.cheirality && !in_front(model, &self.b1[i], &self.b2[i]) {
+            return f64::INFINITY;
+        }
+        self.sampson_px2(model, i)
+    }
+
+    fn residual_within(&self, model: &EssentialPose, i: usize, th2: f64) -> Option<f64> {
+        let r = self.sampson_px2(model, i);
+        (r <= th2 && (!self.cheirality || in_front(model, &self.b1[i], &self.b2[i]))).then_some(r)
     }
 
     fn refine(&self, model: &EssentialPose, inliers: &[usize]) -> Option<EssentialPose> {

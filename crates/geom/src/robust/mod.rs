@@ -25,6 +25,12 @@ pub trait Estimator {
     fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Self::Model>);
     /// Squared residual of datum `i` under `model`, in the squared units of the threshold.
     fn residual(&self, model: &Self::Model, i: usize) -> f64;
+    /// [`Estimator::residual`] when it is at most `th2`, else `None`: what scoring asks, so an
+    /// estimator can skip a test that only inliers need (e.g. cheirality).
+    fn residual_within(&self, model: &Self::Model, i: usize, th2: f64) -> Option<f64> {
+        let r = self.residual(model, i);
+        (r <= th2).then_some(r)
+    }
     /// Non-minimal refit on `inliers` starting from `model` (local optimization and final
     /// polish); `None` when the estimator has none or the fit fails.
     fn refine(&self, _model: &Self::Model, _inliers: &[usize]) -> Option<Self::Model> {
@@ -35,7 +41,7 @@ pub trait Estimator {
     /// model moves. Defaults to [`Estimator::refine`] on the candidates within `th2`.
     fn refine_truncated(&self, model: &Self::Model, candidates: &[usize], th2: f64) -> Option<Self::Model> {
         let inliers: Vec<usize> =
-            candidates.iter().copied().filter(|&i| self.residual(model, i) <= th2).collect();
+            candidates.iter().copied().filter(|&i| self.residual_within(model, i, th2).is_some()).collect();
         self.refine(model, &inliers)
     }
     /// A contrario background model of the residuals (needed by [`ac_ransac`]).

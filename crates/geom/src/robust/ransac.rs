@@ -2,7 +2,7 @@
 
 use super::{draw_sample, Estimator, RobustResult, RobustStats};
 use crate::GeomError;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// How hypotheses are scored.
@@ -31,7 +31,8 @@ pub struct RansacOptions {
     pub min_inliers: usize,
     /// Scoring rule.
     pub scoring: Scoring,
-    /// Run local optimization (iterated refits on the inliers) whenever the best model improves.
+    /// Run local optimization (iterated refits on the inliers) whenever the best model improves,
+    /// and an inner RANSAC on the result when `max_iterations` ends the search.
     pub local_optimization: bool,
     /// Seed of the ChaCha8 sampler.
     pub seed: u64,
@@ -73,8 +74,7 @@ fn score_unless_worse<E: Estimator>(
     let mut cost = 0.0;
     let mut count = 0;
     for i in 0..n {
-        let r = est.residual(model, i);
-        if r <= th2 {
+        if let Some(r) = est.residual_within(model, i, th2) {
             cost += r;
             count += 1;
         } else {
@@ -98,7 +98,7 @@ fn score_unless_worse<E: Estimator>(
 }
 
 pub(crate) fn inliers_of<E: Estimator>(est: &E, model: &E::Model, th2: f64) -> Vec<usize> {
-    (0..est.num_data()).filter(|&i| est.residual(model, i) <= th2).collect()
+    (0..est.num_data()).filter(|&i| est.residual_within(model, i, th2).is_some()).collect()
 }
 
 /// Iterations needed so that an all-inlier sample is drawn with probability `confidence`.
@@ -185,15 +185,21 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
             }
         }
     }
-    let Some((best_score, _, mut model)) = best.filter(|(_, count, _)| *count >= s) else {
+    let Some(mut best) = best.filter(|(_, count, _)| *count >= s) else {
         return Err(GeomError::NoSolution { method: METHOD });
     };
     // Final polish: the same robust refits, kept when they score better.
-    if let Some((_, _, refined)) =
-        local_optimization(est, &(best_score, 0, model.clone()), th2, options.scoring)
-    {
-        model = refined;
+    if let Some(refined) = local_optimization(est, &best, th2, options.scoring) {
+        best = refined;
     }
+    // When the iteration cap stopped the search short of the confidence, the few all-inlier
+    // samples drawn are worth more work than the truncated refits alone: an inner RANSAC.
+    if options.local_optimization && needed > options.max_iterations {
+        if let Some(improved) = resampled_optimization(est, &best, th2, options.scoring, &mut rng) {
+            best = improved;
+        }
+    }
+    let model = best.2;
     let (final_score, _) = score(est, &model, th2, options.scoring);
     let inliers = inliers_of(est, &model, th2);
     stats.inlier_ratio = inliers.len() as f64 / n as f64;
@@ -233,6 +239,49 @@ fn local_optimization<E: Estimator>(
             break;
         }
         best = Some((sc, count, model));
+    }
+    best
+}
+
+/// Inlier subsets refitted by one [`resampled_optimization`].
+const INNER_SAMPLES: usize = 10;
+
+/// Largest inlier subset of [`resampled_optimization`], in minimal samples.
+const INNER_SAMPLE_FACTOR: usize = 7;
+
+/// Inner RANSAC of LO-RANSAC (Chum et al. 2003, Lebeda et al. 2012): [`INNER_SAMPLES`] times,
+/// refits the best model so far on a random half of its inliers (at most
+/// [`INNER_SAMPLE_FACTOR`] minimal samples) and polishes the refit by [`local_optimization`];
+/// the subsets move a rough model out of the local minimum where the truncated refits alone
+/// stop. `None` when no refit beats `start`.
+fn resampled_optimization<E: Estimator>(
+    est: &E,
+    start: &(Score, usize, E::Model),
+    th2: f64,
+    scoring: Scoring,
+    rng: &mut ChaCha8Rng,
+) -> Option<(Score, usize, E::Model)> {
+    let s = est.sample_size();
+    let mut best: Option<(Score, usize, E::Model)> = None;
+    for _ in 0..INNER_SAMPLES {
+        let current = best.as_ref().unwrap_or(start);
+        let mut inliers = inliers_of(est, &current.2, th2);
+        let k = (inliers.len() / 2).min(INNER_SAMPLE_FACTOR * s);
+        if k <= s {
+            break;
+        }
+        // Partial Fisher–Yates: the first k inliers become a uniform random subset.
+        for j in 0..k {
+            let pick = rng.gen_range(j..inliers.len());
+            inliers.swap(j, pick);
+        }
+        let Some(model) = est.refine(&current.2, &inliers[..k]) else { continue };
+        let (sc, count) = score(est, &model, th2, scoring);
+        let refit = (sc, count, model);
+        let candidate = local_optimization(est, &refit, th2, scoring).unwrap_or(refit);
+        if candidate.0 < current.0 {
+            best = Some(candidate);
+        }
     }
     best
 }
