@@ -142,17 +142,24 @@ impl RgbImage {
         self.map(|p| (luma(p) + 0.5) as u8)
     }
 
-    /// Grey version by the BT.601 weights, unrounded (0–255); rows converted in parallel.
+    /// Grey version by the BT.601 weights, unrounded (0–255).
     pub fn to_gray_f32(&self) -> GrayF32Image {
-        use rayon::prelude::*;
         let (w, h) = self.size();
-        let mut out = vec![0.0f32; w * h];
-        out.par_chunks_mut(w.max(1)).zip(self.as_slice().par_chunks(w.max(1))).for_each(|(o, i)| {
+        let mut out = Image::filled(w, h, 0.0);
+        self.gray_f32_into(&mut out);
+        out
+    }
+
+    /// [`RgbImage::to_gray_f32`] into `out` (same size), rows converted in parallel.
+    pub fn gray_f32_into(&self, out: &mut GrayF32Image) {
+        use rayon::prelude::*;
+        assert_eq!(out.size(), self.size(), "grey image of the colour image's size");
+        let w = self.width().max(1);
+        out.as_mut_slice().par_chunks_mut(w).zip(self.as_slice().par_chunks(w)).for_each(|(o, i)| {
             for (o, &p) in o.iter_mut().zip(i) {
                 *o = luma(p);
             }
         });
-        Image::from_vec(w, h, out).expect("one grey value per pixel")
     }
 }
 

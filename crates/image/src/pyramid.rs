@@ -24,10 +24,18 @@ pub enum PyramidError {
 /// of the source around pixel `(2x, 2y)`, reflect-101 borders.
 pub fn pyr_down(img: &GrayF32Image) -> GrayF32Image {
     let (w, h) = img.size();
+    let mut out = Image::filled(w.div_ceil(2), h.div_ceil(2), 0.0f32);
+    pyr_down_into(img, &mut out);
+    out
+}
+
+/// [`pyr_down`] into `out`, which must be `((w + 1) / 2) × ((h + 1) / 2)`.
+fn pyr_down_into(img: &GrayF32Image, out: &mut GrayF32Image) {
+    let (w, h) = img.size();
     let (dw, dh) = (w.div_ceil(2), h.div_ceil(2));
-    let mut out = Image::filled(dw, dh, 0.0f32);
+    debug_assert_eq!(out.size(), (dw, dh));
     if dw == 0 || dh == 0 {
-        return out;
+        return;
     }
     // Column weights applied to the 5 source rows, then the same weights along the row.
     const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
@@ -50,7 +58,6 @@ pub fn pyr_down(img: &GrayF32Image) -> GrayF32Image {
             }
         },
     );
-    out
 }
 
 /// A Gaussian pyramid: level 0 is the input, each further level is `pyr_down` of the previous.
@@ -105,11 +112,30 @@ impl Pyramid {
     pub fn level(&self, l: usize) -> &GrayF32Image {
         &self.levels[l]
     }
+
+    /// The same pyramid on a new base image of the same size, written by `fill` into the old
+    /// base's buffer, every level recomputed in place (no allocation: for a stream of frames).
+    pub fn rebuild(&mut self, fill: impl FnOnce(&mut GrayF32Image)) {
+        fill(&mut self.levels[0]);
+        for l in 1..self.levels.len() {
+            let (finer, coarser) = self.levels.split_at_mut(l);
+            pyr_down_into(&finer[l - 1], &mut coarser[0]);
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rebuilt_pyramid_is_the_pyramid_built_anew() {
+        let a = Image::from_fn(37, 21, |x, y| (x * 7 + y * 3) as f32);
+        let b = Image::from_fn(37, 21, |x, y| ((x * y) % 11) as f32);
+        let mut p = Pyramid::build(&a, 4).unwrap();
+        p.rebuild(|base| base.as_mut_slice().copy_from_slice(b.as_slice()));
+        assert_eq!(p, Pyramid::build(&b, 4).unwrap());
+    }
 
     #[test]
     fn pyr_down_size_and_constant() {

@@ -100,6 +100,8 @@ pub struct Tracker {
     /// pixel) — followed from where they were seen, not from where the pose projects them, so
     /// that a pose error does not carry over.
     last: Option<(Pyramid, Se3, Measured)>,
+    /// The pyramid of the frame before the last, whose buffers the next frame reuses.
+    spare: Option<Pyramid>,
     /// The camera's motion from the frame before the last to the last (`cam_from_cam`;
     /// identity after a relocalisation), predicting the next.
     motion: Se3,
@@ -128,6 +130,7 @@ impl Tracker {
             camera,
             options,
             last: None,
+            spare: None,
             motion: Se3::identity(),
         })
     }
@@ -143,8 +146,14 @@ impl Tracker {
             )));
         }
         let clock = Instant::now();
-        let pyramid = Pyramid::from_base(image.to_gray_f32(), self.options.lk.levels)
-            .map_err(|e| StudioError::Options(e.to_string()))?;
+        let pyramid = match self.spare.take() {
+            Some(mut p) => {
+                p.rebuild(|base| image.gray_f32_into(base));
+                p
+            }
+            None => Pyramid::from_base(image.to_gray_f32(), self.options.lk.levels)
+                .map_err(|e| StudioError::Options(e.to_string()))?,
+        };
         let tracked =
             self.last.as_ref().and_then(|(last, pose, seen)| self.track(last, pose, seen, &pyramid));
         let (pose, how, measured) = match tracked {
@@ -159,7 +168,8 @@ impl Tracker {
             (PoseSource::Tracked, Some((_, before, _)), Some(now)) => now * before.inverse(),
             _ => Se3::identity(),
         };
-        self.last = pose.map(|p| (pyramid, p, measured));
+        let before = std::mem::replace(&mut self.last, pose.map(|p| (pyramid, p, measured)));
+        self.spare = before.map(|(p, _, _)| p);
         Ok(TrackedPose { cam_from_world: pose, how, inliers, ms: clock.elapsed().as_secs_f64() * 1e3 })
     }
 
@@ -220,6 +230,7 @@ impl Tracker {
         let options = RansacOptions {
             threshold: self.options.threshold_px,
             min_inliers: self.options.min_tracked,
+            min_iterations: 3,
             ..RansacOptions::default()
         };
         let found = ransac(&estimator, &options).ok()?;
