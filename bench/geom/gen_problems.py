@@ -109,10 +109,16 @@ def main(out_dir, count):
             R, t, X, Xc = absolute_scene(n)
             uv = pixels(Xc, 1.0)
             uv[:n_out] = random_pixels(n_out)
+            # Outliers at random places: every problem of a row then meets its own draws of
+            # a seeded sampler, not one shared sequence of the same indices.
+            order = RNG.permutation(n)
+            uv, X = uv[order], X[order]
             abs_rows.append({"R": R.ravel().tolist(), "t": t.tolist(), "x": uv.tolist(), "points": X.tolist()})
             R, t, X, Xc = relative_scene(n)
             x1, x2 = pixels(X, 1.0), pixels(Xc, 1.0)
             x2[:n_out] = random_pixels(n_out)
+            order = RNG.permutation(n)
+            x1, x2 = x1[order], x2[order]
             rel_rows.append({"R": R.ravel().tolist(), "t": t.tolist(), "x1": x1.tolist(), "x2": x2.tolist()})
         problems[f"ransac_abs_{int(ratio * 100)}"] = abs_rows
         problems[f"ransac_rel_{int(ratio * 100)}"] = rel_rows

@@ -74,15 +74,13 @@ def main(rust_path, poselib_path, out_path, command):
         "Adaptive stopping is the textbook count (PoseLib multiplies it by 3), so at 10% and 50%",
         "outliers we draw about a third of PoseLib's samples. At 80% outliers both sides hit the",
         "10000-iteration cap: 40 inliers in 200 give an all-inlier 5-sample with probability 2.6e-4,",
-        "about 2.6 per run. Every problem lists its outliers first and both sides use seed 0, so all",
-        "50 runs of a side draw the same index sequence: ours holds 3 all-inlier samples, PoseLib's 5",
-        "(its sampler replayed), and the row mostly measures what each side makes of them. Before,",
-        "the truncated refits alone turned about a quarter of all-inlier samples into a pose within",
-        "1°/3° (62%): rough 5-point models (1 px noise) stopped in nearby local minima, and in 6 of",
-        "the 19 failures a wrong pose's MSAC cost was at or below that of the pose refined from the",
-        "truth. The inner RANSAC alone gives 72%, cheirality on top 86%. Of the 7 problems still",
-        "missed, PoseLib misses 6, and in 6 our pose's MSAC cost is below the truth-refined pose's",
-        "(the noise floor of 40 inliers at 1 px): one sampling failure is left.",
+        "about 2.6 per run. The outliers sit at random places in each problem (until 2026-12-22 they",
+        "came first in all, so all 50 runs of a side drew one shared index sequence and a row was one",
+        "draw: 62% ours vs 82% PoseLib's then). What a side makes of its few all-inlier samples",
+        "decides the row: the truncated refits alone turned about a quarter of them into a pose",
+        "within 1°/3°: rough 5-point models (1 px noise) stopped in nearby local minima, and a wrong",
+        "pose's MSAC cost was often at or below that of the pose refined from the truth; the inner",
+        "RANSAC and the cheirality test lift that share.",
     ]
     Path(out_path).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
