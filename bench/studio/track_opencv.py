@@ -6,7 +6,7 @@ points the previous pose sees (our pose of the previous frame; the same margin, 
 spread as ours) followed by calcOpticalFlowPyrLK forward and backward (same window, levels and
 round-trip limit), then solvePnPRansac (P3P, the same pixel threshold) and a Levenberg-Marquardt
 refinement on its inliers. Frames are decoded before timing on both sides; OpenCV runs with as
-many threads as ours.
+many threads as ours; each side counts the fastest of three passes over the frames.
 
 Usage: track_opencv.py MAP RECORDING OURS.json  (OURS.json from the bench_tracking example)
 Prints one JSON object: OpenCV's mean and median ms per frame, ours, their ratio, and how far
@@ -68,6 +68,30 @@ def main():
         if not ok:
             break
         frames.append(image)
+    best = None
+    for _ in range(3):  # the fastest of three passes, as on our side
+        run = one_pass(frames, points, poses, ours, k, dist, w, h)
+        if best is None or np.mean(run[0]) < np.mean(best[0]):
+            best = run
+    times, errors, counts = best
+    ours_ms = ours["ms_mean"]
+    cv_ms = float(np.mean(times))
+    print(json.dumps({
+        "frames_timed": len(times),
+        "points_per_frame": float(np.mean(counts)),
+        "opencv_ms_mean": cv_ms,
+        "opencv_ms_median": float(np.median(times)),
+        "markerless_ms_mean": ours_ms,
+        "markerless_ms_median": ours["ms_median"],
+        "ratio_markerless_over_opencv": ours_ms / cv_ms,
+        "opencv_vs_markerless_rotation_deg_median": float(np.median(errors)) if errors else None,
+        "threads": ours["threads"],
+        "opencv": cv2.__version__,
+    }, indent=1))
+
+
+def one_pass(frames, points, poses, ours, k, dist, w, h):
+    """Per-frame milliseconds, rotation differences from our poses (deg) and points followed."""
     win, levels = ours["lk"]["window"], ours["lk"]["levels"]
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)
     margin, cap = ours["margin_px"], ours["max_points"]
@@ -105,20 +129,7 @@ def main():
                 r, _ = cv2.Rodrigues(rvec)
                 errors.append(float(angle(r.T @ quat_to_rot(mine[:4]))))
         previous = pyramid
-    ours_ms = ours["ms_mean"]
-    cv_ms = float(np.mean(times))
-    print(json.dumps({
-        "frames_timed": len(times),
-        "points_per_frame": float(np.mean(counts)),
-        "opencv_ms_mean": cv_ms,
-        "opencv_ms_median": float(np.median(times)),
-        "markerless_ms_mean": ours_ms,
-        "markerless_ms_median": ours["ms_median"],
-        "ratio_markerless_over_opencv": ours_ms / cv_ms,
-        "opencv_vs_markerless_rotation_deg_median": float(np.median(errors)) if errors else None,
-        "threads": ours["threads"],
-        "opencv": cv2.__version__,
-    }, indent=1))
+    return times, errors, counts
 
 
 if __name__ == "__main__":

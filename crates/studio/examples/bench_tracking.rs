@@ -3,11 +3,15 @@
 //! OpenCV loop doing the same per-frame work (bench/studio/track_opencv.py).
 //!
 //! Usage: bench_tracking MAP VIDEO OUT.json. Writes the mean and median milliseconds per tracked
-//! frame and every frame's `cam_from_world` (`[frame, qw, qx, qy, qz, tx, ty, tz]`, map frame).
+//! frame of the fastest of three passes and every frame's `cam_from_world` (`[frame, qw, qx,
+//! qy, qz, tx, ty, tz]`, map frame).
 
 use std::path::PathBuf;
 
 use markerless_studio::{AugmentOptions, MapFolder, PoseSource, Tracker};
+
+/// Passes over the frames; the fastest counts.
+const PASSES: usize = 3;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<PathBuf> = std::env::args_os().skip(1).map(PathBuf::from).collect();
@@ -18,20 +22,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let camera = map.tv_camera()?.clone();
     let options = AugmentOptions::default();
     let frames: Vec<_> = markerless_video::open(video, &Default::default())?.collect::<Result<_, _>>()?;
-    let mut tracker = Tracker::new(&map, camera, options.clone())?;
-    let (mut ms, mut poses) = (Vec::new(), Vec::new());
-    for frame in &frames {
-        let pose = tracker.push(&frame.image, frame.index)?;
-        if pose.how == PoseSource::Tracked {
-            ms.push(pose.ms);
+    // The fastest of three passes over the frames, each with a new tracker (same poses).
+    let mut best: Option<(f64, Vec<f64>, Vec<[f64; 8]>)> = None;
+    for _ in 0..PASSES {
+        let mut tracker = Tracker::new(&map, camera.clone(), options.clone())?;
+        let (mut ms, mut poses) = (Vec::new(), Vec::new());
+        for frame in &frames {
+            let pose = tracker.push(&frame.image, frame.index)?;
+            if pose.how == PoseSource::Tracked {
+                ms.push(pose.ms);
+            }
+            if let Some(p) = pose.cam_from_world {
+                let q = p.rotation;
+                let t = p.translation;
+                poses.push([frame.index as f64, q.w, q.i, q.j, q.k, t.x, t.y, t.z]);
+            }
         }
-        if let Some(p) = pose.cam_from_world {
-            let q = p.rotation;
-            let t = p.translation;
-            poses.push([frame.index as f64, q.w, q.i, q.j, q.k, t.x, t.y, t.z]);
+        let mean = ms.iter().sum::<f64>() / ms.len().max(1) as f64;
+        if best.as_ref().is_none_or(|b| mean < b.0) {
+            best = Some((mean, ms, poses));
         }
     }
-    let mean = ms.iter().sum::<f64>() / ms.len().max(1) as f64;
+    let (mean, ms, poses) = best.expect("at least one pass");
     let mut sorted = ms.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN);
