@@ -375,6 +375,8 @@ fn augment_composites_every_show_frame_and_refuses_a_video_of_another_camera() {
     let bin = std::fs::read(old.join("map.bin")).unwrap();
     std::fs::write(old.join("map.bin"), &bin[..bin.len() / 2]).unwrap();
     refused(&["augment", path(&old), "--video", path(&show), "--out", path(&out)], "map.bin");
+    let args = ["augment", path(&map), "--video", path(&show), "--out", path(&out), "--freed", "nowhere"];
+    refused(&args, "--freed nowhere");
     assert!(!out.exists());
 
     let listener = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();

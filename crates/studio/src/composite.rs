@@ -63,7 +63,6 @@ pub struct Compositor {
     scene: Scene,
     /// Corners of the object's bounding box, map frame.
     bounds: [Vector3<f64>; 8],
-    lamps: Vec<(Point3<f32>, f32, Arc<CubeShadowMap>)>,
     ambient: f32,
     catcher: Option<Catcher>,
     options: CompositeOptions,
@@ -145,13 +144,9 @@ impl Catcher {
             Self { plane: plane.clone(), origin, u, v, outline, shadowed: Vec::new(), keep: empty };
         catcher.shadowed = lamps.iter().map(|lamp| catcher.shadow_rectangle(lamp)).collect();
         // The grid covers the outline where some shadow can fall.
-        let mut b = catcher.outline.bounds();
-        let mut any = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-        for r in &catcher.shadowed {
-            let r = r.unwrap_or(b);
-            any = [any[0].min(r[0]), any[1].min(r[1]), any[2].max(r[2]), any[3].max(r[3])];
-        }
-        b = [b[0].max(any[0]), b[1].max(any[1]), b[2].min(any[2]), b[3].min(any[3])];
+        let outline = catcher.outline.bounds();
+        let any = catcher.shadowed.iter().fold(NO_RECT, |any, r| union(any, r.unwrap_or(outline)));
+        let b = meet(outline, any);
         if b[0] < b[2] && b[1] < b[3] {
             let texel = texel.max(((b[2] - b[0]) * (b[3] - b[1]) / MAX_TEXELS as f64).sqrt());
             let size =
@@ -191,7 +186,7 @@ impl Catcher {
             .iter()
             .map(|p| f64::from(lamp.surface_offset(&Point3::from(p.cast()))))
             .fold(0.0, f64::max);
-        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let mut b = NO_RECT;
         for corner in 0..8 {
             let k = Vector3::new(corner & 1, (corner >> 1) & 1, corner >> 2).cast::<f64>() * 2.0;
             let x = c.coords.cast::<f64>() + (k - Vector3::repeat(1.0)) * f64::from(r);
@@ -203,7 +198,7 @@ impl Catcher {
                     return None;
                 }
                 let [pu, pv] = self.plane_coordinates(&(l + (x - l) * t));
-                b = [b[0].min(pu), b[1].min(pv), b[2].max(pu), b[3].max(pv)];
+                b = grow(b, pu, pv);
             }
         }
         Some(b)
@@ -253,11 +248,7 @@ impl Outline {
 
     /// `[x0, y0, x1, y1]` around the vertices.
     fn bounds(&self) -> [f64; 4] {
-        self.vertices
-            .iter()
-            .fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| {
-                [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]
-            })
+        self.vertices.iter().fold(NO_RECT, |b, p| grow(b, p[0], p[1]))
     }
 
     /// Whether `(x, y)` lies inside (even–odd rule).
@@ -289,14 +280,13 @@ fn pixel_box(
     margin: f64,
 ) -> Option<[usize; 4]> {
     let ((fx, fy), (cx, cy)) = (camera.focal(), camera.principal_point());
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut b = NO_RECT;
     for p in points {
         let q = cam_from_world.act(&p);
         if q.z <= 1e-9 {
             return Some([0, 0, w - 1, h - 1]);
         }
-        let (u, v) = (fx * q.x / q.z + cx, fy * q.y / q.z + cy);
-        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+        b = grow(b, fx * q.x / q.z + cx, fy * q.y / q.z + cy);
     }
     let b =
         [(b[0] - margin).floor(), (b[1] - margin).floor(), (b[2] + margin).ceil(), (b[3] + margin).ceil()];
@@ -322,6 +312,42 @@ fn box_corners(objects: &[Object]) -> [Vector3<f64>; 8] {
             if k & 4 == 0 { lo.z } else { hi.z },
         )
     })
+}
+
+/// The rectangle `[x0, y0, x1, y1]` that holds nothing.
+const NO_RECT: [f64; 4] = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+
+/// Rectangle `r` grown to hold `(x, y)`.
+fn grow(r: [f64; 4], x: f64, y: f64) -> [f64; 4] {
+    union(r, [x, y, x, y])
+}
+
+/// The smallest rectangle `[x0, y0, x1, y1]` holding rectangles `a` and `b`.
+fn union<T: PartialOrd + Copy>(a: [T; 4], b: [T; 4]) -> [T; 4] {
+    [lesser(a[0], b[0]), lesser(a[1], b[1]), greater(a[2], b[2]), greater(a[3], b[3])]
+}
+
+/// The overlap of rectangles `a` and `b` (`x0 > x1` or `y0 > y1` when they miss).
+fn meet<T: PartialOrd + Copy>(a: [T; 4], b: [T; 4]) -> [T; 4] {
+    [greater(a[0], b[0]), greater(a[1], b[1]), lesser(a[2], b[2]), lesser(a[3], b[3])]
+}
+
+/// The smaller of `p` and `q` (`p` on a tie).
+fn lesser<T: PartialOrd>(p: T, q: T) -> T {
+    if q < p {
+        q
+    } else {
+        p
+    }
+}
+
+/// The larger of `p` and `q` (`p` on a tie).
+fn greater<T: PartialOrd>(p: T, q: T) -> T {
+    if q > p {
+        q
+    } else {
+        p
+    }
 }
 
 /// Whether pixel `(x, y)` lies in the inclusive box `b`.
@@ -370,7 +396,8 @@ impl Compositor {
         let usable: Vec<Point3<f32>> =
             map.lamps.iter().map(|l| Point3::from(Vector3::from(l.position).cast::<f32>())).collect();
         let n = usable.len().max(1) as f32;
-        let lamps: Vec<(Point3<f32>, f32, Arc<CubeShadowMap>)> = usable
+        // Each lamp white, with one shadow map (of the object).
+        let lights: Vec<PointLight> = usable
             .iter()
             .map(|p| {
                 let to = p - origin;
@@ -378,18 +405,13 @@ impl Compositor {
                 // Irradiance (1 − ambient)/n at the origin from each lamp.
                 let intensity = (1.0 - ambient) / n * to.norm_squared() / cos;
                 let shadows = Arc::new(CubeShadowMap::new(&objects, &p.cast(), options.shadow_resolution));
-                (*p, intensity, shadows)
+                PointLight { position: *p, intensity: [intensity; 3], shadows: vec![shadows] }
             })
             .collect();
-        let lights = lamps
-            .iter()
-            .map(|(p, i, s)| PointLight { position: *p, intensity: [*i; 3], shadows: vec![s.clone()] })
-            .collect();
-        let maps: Vec<Arc<CubeShadowMap>> = lamps.iter().map(|(_, _, s)| s.clone()).collect();
+        let maps: Vec<Arc<CubeShadowMap>> = lights.iter().map(|l| l.shadows[0].clone()).collect();
         let mut compositor = Self {
             bounds: box_corners(&objects),
             scene: Scene { objects, lighting: Lighting::indoor([ambient; 3], lights) },
-            lamps,
             ambient,
             catcher: None,
             options: *options,
@@ -449,23 +471,15 @@ impl Compositor {
                 depth,
             )
         });
-        let shadow_box = self.catcher.as_ref().and_then(|c| {
+        let shadow_box = self.catcher.as_ref().filter(|c| !c.keep.keep.is_empty()).and_then(|c| {
             let outline = pixel_box(c.plane.polygon.iter().copied(), camera, cam_from_world, (w, h), 1.0)?;
-            if c.keep.keep.is_empty() {
-                return None;
-            }
-            let [a0, b0, a1, b1] = pixel_box(c.keep.corners(c), camera, cam_from_world, (w, h), 1.0)?;
-            let [x0, y0, x1, y1] =
-                [a0.max(outline[0]), b0.max(outline[1]), a1.min(outline[2]), b1.min(outline[3])];
-            (x0 <= x1 && y0 <= y1).then_some([x0, y0, x1, y1])
+            let grid = pixel_box(c.keep.corners(c), camera, cam_from_world, (w, h), 1.0)?;
+            let b = meet(outline, grid);
+            (b[0] <= b[2] && b[1] <= b[3]).then_some(b)
         });
         let mut image = frame;
         let mut mask = vec![0u8; w * h];
-        let Some([x0, y0, x1, y1]) = [object_box, shadow_box]
-            .into_iter()
-            .flatten()
-            .reduce(|a, b| [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])])
-        else {
+        let Some([x0, y0, x1, y1]) = [object_box, shadow_box].into_iter().flatten().reduce(union) else {
             return Composite {
                 image,
                 mask,
@@ -520,8 +534,9 @@ impl Compositor {
     /// up the shadows only of the lamps `may_shadow` holds for.
     fn light_kept(&self, p: &Point3<f32>, n: &Vector3<f32>, may_shadow: impl Fn(usize) -> bool) -> f32 {
         let (mut all, mut lit) = (self.ambient, self.ambient);
-        for (k, (position, intensity, shadows)) in self.lamps.iter().enumerate() {
-            let to = position - p;
+        for (k, lamp) in self.scene.lighting.point_lights.iter().enumerate() {
+            let (intensity, shadows) = (lamp.intensity[0], &lamp.shadows[0]);
+            let to = lamp.position - p;
             let cos = n.dot(&to) / to.norm();
             if cos <= 0.0 {
                 continue;

@@ -254,11 +254,10 @@ impl Pipeline {
     /// reading.
     fn decode(
         &self,
-        source: Box<dyn Iterator<Item = anyhow::Result<Frame>> + Send>,
+        mut source: Box<dyn Iterator<Item = anyhow::Result<Frame>> + Send>,
         to: SyncSender<anyhow::Result<Frame>>,
     ) -> f64 {
         let mut ms = 0.0;
-        let mut source = source;
         loop {
             let t = Instant::now();
             let Some(frame) = source.next() else { return ms };
