@@ -315,3 +315,33 @@ fn plane_from_a_table_top_with_clutter_and_noise() {
     bad[4].x = f64::NAN;
     assert!(PlaneEstimator::new(&bad).is_err());
 }
+
+#[test]
+fn a_normal_cone_finds_the_floor_beside_a_larger_wall() {
+    let mut r = rng(12);
+    let floor_normal = Vector3::new(0.04, 0.02, 1.0).normalize();
+    let mut points = Vec::new();
+    // 300 points on a tilted floor through the origin, 500 on the wall x = 3.
+    for _ in 0..300 {
+        let (a, b) = (uniform(&mut r, -3.0, 3.0), uniform(&mut r, -3.0, 3.0));
+        let z = -(floor_normal.x * a + floor_normal.y * b) / floor_normal.z + 0.003 * gauss2(&mut r).x;
+        points.push(nalgebra::Point3::new(a, b, z));
+    }
+    for _ in 0..500 {
+        let (y, z) = (uniform(&mut r, -3.0, 3.0), uniform(&mut r, 0.0, 3.0));
+        points.push(nalgebra::Point3::new(3.0 + 0.003 * gauss2(&mut r).x, y, z));
+    }
+    let options = RansacOptions { threshold: 0.01, seed: 5, ..RansacOptions::default() };
+    let free = ransac(&PlaneEstimator::new(&points).unwrap(), &options).unwrap();
+    assert!(free.model.normal.x.abs() > 0.99, "without the cone the wall wins: {:?}", free.model.normal);
+    let level = PlaneEstimator::new(&points).unwrap().with_normal_within(&Vector3::z(), 10f64.to_radians());
+    let floor = ransac(&level.unwrap(), &options).unwrap();
+    let angle = floor.model.normal.angle(&floor_normal).min(floor.model.normal.angle(&-floor_normal));
+    assert!(angle.to_degrees() < 0.2, "floor normal off by {:.3}°", angle.to_degrees());
+    // The wall's foot (within 1 cm of the floor) may join; the floor must be nearly whole.
+    let on_floor = floor.inliers.iter().filter(|&&i| i < 300).count();
+    assert!(on_floor > 290 && floor.inliers.len() - on_floor < 10, "{on_floor} of {}", floor.inliers.len());
+    for bad in [(Vector3::zeros(), 0.1), (Vector3::z(), -0.1), (Vector3::z(), 2.0)] {
+        assert!(PlaneEstimator::new(&points).unwrap().with_normal_within(&bad.0, bad.1).is_err());
+    }
+}

@@ -1,10 +1,9 @@
 //! The base (ground) surface under the pile: a robust plane fit with gravity as the normal prior,
 //! and the survey-style base choices.
 
-use nalgebra::{Matrix3, Vector3};
-use rand::Rng;
-use rand_chacha::rand_core::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use markerless_geom::robust::{ransac, PlaneEstimator, RansacOptions, Scoring};
+use markerless_geom::Plane;
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::VolumeError;
@@ -59,14 +58,22 @@ impl GroundPlane {
     }
 }
 
+impl GroundPlane {
+    /// The height form of `plane` (local `[a, b, h]` coordinates), `None` when it is vertical.
+    fn from_plane(plane: &Plane) -> Option<[f64; 3]> {
+        let n = plane.normal;
+        (n.z.abs() > 1e-9).then(|| [plane.d / n.z, -n.x / n.z, -n.y / n.z])
+    }
+}
+
 /// Settings of [`fit_ground_plane`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlaneFitParams {
     /// Largest accepted angle between the plane normal and gravity-up (rad).
     pub max_tilt_rad: f64,
-    /// Inlier band half-width along up (m).
+    /// Inlier band half-width across the plane (m).
     pub inlier_m: f64,
-    /// RANSAC hypotheses.
+    /// Most RANSAC hypotheses (fewer when the inlier share allows).
     pub iterations: usize,
     /// RNG seed.
     pub seed: u64,
@@ -78,93 +85,55 @@ impl Default for PlaneFitParams {
     }
 }
 
-/// Height of local point `p = [a, b, h]` above the plane `h = c0 + c1 a + c2 b` (m).
-fn above(c: &[f64; 3], p: &[f64; 3]) -> f64 {
-    p[2] - (c[0] + c[1] * p[0] + c[2] * p[1])
-}
-
-fn tilt(c: &[f64; 3]) -> f64 {
-    (1.0 / (1.0 + c[1] * c[1] + c[2] * c[2]).sqrt()).acos()
-}
-
-/// Least-squares plane `h = c0 + c1 a + c2 b` through local points; `None` when degenerate.
-fn least_squares(pts: &[[f64; 3]]) -> Option<[f64; 3]> {
-    let mut ata = Matrix3::zeros();
-    let mut atb = Vector3::zeros();
-    for p in pts {
-        let row = Vector3::new(1.0, p[0], p[1]);
-        ata += row * row.transpose();
-        atb += row * p[2];
-    }
-    let c = ata.lu().solve(&atb)?;
-    c.iter().all(|v| v.is_finite()).then_some([c[0], c[1], c[2]])
-}
-
-/// Fits the ground plane to world points by RANSAC over planes whose normal is within
-/// `max_tilt_rad` of `frame.up`, scoring inliers in the `inlier_m` band, then refines by least
-/// squares on the inliers. Among equally supported planes the lower one wins (the pile sits on
-/// the ground, not under it).
+/// Fits the ground plane to world points: RANSAC (inlier count) over planes whose normal is
+/// within `max_tilt_rad` of `frame.up`, inliers within `inlier_m` of the plane, refitted on them.
 pub fn fit_ground_plane(
     points: &[Vector3<f64>],
     frame: &GravityFrame,
     params: &PlaneFitParams,
 ) -> Result<GroundPlane, VolumeError> {
-    if points.len() < 3 {
-        return Err(VolumeError::NoGround(format!("only {} points given", points.len())));
-    }
-    let local: Vec<[f64; 3]> = points.iter().map(|p| frame.to_local(p)).collect();
-    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
-    let count = |c: &[f64; 3]| local.iter().filter(|p| above(c, p).abs() < params.inlier_m).count();
-    let mut best: Option<([f64; 3], usize)> = None;
-    for _ in 0..params.iterations {
-        let idx: [usize; 3] = std::array::from_fn(|_| rng.gen_range(0..local.len()));
-        let sample = idx.map(|i| local[i]);
-        let Some(c) = least_squares(&sample) else { continue };
-        if tilt(&c) > params.max_tilt_rad {
-            continue;
-        }
-        let n = count(&c);
-        let better = match best {
-            None => true,
-            Some((bc, bn)) => n > bn || (n == bn && c[0] < bc[0]),
-        };
-        if better {
-            best = Some((c, n));
-        }
-    }
-    let Some((mut c, _)) = best else {
-        return Err(VolumeError::NoGround(format!(
+    let no_level_plane = || {
+        VolumeError::NoGround(format!(
             "no plane within {:.0}° of level among {} points",
             params.max_tilt_rad.to_degrees(),
             points.len()
-        )));
+        ))
     };
-    let mut inl = Vec::new();
-    for _ in 0..3 {
-        inl = local.iter().copied().filter(|p| above(&c, p).abs() < params.inlier_m).collect();
-        if inl.len() < 3 {
-            break;
-        }
-        match least_squares(&inl) {
-            Some(r) if tilt(&r) <= params.max_tilt_rad => c = r,
-            _ => break,
-        }
+    if points.len() < 3 {
+        return Err(VolumeError::NoGround(format!("only {} points given", points.len())));
     }
-    if inl.len() < 10.max(points.len() / 20) {
+    let local: Vec<Point3<f64>> = points.iter().map(|p| Point3::from(frame.to_local(p))).collect();
+    let estimator = PlaneEstimator::new(&local)
+        .and_then(|e| e.with_normal_within(&Vector3::z(), params.max_tilt_rad))
+        .map_err(|e| VolumeError::NoGround(e.to_string()))?;
+    let options = RansacOptions {
+        threshold: params.inlier_m,
+        max_iterations: params.iterations,
+        scoring: Scoring::InlierCount,
+        seed: params.seed,
+        ..RansacOptions::default()
+    };
+    let found = ransac(&estimator, &options).map_err(|_| no_level_plane())?;
+    let coeffs = GroundPlane::from_plane(&found.model).ok_or_else(no_level_plane)?;
+    let inliers = found.inliers.len();
+    if inliers < 10.max(points.len() / 20) {
         return Err(VolumeError::NoGround(format!(
-            "best level plane has only {} of {} points within {} m",
-            inl.len(),
+            "best level plane has only {inliers} of {} points within {} m",
             points.len(),
             params.inlier_m
         )));
     }
-    let rms = (inl.iter().map(|p| above(&c, p).powi(2)).sum::<f64>() / inl.len() as f64).sqrt();
-    Ok(GroundPlane { coeffs: c, rms_m: rms, inliers: inl.len(), tilt_rad: tilt(&c) })
+    let mut plane = GroundPlane { coeffs, rms_m: 0.0, inliers, tilt_rad: found.model.normal.z.abs().acos() };
+    let above = |i: &usize| local[*i].z - plane.height(local[*i].x, local[*i].y);
+    plane.rms_m = (found.inliers.iter().map(|i| above(i).powi(2)).sum::<f64>() / inliers as f64).sqrt();
+    Ok(plane)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
 
     #[test]

@@ -342,9 +342,12 @@ impl Estimator for HomographyEstimator<'_> {
 }
 
 /// Plane from 3D points: three-point samples, squared point-to-plane distances, total least
-/// squares refit.
+/// squares refit; optionally only planes whose normal lies within a cone around an axis (a
+/// ground plane near level, say).
 pub struct PlaneEstimator<'a> {
     points: &'a [Point3<f64>],
+    /// Unit axis and the cosine of the cone's half-angle.
+    normal_cone: Option<(Vector3<f64>, f64)>,
 }
 
 impl<'a> PlaneEstimator<'a> {
@@ -353,7 +356,26 @@ impl<'a> PlaneEstimator<'a> {
         const METHOD: &str = "PlaneEstimator";
         check_pairs(METHOD, points.len(), points.len(), 3)?;
         check_finite(METHOD, points.iter().map(|p| &p.coords))?;
-        Ok(Self { points })
+        Ok(Self { points, normal_cone: None })
+    }
+
+    /// Keeps only planes whose normal is within `max_angle_rad` of `axis` or of `−axis`, in
+    /// minimal samples and refits alike.
+    pub fn with_normal_within(self, axis: &Vector3<f64>, max_angle_rad: f64) -> Result<Self, GeomError> {
+        const METHOD: &str = "PlaneEstimator::with_normal_within";
+        let axis = axis.try_normalize(1e-300).filter(|a| a.iter().all(|v| v.is_finite()));
+        let (Some(axis), true) = (axis, (0.0..=std::f64::consts::FRAC_PI_2).contains(&max_angle_rad)) else {
+            return Err(GeomError::InvalidParameter {
+                method: METHOD,
+                name: "axis, max_angle_rad",
+                requirement: "a finite non-zero axis and an angle in [0, π/2]",
+            });
+        };
+        Ok(Self { normal_cone: Some((axis, max_angle_rad.cos())), ..self })
+    }
+
+    fn admits(&self, plane: &Plane) -> bool {
+        self.normal_cone.is_none_or(|(axis, cos)| plane.normal.dot(&axis).abs() >= cos)
     }
 }
 
@@ -370,7 +392,7 @@ impl Estimator for PlaneEstimator<'_> {
 
     fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Plane>) {
         let [a, b, c] = [0, 1, 2].map(|k| &self.points[sample[k]]);
-        models.extend(Plane::through(a, b, c));
+        models.extend(Plane::through(a, b, c).filter(|p| self.admits(p)));
     }
 
     fn residual(&self, model: &Plane, i: usize) -> f64 {
@@ -378,6 +400,6 @@ impl Estimator for PlaneEstimator<'_> {
     }
 
     fn refine(&self, _model: &Plane, inliers: &[usize]) -> Option<Plane> {
-        Plane::fit(inliers.iter().map(|&i| &self.points[i]))
+        Plane::fit(inliers.iter().map(|&i| &self.points[i])).filter(|p| self.admits(p))
     }
 }
