@@ -345,3 +345,37 @@ fn a_normal_cone_finds_the_floor_beside_a_larger_wall() {
         assert!(PlaneEstimator::new(&points).unwrap().with_normal_within(&bad.0, bad.1).is_err());
     }
 }
+
+#[test]
+fn triangulation_ransac_drops_wrong_detections() {
+    let mut r = rng(13);
+    let x = Vector3::new(0.3, -0.2, 0.1);
+    let mut poses = Vec::new();
+    let mut bearings = Vec::new();
+    let mut truth = Vec::new();
+    for v in 0..12 {
+        let pose = looking_at_origin(&mut r, 4.0);
+        // Every third view also sees a wrong blob; two views see only a wrong one.
+        if v % 3 == 0 {
+            poses.push(pose);
+            bearings.push(random_bearing(&mut r));
+            truth.push(false);
+        }
+        if v < 10 {
+            poses.push(pose);
+            bearings.push(noisy_bearing(&mut r, &pose.act(&x)));
+            truth.push(true);
+        }
+    }
+    let est = TriangulationEstimator::new(&poses, &bearings, UNITS, 2f64.to_radians()).unwrap();
+    let found = ransac(&est, &RansacOptions { threshold: 3.0, seed: 1, ..RansacOptions::default() }).unwrap();
+    // 1 px at 500 px focal is 8 mm at 4 m in each of ten views.
+    assert!((found.model - x).norm() < 6e-3, "{:?}", found.model);
+    assert_eq!(precision_recall(&found.inliers, &truth), (1.0, 1.0));
+    // Rays of one view never meet at an angle: such a sample gives no point.
+    let same = [poses[0], poses[0]];
+    let est = TriangulationEstimator::new(&same, &bearings[..2], UNITS, 0.0).unwrap();
+    assert!(ransac(&est, &RansacOptions::default()).is_err());
+    assert!(TriangulationEstimator::new(&poses, &bearings, UNITS, -1.0).is_err());
+    assert!(TriangulationEstimator::new(&poses[..3], &bearings, UNITS, 0.0).is_err());
+}

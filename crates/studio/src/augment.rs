@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use markerless_geom::robust::{ransac, AbsolutePoseEstimator, RansacOptions};
+use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
 use markerless_geom::{Camera, Se3};
 use markerless_image::{Pyramid, RgbImage};
 use markerless_render::Object;
@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use crate::composite::{Composite, CompositeOptions, Compositor};
 use crate::error::StudioError;
-use crate::localize::{image_units, LandmarkIndex, LocalizeOptions};
+use crate::localize::{LandmarkIndex, LocalizeOptions};
 use crate::map::StudioMap;
 
 /// Settings of the tracking.
@@ -226,7 +226,7 @@ impl Tracker {
         if points.len() < self.options.min_tracked {
             return None;
         }
-        let estimator = AbsolutePoseEstimator::new(&bearings, &points, image_units(&self.camera)).ok()?;
+        let estimator = AbsolutePoseEstimator::new(&bearings, &points, ImageUnits::of(&self.camera)).ok()?;
         let options = RansacOptions {
             threshold: self.options.threshold_px,
             min_inliers: self.options.min_tracked,

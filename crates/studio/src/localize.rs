@@ -171,7 +171,7 @@ impl LandmarkIndex {
         if points.len() < options.min_inliers {
             return Err(lost(format!("{} matches, {} needed", points.len(), options.min_inliers)));
         }
-        let estimator = AbsolutePoseEstimator::new(&bearings, &points, image_units(camera))
+        let estimator = AbsolutePoseEstimator::new(&bearings, &points, ImageUnits::of(camera))
             .map_err(|e| lost(e.to_string()))?;
         let ransac_options = RansacOptions {
             threshold: options.threshold_px,
@@ -281,12 +281,3 @@ impl<'a> FeatureGrid<'a> {
     }
 }
 
-/// Residual units of the TV camera: its mean focal length and picture size.
-pub(crate) fn image_units(camera: &Camera) -> ImageUnits {
-    let (fx, fy) = camera.focal();
-    ImageUnits {
-        focal_px: 0.5 * (fx + fy),
-        width_px: camera.width() as f64,
-        height_px: camera.height() as f64,
-    }
-}

@@ -1,7 +1,7 @@
 //! The base (ground) surface under the pile: a robust plane fit with gravity as the normal prior,
 //! and the survey-style base choices.
 
-use markerless_geom::robust::{ransac, PlaneEstimator, RansacOptions, Scoring};
+use markerless_geom::robust::{ransac, PlaneEstimator, RansacOptions};
 use markerless_geom::Plane;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -85,7 +85,7 @@ impl Default for PlaneFitParams {
     }
 }
 
-/// Fits the ground plane to world points: RANSAC (inlier count) over planes whose normal is
+/// Fits the ground plane to world points: MSAC over planes whose normal is
 /// within `max_tilt_rad` of `frame.up`, inliers within `inlier_m` of the plane, refitted on them.
 pub fn fit_ground_plane(
     points: &[Vector3<f64>],
@@ -109,7 +109,6 @@ pub fn fit_ground_plane(
     let options = RansacOptions {
         threshold: params.inlier_m,
         max_iterations: params.iterations,
-        scoring: Scoring::InlierCount,
         seed: params.seed,
         ..RansacOptions::default()
     };

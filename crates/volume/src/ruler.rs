@@ -6,15 +6,16 @@
 //! has no image dependency.
 //!
 //! Steps: red pixels by hue/saturation/value (robust to shading), 8-connected components with
-//! their pixel centroid, association of components across keyframes by
-//! exhaustive two-view hypotheses scored by reprojection consistency, and multi-view
+//! their pixel centroid, association of components across keyframes by a
+//! RANSAC over two-view triangulations scored by the keyframes each explains, and multi-view
 //! triangulation of each mark's centre from bearings, which gives the ruler's axis line. The
 //! ruler's length runs tip to tip: each blob's outermost pixel edge along the imaged axis is
 //! back-projected onto the axis line, and each tip is extrapolated to a side-on view (the red
 //! end face smears the blob outwards by about its height times cot of the viewing angle). Poses
 //! may be in any (up-to-scale) world frame.
 
-use markerless_geom::triangulate::{reprojection_error, triangulate_midpoint, triangulate_multiview};
+use markerless_geom::robust::{ransac, ImageUnits, RansacOptions, Scoring, TriangulationEstimator};
+use markerless_geom::triangulate::{reprojection_error, triangulate_multiview};
 use markerless_geom::{Camera, Se3};
 use markerless_image::RgbImage;
 use nalgebra::{Vector2, Vector3};
@@ -220,7 +221,11 @@ fn explained(
     best.into_iter().flatten().map(|(i, _)| i).collect()
 }
 
-/// The mark explaining the most keyframes among the free blobs, refined over its blobs.
+/// Seed of the association RANSAC.
+const ASSOCIATION_SEED: u64 = 0;
+
+/// The mark explaining the most keyframes among the free blobs: a RANSAC over two-view
+/// triangulations of their centroids, refined over the blobs it explains.
 fn best_mark(
     blobs: &[MarkBlob],
     bearings: &[Vector3<f64>],
@@ -229,21 +234,23 @@ fn best_mark(
     camera: &Camera,
     params: &RulerParams,
 ) -> Option<Mark> {
-    let mut best: Option<Mark> = None;
-    for i in (0..blobs.len()).filter(|&i| free[i]) {
-        for j in (i + 1..blobs.len()).filter(|&j| free[j] && blobs[j].view != blobs[i].view) {
-            let (pi, pj) = (&poses[blobs[i].view], &poses[blobs[j].view]);
-            let Ok(x) = triangulate_midpoint(pi, &bearings[i], pj, &bearings[j]) else { continue };
-            if markerless_geom::triangulate::triangulation_angle(pi, pj, &x) < params.min_ray_angle_rad {
-                continue;
-            }
-            let support = explained(&x, blobs, free, poses, camera, params.max_reprojection_px);
-            if support.len() > best.as_ref().map_or(1, |m| m.blobs.len()) {
-                best = Some(Mark { centre: x, blobs: support });
-            }
-        }
+    let candidates: Vec<usize> = (0..blobs.len()).filter(|&i| free[i]).collect();
+    let views: Vec<Se3> = candidates.iter().map(|&i| poses[blobs[i].view]).collect();
+    let rays: Vec<Vector3<f64>> = candidates.iter().map(|&i| bearings[i]).collect();
+    let estimator =
+        TriangulationEstimator::new(&views, &rays, ImageUnits::of(camera), params.min_ray_angle_rad).ok()?;
+    let options = RansacOptions {
+        threshold: params.max_reprojection_px,
+        scoring: Scoring::InlierCount,
+        seed: ASSOCIATION_SEED,
+        ..RansacOptions::default()
+    };
+    let centre = ransac(&estimator, &options).ok()?.model;
+    let support = explained(&centre, blobs, free, poses, camera, params.max_reprojection_px);
+    if support.len() < 2 {
+        return None;
     }
-    let mut mark = best?;
+    let mut mark = Mark { centre, blobs: support };
     for _ in 0..3 {
         let ps: Vec<Se3> = mark.blobs.iter().map(|&k| poses[blobs[k].view]).collect();
         let bs: Vec<Vector3<f64>> = mark.blobs.iter().map(|&k| bearings[k]).collect();

@@ -3,9 +3,11 @@
 use super::{Background, Estimator};
 use crate::absolute_pose::{p3p, refine_pose};
 use crate::bearing::{tangent_basis, tangent_residual};
+use crate::camera::Camera;
 use crate::error::{check_finite, check_pairs};
 use crate::lie::{hat, Se3};
 use crate::plane::Plane;
+use crate::triangulate::{triangulate_midpoint, triangulate_multiview, triangulation_angle};
 use crate::two_view::{
     for_each_pose_5point, fundamental_7point, fundamental_8point, homography_dlt, homography_transfer_error,
     refine_relative_pose, refine_relative_pose_truncated, sampson_error,
@@ -26,6 +28,12 @@ pub struct ImageUnits {
 }
 
 impl ImageUnits {
+    /// The units of `camera`'s pictures: its mean focal length and its size.
+    pub fn of(camera: &Camera) -> Self {
+        let (fx, fy) = camera.focal();
+        Self { focal_px: 0.5 * (fx + fy), width_px: camera.width() as f64, height_px: camera.height() as f64 }
+    }
+
     fn area(&self) -> f64 {
         self.width_px * self.height_px
     }
@@ -120,6 +128,81 @@ impl Estimator for AbsolutePoseEstimator<'_> {
 
     fn background(&self) -> Option<Background> {
         Some(self.units.point_background(4))
+    }
+}
+
+/// A world point from its bearings in posed views (`cam_from_world`): two-view midpoint samples
+/// whose rays meet at least `min_angle_rad` apart, tangent-plane residuals in pixels (infinite
+/// behind a view), multi-view refit. Several bearings may come from one view.
+pub struct TriangulationEstimator<'a> {
+    poses: &'a [Se3],
+    bearings: Vec<Vector3<f64>>,
+    frames: Vec<(Vector3<f64>, Vector3<f64>)>,
+    units: ImageUnits,
+    min_angle_rad: f64,
+}
+
+impl<'a> TriangulationEstimator<'a> {
+    /// Wraps paired `poses` and `bearings` (camera frame, non-zero); samples whose rays meet at
+    /// less than `min_angle_rad` (≥ 0) give no point.
+    pub fn new(
+        poses: &'a [Se3],
+        bearings: &[Vector3<f64>],
+        units: ImageUnits,
+        min_angle_rad: f64,
+    ) -> Result<Self, GeomError> {
+        const METHOD: &str = "TriangulationEstimator";
+        check_pairs(METHOD, poses.len(), bearings.len(), 2)?;
+        check_finite(METHOD, bearings.iter().chain(poses.iter().map(|p| &p.translation)))?;
+        units.check(METHOD)?;
+        if bearings.iter().any(|b| b.norm() == 0.0) {
+            return Err(GeomError::Degenerate { method: METHOD, reason: "zero-length bearing" });
+        }
+        if !(min_angle_rad >= 0.0 && min_angle_rad.is_finite()) {
+            return Err(GeomError::InvalidParameter {
+                method: METHOD,
+                name: "min_angle_rad",
+                requirement: "finite and >= 0",
+            });
+        }
+        let bearings: Vec<_> = bearings.iter().map(|b| b.normalize()).collect();
+        let frames = bearings.iter().map(tangent_basis).collect();
+        Ok(Self { poses, bearings, frames, units, min_angle_rad })
+    }
+}
+
+impl Estimator for TriangulationEstimator<'_> {
+    type Model = Vector3<f64>;
+
+    fn sample_size(&self) -> usize {
+        2
+    }
+
+    fn num_data(&self) -> usize {
+        self.poses.len()
+    }
+
+    fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Vector3<f64>>) {
+        let [(p1, b1), (p2, b2)] = [sample[0], sample[1]].map(|i| (&self.poses[i], &self.bearings[i]));
+        if let Ok(x) = triangulate_midpoint(p1, b1, p2, b2) {
+            if triangulation_angle(p1, p2, &x) >= self.min_angle_rad {
+                models.push(x);
+            }
+        }
+    }
+
+    fn residual(&self, model: &Vector3<f64>, i: usize) -> f64 {
+        let (e1, e2) = &self.frames[i];
+        tangent_residual(&self.poses[i].act(model), &self.bearings[i], e1, e2)
+            .map_or(f64::INFINITY, |(r, _)| r.norm_squared() * self.units.focal_px * self.units.focal_px)
+    }
+
+    fn refine(&self, _model: &Vector3<f64>, inliers: &[usize]) -> Option<Vector3<f64>> {
+        triangulate_multiview(&subset(self.poses, inliers), &subset(&self.bearings, inliers)).ok()
+    }
+
+    fn background(&self) -> Option<Background> {
+        Some(self.units.point_background(1))
     }
 }
 

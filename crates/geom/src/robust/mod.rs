@@ -9,7 +9,7 @@ mod ransac;
 pub use acransac::{ac_ransac, AcRansacOptions};
 pub use estimators::{
     AbsolutePoseEstimator, EssentialPose, FundamentalEstimator, HomographyEstimator, ImageUnits,
-    PlaneEstimator, RelativePoseEstimator,
+    PlaneEstimator, RelativePoseEstimator, TriangulationEstimator,
 };
 pub use ransac::{ransac, RansacOptions, Scoring};
 

@@ -112,13 +112,6 @@ fn evaluate(
     Ok((InitialPair { first: a, second: b, relative, median_angle }, score))
 }
 
-/// Pixel units of the map's camera.
-fn units(map: &Map) -> ImageUnits {
-    let (w, h) = (map.camera.width() as f64, map.camera.height() as f64);
-    let (fx, fy) = map.camera.focal();
-    ImageUnits { focal_px: 0.5 * (fx + fy), width_px: w, height_px: h }
-}
-
 /// The initial pair for `order`: [`sequential_pair`] or [`best_connected_pair`], of views not
 /// `taken` (an empty slice: none is).
 pub(super) fn find_initial_pair(
@@ -154,7 +147,7 @@ fn best_connected_pair(
     }
     let mut pairs: Vec<((u32, u32), usize)> = shared.into_iter().collect();
     pairs.sort_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(&y.0)));
-    let units = units(map);
+    let units = ImageUnits::of(&map.camera);
     let mut reasons = Vec::new();
     for &((a, b), _) in pairs.iter().take(MAX_UNORDERED_TRIALS) {
         match evaluate(map, a as usize, b as usize, opts, units) {
@@ -177,7 +170,7 @@ fn sequential_pair(
     opts: &MapperOptions,
     free: impl Fn(usize) -> bool,
 ) -> Result<InitialPair, Vec<String>> {
-    let units = units(map);
+    let units = ImageUnits::of(&map.camera);
     let n = map.views.len();
     let mut reasons = Vec::new();
     for a in (0..n.saturating_sub(1)).filter(|&a| free(a)) {

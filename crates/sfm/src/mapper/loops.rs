@@ -321,12 +321,7 @@ pub(super) fn close_loops(
             camera: (map.camera.width(), map.camera.height()),
         });
     }
-    let (fx, fy) = map.camera.focal();
-    let units = ImageUnits {
-        focal_px: 0.5 * (fx + fy),
-        width_px: map.camera.width() as f64,
-        height_px: map.camera.height() as f64,
-    };
+    let units = ImageUnits::of(&map.camera);
     let ctx = Context { images, opts, units, threshold_px, seed };
     let mut report = LoopReport::default();
     let mut pairs = find_pairs(map, opts);

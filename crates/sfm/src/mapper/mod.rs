@@ -248,12 +248,7 @@ fn map_views(
             map.camera.model().name()
         )));
     }
-    let (fx, fy) = map.camera.focal();
-    let units = ImageUnits {
-        focal_px: 0.5 * (fx + fy),
-        width_px: map.camera.width() as f64,
-        height_px: map.camera.height() as f64,
-    };
+    let units = ImageUnits::of(&map.camera);
     // Unordered photos may fall apart into groups linked only by weak views: another model is
     // grown from the views left and merged in when it shares a registered view.
     let blank = (order == RegistrationOrder::NextBestView).then(|| map.clone());
