@@ -32,5 +32,7 @@ pub use orb::{
 };
 pub use pairs::{exhaustive_pairs, loop_candidates, sequential_pairs, Candidate, LoopParams};
 pub use sift::{sift, SiftFeatures, SiftParams, SIFT_DIM};
-pub use verify::{verify_calibrated, verify_uncalibrated, TwoViewConfig, TwoViewGeometry, VerifyParams};
+pub use verify::{
+    verify_bearings, verify_calibrated, verify_uncalibrated, TwoViewConfig, TwoViewGeometry, VerifyParams,
+};
 pub use vocabulary::{Codebook, CodebookParams};

@@ -6,7 +6,7 @@
 use crate::error::check_param;
 use crate::FeatureError;
 use markerless_geom::robust::{
-    ransac, Estimator, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions,
+    ransac, EssentialPose, Estimator, FundamentalEstimator, HomographyEstimator, ImageUnits, RansacOptions,
     RelativePoseEstimator, RobustResult,
 };
 use markerless_geom::two_view::{refine_relative_pose, relative_pose_from_essential, spherical_sampson};
@@ -135,7 +135,9 @@ fn options(params: &VerifyParams, salt: u64, min_inliers: usize) -> RansacOption
 fn robust<M>(run: Result<RobustResult<M>, GeomError>) -> Result<Option<RobustResult<M>>, FeatureError> {
     match run {
         Ok(r) => Ok(Some(r)),
-        Err(GeomError::TooFewPoints { .. } | GeomError::Degenerate { .. }) => Ok(None),
+        Err(GeomError::TooFewPoints { .. } | GeomError::Degenerate { .. } | GeomError::NoSolution { .. }) => {
+            Ok(None)
+        }
         Err(e) => Err(e.into()),
     }
 }
@@ -325,12 +327,7 @@ pub fn verify_calibrated(
     };
     // E first: F then only needs searching for a model that would beat it, and H for one that
     // would dominate the winner.
-    let e = if x1.len() >= 6 {
-        let estimator = RelativePoseEstimator::new(&b1, &b2, units)?;
-        robust(ransac(&estimator, &options(params, 3, params.min_inliers)))?
-    } else {
-        None
-    };
+    let e = essential(&b1, &b2, units, params)?;
     let ne = count(&e);
     let f_needed = if ne >= params.min_inliers {
         // E wins unless F keeps at least ne / min_e_f_inlier_ratio.
@@ -344,7 +341,53 @@ pub fn verify_calibrated(
         params.min_inliers
     };
     let f = fundamental(x1, x2, units, params, f_needed)?;
-    let nf = count(&f);
+    let h = homography(x1, x2, units, params, h_budget(params, winner(params, ne, count(&f)).1))?;
+    classify(&b1, &b2, units, params, e, f, h)
+}
+
+/// Verifies pairs of unit bearings `b1[i] ↔ b2[i]` (camera frames) of two calibrated views of
+/// any lens: [`verify_calibrated`] without F (there are no pixels), H on the virtual pinhole
+/// pixels (focal `units.focal_px`) of the pairs well in front of both views.
+pub fn verify_bearings(
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    units: ImageUnits,
+    params: &VerifyParams,
+) -> Result<TwoViewGeometry, FeatureError> {
+    check(params)?;
+    if b1.len() != b2.len() {
+        return Err(FeatureError::LengthMismatch { left: b1.len(), right: b2.len() });
+    }
+    let e = essential(b1, b2, units, params)?;
+    // Pairs within about 84° of both optical axes, on the plane z = 1 scaled to pixels.
+    let ahead: Vec<usize> = (0..b1.len()).filter(|&i| b1[i].z > 0.1 && b2[i].z > 0.1).collect();
+    let to_px = |v: &Vector3<f64>| Vector2::new(v.x / v.z, v.y / v.z) * units.focal_px;
+    let (h1, h2): (Vec<_>, Vec<_>) = ahead.iter().map(|&i| (to_px(&b1[i]), to_px(&b2[i]))).unzip();
+    let budget = h_budget(params, winner(params, count(&e), 0).1);
+    let h = homography(&h1, &h2, units, params, budget)?.map(|mut h| {
+        h.inliers.iter_mut().for_each(|i| *i = ahead[*i]);
+        h
+    });
+    classify(b1, b2, units, params, e, None, h)
+}
+
+/// Robust E on bearing pairs (6 or more).
+fn essential(
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    units: ImageUnits,
+    params: &VerifyParams,
+) -> Result<Option<RobustResult<EssentialPose>>, FeatureError> {
+    if b1.len() < 6 {
+        return Ok(None);
+    }
+    let estimator = RelativePoseEstimator::new(b1, b2, units)?;
+    robust(ransac(&estimator, &options(params, 3, params.min_inliers)))
+}
+
+/// Whether E wins over F for `ne` and `nf` inliers, and the winner's inlier count (0 when
+/// neither has `min_inliers`).
+fn winner(params: &VerifyParams, ne: usize, nf: usize) -> (bool, usize) {
     let e_wins = ne >= params.min_inliers && ne as f64 > params.min_e_f_inlier_ratio * nf as f64;
     let reference = if e_wins {
         ne
@@ -353,26 +396,36 @@ pub fn verify_calibrated(
     } else {
         0
     };
-    let h = homography(x1, x2, units, params, h_budget(params, reference))?;
-    let nh = count(&h);
+    (e_wins, reference)
+}
+
+/// The geometry the robust E, F and H of bearing pairs `b1 ↔ b2` make together.
+fn classify(
+    b1: &[Vector3<f64>],
+    b2: &[Vector3<f64>],
+    units: ImageUnits,
+    params: &VerifyParams,
+    e: Option<RobustResult<EssentialPose>>,
+    f: Option<RobustResult<Matrix3<f64>>>,
+    h: Option<RobustResult<Matrix3<f64>>>,
+) -> Result<TwoViewGeometry, FeatureError> {
+    let (ne, nf, nh) = (count(&e), count(&f), count(&h));
+    let (e_wins, reference) = winner(params, ne, nf);
     let mut out = TwoViewGeometry::degenerate();
     out.fundamental = f.as_ref().map(|r| r.model);
     out.homography = h.as_ref().map(|r| r.model);
     out.essential = e.as_ref().map(|r| r.model.essential);
-    let mut inliers = if e_wins {
-        e.as_ref().expect("has inliers").inliers.clone()
-    } else if nf >= params.min_inliers {
-        f.as_ref().expect("has inliers").inliers.clone()
-    } else if nh >= params.min_inliers {
-        Vec::new()
-    } else {
-        return Ok(out);
+    let mut inliers = match (&e, &f) {
+        (Some(e), _) if e_wins => e.inliers.clone(),
+        (_, Some(f)) if nf >= params.min_inliers => f.inliers.clone(),
+        _ if nh >= params.min_inliers => Vec::new(),
+        _ => return Ok(out),
     };
     // When H explains nearly everything, F and E are ill-conditioned (a plane, or no baseline)
     // and accept off-plane outliers: H's inliers are the trustworthy set.
     let h_dominates = nh as f64 > params.max_h_inlier_ratio * reference as f64;
-    if h_dominates {
-        inliers = h.as_ref().expect("has inliers").inliers.clone();
+    if let (Some(h), true) = (&h, h_dominates) {
+        inliers = h.inliers.clone();
     }
     out.config = if h_dominates {
         // Pure rotation when one rotation maps the rays onto each other within the threshold.
@@ -380,7 +433,7 @@ pub fn verify_calibrated(
         let b: Vec<_> = inliers.iter().map(|&i| b2[i]).collect();
         let rotation = kabsch(&a, &b, &[])?;
         let residual_px =
-            median(&mut ray_angles(&rotation, &b1, &b2, &inliers)).unwrap_or(0.0) * units.focal_px;
+            median(&mut ray_angles(&rotation, b1, b2, &inliers)).unwrap_or(0.0) * units.focal_px;
         if residual_px <= params.max_error_px {
             out.cam2_from_cam1 = Some(Se3::new(rotation, Vector3::zeros()));
             TwoViewConfig::PureRotation
@@ -392,18 +445,15 @@ pub fn verify_calibrated(
     } else {
         TwoViewConfig::Uncalibrated
     };
-    if params.refine_pose
-        && out.cam2_from_cam1.is_none()
-        && e_wins
-        && out.config != TwoViewConfig::Uncalibrated
-    {
-        let ransac_pose = e.as_ref().expect("E won").model.pose;
-        let threshold = params.pose_error_px / units.focal_px;
-        let polished = polish_pose(ransac_pose, &b1, &b2, &inliers, threshold);
-        out.cam2_from_cam1 = Some(in_front(polished, &b1, &b2, &inliers));
+    if let (Some(e), true, None) = (&e, params.refine_pose && e_wins, &out.cam2_from_cam1) {
+        if out.config != TwoViewConfig::Uncalibrated {
+            let threshold = params.pose_error_px / units.focal_px;
+            let polished = polish_pose(e.model.pose, b1, b2, &inliers, threshold);
+            out.cam2_from_cam1 = Some(in_front(polished, b1, b2, &inliers));
+        }
     }
     if let Some(pose) = &out.cam2_from_cam1 {
-        out.median_triangulation_angle = median(&mut ray_angles(&pose.rotation, &b1, &b2, &inliers));
+        out.median_triangulation_angle = median(&mut ray_angles(&pose.rotation, b1, b2, &inliers));
     }
     out.inliers = inliers;
     Ok(out)

@@ -131,3 +131,44 @@ fn zero_min_inliers_is_a_typed_error_not_a_panic() {
         assert!(matches!(err, FeatureError::BadParameter { name: "min_inliers", .. }), "{err}");
     }
 }
+
+/// Bearing pairs of `points` (world = camera 1) over the whole sphere, as a fisheye sees them.
+fn bearing_pairs(points: &[Vector3<f64>], pose: &Se3) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    points.iter().map(|p| (p.normalize(), pose.act(p).normalize())).unzip()
+}
+
+#[test]
+fn bearings_of_a_wide_lens_tell_general_planar_and_rotation_apart() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let units = markerless_geom::robust::ImageUnits { focal_px: 300.0, width_px: 1000.0, height_px: 1000.0 };
+    let params = VerifyParams { max_error_px: 1.0, ..VerifyParams::default() };
+    let around = |rng: &mut ChaCha8Rng| {
+        let d = Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-0.3..1.0));
+        d.normalize() * rng.gen_range(3.0..6.0)
+    };
+    // A room around the camera, a third of it behind the optical axes' plane z = 0.1.
+    let room: Vec<Vector3<f64>> = (0..400).map(|_| around(&mut rng)).collect();
+    let moved = Se3::new(so3_exp(&Vector3::new(0.05, 0.2, -0.02)), Vector3::new(0.6, 0.0, 0.1));
+    let (b1, mut b2) = bearing_pairs(&room, &moved);
+    for b in b2.iter_mut().take(50) {
+        *b = around(&mut rng).normalize();
+    }
+    let g = verify_bearings(&b1, &b2, units, &params).unwrap();
+    assert_eq!(g.config, TwoViewConfig::Calibrated);
+    assert!(g.inliers.iter().filter(|&&i| i < 50).count() <= 2, "outliers kept");
+    assert!(g.inliers.len() >= 340, "{} inliers", g.inliers.len());
+    let est = g.cam2_from_cam1.unwrap();
+    assert!(rotation_distance(&est.rotation, &moved.rotation).to_degrees() < 0.1);
+    assert!(est.translation.angle(&moved.translation).to_degrees() < 1.0);
+    // The floor alone, then a turn on the spot.
+    let floor: Vec<Vector3<f64>> =
+        (0..300).map(|_| Vector3::new(rng.gen_range(-4.0..4.0), 1.5, rng.gen_range(0.5..6.0))).collect();
+    let (f1, f2) = bearing_pairs(&floor, &moved);
+    assert_eq!(verify_bearings(&f1, &f2, units, &params).unwrap().config, TwoViewConfig::Planar);
+    let turned = Se3::new(moved.rotation, Vector3::zeros());
+    let (r1, r2) = bearing_pairs(&room, &turned);
+    let r = verify_bearings(&r1, &r2, units, &params).unwrap();
+    assert_eq!(r.config, TwoViewConfig::PureRotation);
+    assert!(rotation_distance(&r.cam2_from_cam1.unwrap().rotation, &turned.rotation).to_degrees() < 0.01);
+    assert!(verify_bearings(&b1, &b2[1..], units, &params).is_err());
+}

@@ -379,3 +379,39 @@ fn triangulation_ransac_drops_wrong_detections() {
     assert!(TriangulationEstimator::new(&poses, &bearings, UNITS, -1.0).is_err());
     assert!(TriangulationEstimator::new(&poses[..3], &bearings, UNITS, 0.0).is_err());
 }
+
+#[test]
+fn rays_of_posed_views_score_and_refit_beside_the_points() {
+    use markerless_geom::absolute_pose::Ray;
+    let mut r = rng(14);
+    // Six landmarks (two wrong) sample the poses; 60 rays (ten wrong) score and refit them too.
+    let p = absolute_problem(&mut r, 6, 0.34);
+    let mut ray_bearings = Vec::new();
+    let mut rays = Vec::new();
+    let mut ray_inlier = Vec::new();
+    for k in 0..60 {
+        let other = looking_at_origin(&mut r, 6.0);
+        let x = ball_points(&mut r, 1, 2.0)[0];
+        let seen_here =
+            if k % 6 == 0 { random_bearing(&mut r) } else { noisy_bearing(&mut r, &p.pose.act(&x)) };
+        ray_bearings.push(seen_here);
+        rays.push(Ray::of_bearing(&other, &other.act(&x)));
+        ray_inlier.push(k % 6 != 0);
+    }
+    let est =
+        AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS).unwrap().with_rays(&ray_bearings, &rays);
+    let est = est.unwrap();
+    assert_eq!((est.num_data(), est.sample_pool()), (66, 6));
+    let options =
+        RansacOptions { threshold: 3.0, scoring: Scoring::InlierCount, seed: 2, ..RansacOptions::default() };
+    let found = ransac(&est, &options).unwrap();
+    let truth: Vec<bool> = p.inlier.iter().chain(&ray_inlier).copied().collect();
+    let (precision, recall) = precision_recall(&found.inliers, &truth);
+    assert!(precision == 1.0 && recall > 0.95, "precision {precision} recall {recall}");
+    assert!(rotation_distance(&found.model.rotation, &p.pose.rotation).to_degrees() < 0.2);
+    assert!((found.model.centre() - p.pose.centre()).norm() < 0.05);
+    assert!(AbsolutePoseEstimator::new(&p.bearings, &p.points, UNITS)
+        .unwrap()
+        .with_rays(&ray_bearings[1..], &rays)
+        .is_err());
+}

@@ -280,4 +280,3 @@ impl<'a> FeatureGrid<'a> {
         })
     }
 }
-

@@ -122,7 +122,7 @@ pub fn ac_ransac<E: Estimator>(
     let bin = Binomials::new(n, s);
     let max_th2 = options.max_threshold * options.max_threshold;
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let mut pool: Vec<usize> = (0..n).collect();
+    let mut pool: Vec<usize> = (0..est.sample_pool()).collect();
     let mut sample_pos = Vec::with_capacity(s);
     let mut sample = Vec::with_capacity(s);
     let mut models = Vec::new();
@@ -153,7 +153,7 @@ pub fn ac_ransac<E: Estimator>(
         // Once a meaningful model exists, spend a reserve of iterations sampling its inliers.
         if let Some(b) = best.as_ref().filter(|b| b.nfa < 0.0 && !reserved) {
             reserved = true;
-            pool = b.inliers.clone();
+            pool = b.inliers.iter().copied().filter(|&i| i < est.sample_pool()).collect();
             budget = stats.iterations + (options.max_iterations / 10).max(1);
         }
     }

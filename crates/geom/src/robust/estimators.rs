@@ -1,7 +1,7 @@
 //! [`Estimator`] implementations for the solvers of this crate.
 
 use super::{Background, Estimator};
-use crate::absolute_pose::{p3p, refine_pose};
+use crate::absolute_pose::{p3p, ray_residual, refine_pose, refine_pose_with_rays, Ray};
 use crate::bearing::{tangent_basis, tangent_residual};
 use crate::camera::Camera;
 use crate::error::{check_finite, check_pairs};
@@ -72,11 +72,13 @@ fn subset<T: Copy>(data: &[T], idx: &[usize]) -> Vec<T> {
 }
 
 /// Absolute pose (`cam_from_world`) from bearings and world points: P3P samples, tangent-plane
-/// residuals in pixels, LM refit.
+/// residuals in pixels, LM refit; optionally also held by rays of other posed cameras.
 pub struct AbsolutePoseEstimator<'a> {
     points: &'a [Vector3<f64>],
     bearings: Vec<Vector3<f64>>,
     frames: Vec<(Vector3<f64>, Vector3<f64>)>,
+    ray_bearings: Vec<Vector3<f64>>,
+    rays: &'a [Ray],
     units: ImageUnits,
 }
 
@@ -93,7 +95,46 @@ impl<'a> AbsolutePoseEstimator<'a> {
         units.check(METHOD)?;
         let bearings: Vec<_> = bearings.iter().map(|b| b.normalize()).collect();
         let frames = bearings.iter().map(tangent_basis).collect();
-        Ok(Self { points, bearings, frames, units })
+        Ok(Self { points, bearings, frames, ray_bearings: Vec::new(), rays: &[], units })
+    }
+
+    /// Adds `rays` of other posed cameras (world frame) that this view's `ray_bearings` should
+    /// meet (a track's observations in registered views, judged by [`ray_residual`] in pixels):
+    /// they score and refit poses, while samples stay on the points. The data are the points,
+    /// then the rays.
+    pub fn with_rays(self, ray_bearings: &[Vector3<f64>], rays: &'a [Ray]) -> Result<Self, GeomError> {
+        const METHOD: &str = "AbsolutePoseEstimator::with_rays";
+        check_pairs(METHOD, ray_bearings.len(), rays.len(), 0)?;
+        let ends = rays.iter().flat_map(|r| [&r.origin, &r.direction]);
+        check_finite(METHOD, ray_bearings.iter().chain(ends))?;
+        let ray_bearings = ray_bearings.iter().map(|b| b.normalize()).collect();
+        Ok(Self { ray_bearings, rays, ..self })
+    }
+
+    /// LM refit on the `inliers` minimizing `Σ min(r², τ²)` (`tau`: radians) when there are rays.
+    fn refit(&self, model: &Se3, inliers: &[usize], tau: f64) -> Option<Se3> {
+        let n = self.points.len();
+        let (on_points, on_rays): (Vec<usize>, Vec<usize>) = inliers.iter().partition(|&&i| i < n);
+        if self.rays.is_empty() {
+            return refine_pose(
+                model,
+                &subset(&self.bearings, &on_points),
+                &subset(self.points, &on_points),
+                10,
+            )
+            .ok();
+        }
+        let rays: Vec<usize> = on_rays.iter().map(|i| i - n).collect();
+        refine_pose_with_rays(
+            model,
+            &subset(&self.bearings, &on_points),
+            &subset(self.points, &on_points),
+            &subset(&self.ray_bearings, &rays),
+            &subset(self.rays, &rays),
+            tau,
+            20,
+        )
+        .ok()
     }
 }
 
@@ -105,6 +146,10 @@ impl Estimator for AbsolutePoseEstimator<'_> {
     }
 
     fn num_data(&self) -> usize {
+        self.points.len() + self.rays.len()
+    }
+
+    fn sample_pool(&self) -> usize {
         self.points.len()
     }
 
@@ -117,13 +162,29 @@ impl Estimator for AbsolutePoseEstimator<'_> {
     }
 
     fn residual(&self, model: &Se3, i: usize) -> f64 {
-        let (e1, e2) = &self.frames[i];
-        tangent_residual(&model.act(&self.points[i]), &self.bearings[i], e1, e2)
-            .map_or(f64::INFINITY, |(r, _)| r.norm_squared() * self.units.focal_px * self.units.focal_px)
+        let f2 = self.units.focal_px * self.units.focal_px;
+        let Some(j) = i.checked_sub(self.points.len()) else {
+            let (e1, e2) = &self.frames[i];
+            return tangent_residual(&model.act(&self.points[i]), &self.bearings[i], e1, e2)
+                .map_or(f64::INFINITY, |(r, _)| r.norm_squared() * f2);
+        };
+        ray_residual(model, &self.ray_bearings[j], &self.rays[j]).map_or(f64::INFINITY, |r| r * r * f2)
     }
 
     fn refine(&self, model: &Se3, inliers: &[usize]) -> Option<Se3> {
-        refine_pose(model, &subset(&self.bearings, inliers), &subset(self.points, inliers), 10).ok()
+        self.refit(model, inliers, f64::INFINITY)
+    }
+
+    fn refine_truncated(&self, model: &Se3, candidates: &[usize], th2: f64) -> Option<Se3> {
+        if self.rays.is_empty() {
+            let inliers: Vec<usize> = candidates
+                .iter()
+                .copied()
+                .filter(|&i| self.residual_within(model, i, th2).is_some())
+                .collect();
+            return self.refine(model, &inliers);
+        }
+        self.refit(model, candidates, th2.sqrt() / self.units.focal_px)
     }
 
     fn background(&self) -> Option<Background> {

@@ -21,6 +21,11 @@ pub trait Estimator {
     fn sample_size(&self) -> usize;
     /// Number of data (correspondences).
     fn num_data(&self) -> usize;
+    /// Data drawn into minimal samples: indices `0..sample_pool()` (all by default); the rest
+    /// only score and refine models.
+    fn sample_pool(&self) -> usize {
+        self.num_data()
+    }
     /// Appends every model consistent with the minimal `sample` (indices into the data).
     fn solve_minimal(&self, sample: &[usize], models: &mut Vec<Self::Model>);
     /// Squared residual of datum `i` under `model`, in the squared units of the threshold.

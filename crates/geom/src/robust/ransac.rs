@@ -62,7 +62,8 @@ fn score<E: Estimator>(est: &E, model: &E::Model, th2: f64, scoring: Scoring) ->
 }
 
 /// [`score`], or `None` as soon as the model provably cannot beat `bound` (its MSAC cost already
-/// reached the bound's, or too few data remain to exceed its inlier count).
+/// reached the bound's, or too few data remain to exceed its inlier count). The count returned
+/// is of the inliers in the sample pool (what the iteration budget needs).
 fn score_unless_worse<E: Estimator>(
     est: &E,
     model: &E::Model,
@@ -70,13 +71,13 @@ fn score_unless_worse<E: Estimator>(
     scoring: Scoring,
     bound: Option<Score>,
 ) -> Option<(Score, usize)> {
-    let n = est.num_data();
-    let mut cost = 0.0;
-    let mut count = 0;
+    let (n, pool) = (est.num_data(), est.sample_pool());
+    let (mut cost, mut count, mut in_pool) = (0.0, 0, 0);
     for i in 0..n {
         if let Some(r) = est.residual_within(model, i, th2) {
             cost += r;
             count += 1;
+            in_pool += usize::from(i < pool);
         } else {
             cost += th2;
         }
@@ -94,7 +95,7 @@ fn score_unless_worse<E: Estimator>(
         Scoring::InlierCount => -(count as f64),
         Scoring::Msac => cost,
     };
-    Some((Score(primary, cost), count))
+    Some((Score(primary, cost), in_pool))
 }
 
 pub(crate) fn inliers_of<E: Estimator>(est: &E, model: &E::Model, th2: f64) -> Vec<usize> {
@@ -136,7 +137,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
             requirement: "in (0, 1)",
         });
     }
-    let (n, s) = (est.num_data(), est.sample_size());
+    let (n, s) = (est.sample_pool(), est.sample_size());
     if n < s {
         return Err(GeomError::TooFewPoints { method: METHOD, needed: s, got: n });
     }
@@ -202,7 +203,7 @@ pub fn ransac<E: Estimator>(est: &E, options: &RansacOptions) -> Result<RobustRe
     let model = best.2;
     let (final_score, _) = score(est, &model, th2, options.scoring);
     let inliers = inliers_of(est, &model, th2);
-    stats.inlier_ratio = inliers.len() as f64 / n as f64;
+    stats.inlier_ratio = inliers.len() as f64 / est.num_data() as f64;
     stats.score = match options.scoring {
         Scoring::InlierCount => inliers.len() as f64,
         Scoring::Msac => final_score.1,

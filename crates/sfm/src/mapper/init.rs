@@ -1,13 +1,11 @@
-//! Choice of the initial keyframe pair: a relative pose by 5-point RANSAC on bearings with
-//! enough inliers, a median triangulation angle above the minimum, and a homography that does
-//! not explain the matches as well (which flags pure rotation and planar ambiguity).
+//! Choice of the initial keyframe pair: two-view verification of their bearings finds general
+//! calibrated geometry (not a plane or a pure rotation, which a homography explains) with
+//! enough inliers, and the inliers' median triangulation angle is above the minimum.
 
-use markerless_geom::robust::{
-    ransac, HomographyEstimator, ImageUnits, RansacOptions, RelativePoseEstimator,
-};
+use markerless_features::{verify_bearings, FeatureError, TwoViewConfig, VerifyParams};
+use markerless_geom::robust::ImageUnits;
 use markerless_geom::triangulate::{triangulate_optimal, triangulation_angle};
-use markerless_geom::{GeomError, Se3};
-use nalgebra::Vector2;
+use markerless_geom::Se3;
 
 use super::order::RegistrationOrder;
 use super::state::Map;
@@ -32,23 +30,21 @@ pub(super) enum PairRejection {
     /// Too few tracks seen in both views.
     #[error("{common} common tracks (need {need})")]
     FewCommon { common: usize, need: usize },
-    /// The relative-pose estimator or its RANSAC failed.
+    /// The verification failed.
     #[error("{0}")]
-    Estimator(GeomError),
-    /// E has too few inliers.
-    #[error("{inliers} essential-matrix inliers (need {need})")]
-    FewInliers { inliers: usize, need: usize },
+    Verification(FeatureError),
+    /// No model has enough inliers.
+    #[error("fewer than {need} matches fit one two-view geometry")]
+    FewInliers { need: usize },
     /// Too few inliers triangulate.
     #[error("only {0} inliers triangulate in front of both views")]
     FewInFront(usize),
     /// The views are too close together.
     #[error("median triangulation angle {median_deg:.2}° below {min_deg:.2}° (too little camera motion)")]
     SmallAngle { median_deg: f64, min_deg: f64 },
-    /// A homography explains this percentage of the E inliers.
-    #[error(
-        "a homography explains {percent:.0}% of the essential-matrix inliers (pure rotation or planar scene)"
-    )]
-    Homography { percent: f64 },
+    /// A homography explains the matches.
+    #[error("a homography explains the matches: {0}")]
+    Homography(&'static str),
 }
 
 /// Evaluates views `a`, `b`: the pair and its score, or why it was rejected.
@@ -69,25 +65,24 @@ fn evaluate(
     if b1.len() < opts.min_initial_inliers {
         return Err(PairRejection::FewCommon { common: b1.len(), need: opts.min_initial_inliers });
     }
-    let ransac_opts = |threshold| RansacOptions { threshold, seed: opts.seed, ..RansacOptions::default() };
-    let est = RelativePoseEstimator::new(&b1, &b2, units).map_err(PairRejection::Estimator)?;
-    let e = ransac(&est, &ransac_opts(opts.max_error_px)).map_err(PairRejection::Estimator)?;
-    if e.inliers.len() < opts.min_initial_inliers {
-        return Err(PairRejection::FewInliers { inliers: e.inliers.len(), need: opts.min_initial_inliers });
-    }
-    // Homography on virtual pinhole pixels of the forward-looking inliers.
-    let to_px = |v: &nalgebra::Vector3<f64>| Vector2::new(v.x / v.z, v.y / v.z) * units.focal_px;
-    let (h1, h2): (Vec<Vector2<f64>>, Vec<Vector2<f64>>) = e
-        .inliers
-        .iter()
-        .filter(|&&i| b1[i].z > 0.1 && b2[i].z > 0.1)
-        .map(|&i| (to_px(&b1[i]), to_px(&b2[i])))
-        .unzip();
-    let h_ratio = HomographyEstimator::new(&h1, &h2, units)
-        .and_then(|h| ransac(&h, &ransac_opts(opts.max_error_px)))
-        .map_or(0.0, |h| h.inliers.len() as f64 / e.inliers.len() as f64);
-    let relative = e.model.pose;
-    let mut angles: Vec<f64> = e
+    let params = VerifyParams {
+        max_error_px: opts.max_error_px,
+        confidence: 0.9999,
+        min_inliers: opts.min_initial_inliers,
+        max_h_inlier_ratio: opts.max_homography_ratio,
+        seed: opts.seed,
+        ..VerifyParams::default()
+    };
+    let geometry = verify_bearings(&b1, &b2, units, &params).map_err(PairRejection::Verification)?;
+    let relative = match (geometry.config, geometry.cam2_from_cam1) {
+        (TwoViewConfig::Calibrated, Some(pose)) => pose,
+        (TwoViewConfig::Planar, _) => return Err(PairRejection::Homography("the scene is a plane")),
+        (TwoViewConfig::PureRotation, _) => {
+            return Err(PairRejection::Homography("the camera turned without moving"))
+        }
+        _ => return Err(PairRejection::FewInliers { need: opts.min_initial_inliers }),
+    };
+    let mut angles: Vec<f64> = geometry
         .inliers
         .iter()
         .filter_map(|&i| triangulate_optimal(&Se3::identity(), &b1[i], &relative, &b2[i]).ok())
@@ -104,9 +99,6 @@ fn evaluate(
             median_deg: median_angle.to_degrees(),
             min_deg: opts.min_initial_angle_deg,
         });
-    }
-    if h_ratio > opts.max_homography_ratio {
-        return Err(PairRejection::Homography { percent: 100.0 * h_ratio });
     }
     let score = angles.len() as f64 * median_angle.min(2.0 * min_angle);
     Ok((InitialPair { first: a, second: b, relative, median_angle }, score))

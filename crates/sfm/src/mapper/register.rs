@@ -4,14 +4,10 @@
 //! with its neighbours: they fix its rotation and baseline direction, the few landmarks its
 //! position).
 
-use markerless_geom::absolute_pose::{p3p, ray_residual, refine_pose_with_rays, Ray};
-use markerless_geom::bearing::{tangent_frame, tangent_residual};
-use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions};
+use markerless_geom::absolute_pose::Ray;
+use markerless_geom::robust::{ransac, AbsolutePoseEstimator, ImageUnits, RansacOptions, Scoring};
 use markerless_geom::{GeomError, Se3};
 use nalgebra::Vector3;
-use rand::seq::index::sample;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use super::state::Map;
 use super::MapperOptions;
@@ -45,12 +41,12 @@ pub(super) enum RaysFailure {
     /// Too few landmarks and rays in all.
     #[error("{points} 3D points and {rays} rays of its tracks in registered photos (need {need} in all)")]
     FewConstraints { points: usize, rays: usize, need: usize },
+    /// The estimator rejected the input.
+    #[error("{0}")]
+    Estimator(GeomError),
     /// No triplet gave a P3P pose.
     #[error("no P3P pose from its 3D points")]
     NoPose,
-    /// The refinement failed.
-    #[error("{0}")]
-    Refine(GeomError),
     /// The refined pose does not agree with enough landmarks and rays.
     #[error("the best pose agrees with {on_points} of {points} 3D points (need {need_points}) and {on_rays} of {rays} rays ({need_all} in all)")]
     FewAgree {
@@ -117,12 +113,9 @@ fn absolute(
     Ok(result.model)
 }
 
-/// Landmark triplets tried as P3P samples by [`with_rays`] at most (all of them when fewer).
-const MAX_SAMPLES: usize = 2000;
-
 /// `cam_from_world` of view `v` from the landmarks it sees (`bearings`, `points`) and the rays
-/// of its landmark-less tracks in registered views: the P3P pose of a landmark triplet that
-/// the most landmarks and rays agree with, refined on both.
+/// of its landmark-less tracks in registered views: P3P samples of the landmarks in a RANSAC
+/// that counts the landmarks and rays agreeing, refitted on both.
 fn with_rays(
     map: &Map,
     v: usize,
@@ -139,39 +132,18 @@ fn with_rays(
     if points.len() + rays.len() < need_all {
         return Err(RaysFailure::FewConstraints { points: points.len(), rays: rays.len(), need: need_all });
     }
-    let threshold = opts.max_error_px / units.focal_px;
-    let frames: Vec<[Vector3<f64>; 3]> = bearings.iter().map(tangent_frame).collect();
-    let agree = |pose: &Se3| {
-        let on_point = |([b, e1, e2], x): (&[Vector3<f64>; 3], &Vector3<f64>)| {
-            tangent_residual(&pose.act(x), b, e1, e2).is_some_and(|(r, _)| r.norm() <= threshold)
-        };
-        let on_ray = |(b, ray): (&Vector3<f64>, &Ray)| {
-            ray_residual(pose, b, ray).is_some_and(|r| r.abs() <= threshold)
-        };
-        (
-            frames.iter().zip(points).filter(|&c| on_point(c)).count(),
-            ray_bearings.iter().zip(&rays).filter(|&c| on_ray(c)).count(),
-        )
+    let estimator = AbsolutePoseEstimator::new(bearings, points, units)
+        .and_then(|e| e.with_rays(&ray_bearings, &rays))
+        .map_err(RaysFailure::Estimator)?;
+    let options = RansacOptions {
+        threshold: opts.max_error_px,
+        scoring: Scoring::InlierCount,
+        seed: opts.seed ^ v as u64,
+        ..RansacOptions::default()
     };
-    // Poses that meet both needs first, then by agreements.
-    let score = |(p, r): (usize, usize)| (p >= need_points && p + r >= need_all, p + r);
-    let mut best: Option<(Se3, (bool, usize))> = None;
-    for [i, j, k] in triplets(points.len(), opts.seed ^ v as u64) {
-        let Ok(poses) = p3p(&[bearings[i], bearings[j], bearings[k]], &[points[i], points[j], points[k]])
-        else {
-            continue;
-        };
-        for pose in poses {
-            let s = score(agree(&pose));
-            if best.as_ref().is_none_or(|&(_, b)| s > b) {
-                best = Some((pose, s));
-            }
-        }
-    }
-    let (seed, _) = best.ok_or(RaysFailure::NoPose)?;
-    let pose = refine_pose_with_rays(&seed, bearings, points, &ray_bearings, &rays, threshold, 20)
-        .map_err(RaysFailure::Refine)?;
-    let (on_points, on_rays) = agree(&pose);
+    let found = ransac(&estimator, &options).map_err(|_| RaysFailure::NoPose)?;
+    let on_points = found.inliers.iter().filter(|&&i| i < points.len()).count();
+    let on_rays = found.inliers.len() - on_points;
     if on_points < need_points || on_points + on_rays < need_all {
         return Err(RaysFailure::FewAgree {
             on_points,
@@ -182,7 +154,7 @@ fn with_rays(
             need_all,
         });
     }
-    Ok(pose)
+    Ok(found.model)
 }
 
 /// Bearings in view `v` of its tracks without a live landmark, each paired with the ray of
@@ -197,26 +169,4 @@ fn rays_of(map: &Map, v: usize) -> (Vec<Vector3<f64>>, Vec<Ray>) {
         }
     }
     out
-}
-
-/// Index triplets of `n` items: all of them when at most [`MAX_SAMPLES`], else that many
-/// drawn with `seed`.
-fn triplets(n: usize, seed: u64) -> Vec<[usize; 3]> {
-    let all = n * n.saturating_sub(1) * n.saturating_sub(2) / 6;
-    if all <= MAX_SAMPLES {
-        let mut out = Vec::with_capacity(all);
-        for i in 0..n {
-            for j in i + 1..n {
-                out.extend((j + 1..n).map(|k| [i, j, k]));
-            }
-        }
-        return out;
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..MAX_SAMPLES)
-        .map(|_| {
-            let s = sample(&mut rng, n, 3);
-            [s.index(0), s.index(1), s.index(2)]
-        })
-        .collect()
 }
