@@ -6,42 +6,16 @@ use std::path::PathBuf;
 use markerless_geom::CameraFileError;
 use markerless_imu::{ImuLogError, ScaleError};
 use markerless_sfm::{MapError, WorkspaceError};
-use markerless_track::TrackVideoError;
+use markerless_track::VideoInputError;
 use markerless_video::VideoError;
 use markerless_volume::{RulerError, VolumeError};
 
 /// Why the stockpile job stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum StockpileError {
-    /// `camera.json` is missing or malformed.
+    /// The video or its camera could not be read, do not fit, or tracking stopped.
     #[error(transparent)]
-    Camera(#[from] CameraFileError),
-    /// The camera and the video differ in size.
-    #[error(
-        "{}: camera is {}x{} but {} is {}x{}; pass the camera.json calibrated for this video",
-        camera.display(), camera_size.0, camera_size.1, video.display(), video_size.0, video_size.1
-    )]
-    CameraSize {
-        /// The camera file.
-        camera: PathBuf,
-        /// Its width and height, pixels.
-        camera_size: (u32, u32),
-        /// The video.
-        video: PathBuf,
-        /// Its width and height, pixels.
-        video_size: (usize, usize),
-    },
-    /// The video or `frames.csv` could not be read.
-    #[error(transparent)]
-    Video(#[from] VideoError),
-    /// Tracking stopped.
-    #[error("{}: {source}", video.display())]
-    Track {
-        /// The video.
-        video: PathBuf,
-        /// Why.
-        source: TrackVideoError,
-    },
+    Input(#[from] VideoInputError),
     /// Tracking ran but left nothing a model can be built from.
     #[error("{}: {problem}", video.display())]
     Untrackable {
@@ -162,4 +136,16 @@ pub enum Untrackable {
         "only 1 keyframe in {0} frames: there is no camera motion; film while walking around the subject"
     )]
     NoMotion(usize),
+}
+
+impl From<CameraFileError> for StockpileError {
+    fn from(e: CameraFileError) -> Self {
+        Self::Input(e.into())
+    }
+}
+
+impl From<VideoError> for StockpileError {
+    fn from(e: VideoError) -> Self {
+        Self::Input(e.into())
+    }
 }

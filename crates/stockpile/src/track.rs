@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use markerless_geom::Camera;
 use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
-use markerless_track::{track_video, TrackedVideo, TrackerConfig};
+use markerless_track::{open_with_camera, track_video, TrackedVideo, TrackerConfig, VideoInputError};
 use markerless_video::{FrameTimes, OpenOptions};
 
 use crate::{Progress, Stage, StockpileError, Untrackable};
@@ -47,17 +47,8 @@ pub fn track(
     max_corners: usize,
     progress: &dyn Progress,
 ) -> Result<TrackedVideo, StockpileError> {
-    let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
-    let source = markerless_video::open(&input.video, &options)?;
+    let source = open_with_camera(&input.video, input.frames.as_deref(), camera, &input.camera)?;
     let info = source.info().clone();
-    if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
-        return Err(StockpileError::CameraSize {
-            camera: input.camera.clone(),
-            camera_size: (camera.width(), camera.height()),
-            video: input.video.clone(),
-            video_size: (info.width, info.height),
-        });
-    }
     let mut config = TrackerConfig::default();
     config.detector.max_corners = max_corners;
     progress.begin(Stage::Track.name(), info.frame_count.map(|n| n as u64));
@@ -65,7 +56,7 @@ pub fn track(
         progress.step(&format!("{} tracks", stats.tracked + stats.started))
     });
     progress.end();
-    let tracked = tracked.map_err(|source| StockpileError::Track { video: input.video.clone(), source })?;
+    let tracked = tracked.map_err(|source| VideoInputError::Track { video: input.video.clone(), source })?;
     let t = &tracked.tracks;
     let frames = t.timestamps.len();
     let problem = if frames < 2 {

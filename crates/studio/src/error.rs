@@ -6,41 +6,15 @@ use std::path::PathBuf;
 use markerless_container::ContainerError;
 use markerless_geom::CameraFileError;
 use markerless_sfm::{MapError, ModelFileError};
-use markerless_track::TrackVideoError;
+use markerless_track::VideoInputError;
 use markerless_video::VideoError;
 
 /// Why the studio job stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum StudioError {
-    /// A camera file is missing or malformed.
+    /// The video or its camera could not be read, do not fit, or tracking stopped.
     #[error(transparent)]
-    Camera(#[from] CameraFileError),
-    /// A camera and its video differ in size.
-    #[error(
-        "{}: camera is {}x{} but {} is {}x{}; pass the camera file of this video",
-        camera.display(), camera_size.0, camera_size.1, video.display(), video_size.0, video_size.1
-    )]
-    CameraSize {
-        /// The camera file.
-        camera: PathBuf,
-        /// Its width and height, pixels.
-        camera_size: (u32, u32),
-        /// The video.
-        video: PathBuf,
-        /// Its width and height, pixels.
-        video_size: (usize, usize),
-    },
-    /// A video or frame CSV could not be read.
-    #[error(transparent)]
-    Video(#[from] VideoError),
-    /// Tracking stopped.
-    #[error("{}: {source}", video.display())]
-    Track {
-        /// The video.
-        video: PathBuf,
-        /// Why.
-        source: TrackVideoError,
-    },
+    Input(#[from] VideoInputError),
     /// Mapping found no model.
     #[error("{}: reconstruction failed: {source}", video.display())]
     Map {
@@ -99,4 +73,16 @@ pub enum StudioError {
         /// Why it cannot be read.
         source: ContainerError,
     },
+}
+
+impl From<CameraFileError> for StudioError {
+    fn from(e: CameraFileError) -> Self {
+        Self::Input(e.into())
+    }
+}
+
+impl From<VideoError> for StudioError {
+    fn from(e: VideoError) -> Self {
+        Self::Input(e.into())
+    }
 }

@@ -8,8 +8,8 @@ use markerless_geom::camera::VirtualPerspective;
 use markerless_geom::{Camera, CameraModel};
 use markerless_image::{GrayImage, RgbImage};
 use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
-use markerless_track::{track_video, ImageCircle, TrackerConfig};
-use markerless_video::{FrameSource, OpenOptions};
+use markerless_track::{open_with_camera, track_video, ImageCircle, TrackerConfig, VideoInputError};
+use markerless_video::FrameSource;
 use nalgebra::Vector3;
 
 use crate::error::StudioError;
@@ -62,19 +62,7 @@ pub fn image_circle(camera: &Camera) -> Option<ImageCircle> {
 
 /// Opens the video of `input` (with its frame CSV) and checks that the camera fits it.
 pub fn open_checked(input: &StreamInput) -> Result<FrameSource, StudioError> {
-    let camera = &input.camera;
-    let options = OpenOptions { frames_csv: input.frames.clone(), ..OpenOptions::default() };
-    let source = markerless_video::open(&input.video, &options)?;
-    let info = source.info();
-    if (camera.width() as usize, camera.height() as usize) != (info.width, info.height) {
-        return Err(StudioError::CameraSize {
-            camera: input.camera_path.clone(),
-            camera_size: (camera.width(), camera.height()),
-            video: input.video.clone(),
-            video_size: (info.width, info.height),
-        });
-    }
-    Ok(source)
+    Ok(open_with_camera(&input.video, input.frames.as_deref(), &input.camera, &input.camera_path)?)
 }
 
 /// How the fisheye stream is reconstructed.
@@ -131,7 +119,7 @@ pub fn reconstruct_stream(
         progress.step(&format!("{} tracks", stats.tracked + stats.started))
     });
     progress.end();
-    let tracked = tracked.map_err(|source| StudioError::Track { video: input.video.clone(), source })?;
+    let tracked = tracked.map_err(|source| VideoInputError::Track { video: input.video.clone(), source })?;
     let mapper = MapperOptions { seed, register_non_keyframes: true, ..MapperOptions::default() };
     let (scene, report) = map_tracks(&tracked.tracks, camera, Some(&tracked.keyframe_gray), &mapper)
         .map_err(|source| StudioError::Map { video: input.video.clone(), source })?;

@@ -8,6 +8,7 @@
 
 mod anchor;
 mod epipolar;
+mod input;
 mod keyframe;
 mod lk;
 mod tracker;
@@ -15,6 +16,7 @@ mod tracks;
 mod video;
 
 pub use epipolar::{epipolar_inliers, MIN_MATCHES};
+pub use input::{open_with_camera, VideoInputError};
 pub use keyframe::{KeyframePolicy, KeyframePolicyError};
 pub use lk::{track_points, track_points_fb, track_points_fb_predicted, LkParams, LkParamsError};
 pub use tracker::{FrameStats, ImageCircle, TrackError, Tracker, TrackerConfig};
