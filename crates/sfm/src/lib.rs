@@ -25,4 +25,4 @@ pub use mapper::{
 };
 pub use scene::{Frame, Keypoint, Point3D, ReprojectionStats, Scene, SceneError, TrackElement};
 pub use summary::SceneSummary;
-pub use workspace::{Workspace, WorkspaceError};
+pub use workspace::{Inputs, Workspace, WorkspaceError};

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use markerless_geom::Camera;
 use markerless_imu::{ImuToCamera, ScaleMethod, ScaleOptions};
-use markerless_sfm::{MapReport, MapperOptions, Scene, Workspace};
+use markerless_sfm::{Inputs, MapReport, MapperOptions, Scene, Workspace, WorkspaceError};
 use markerless_track::TrackedVideo;
 use markerless_volume::{estimate_volume, View, Views, VolumeEstimate, VolumeParams, VolumeReport};
 use nalgebra::Vector3;
@@ -34,6 +34,12 @@ impl Default for ImuOptions {
 }
 
 impl ImuOptions {
+    /// Adds these options to a stage's recorded settings.
+    pub fn record(&self, inputs: &mut Inputs) {
+        inputs.setting("imu_to_camera", format!("{:?}", self.imu_to_camera));
+        inputs.setting("scale_method", format!("{:?}", self.method));
+    }
+
     /// The scale stage's options; frame times from a `frames.csv` are on the IMU clock, so the
     /// offset is then zero instead of estimated.
     pub fn scale_options(&self, frames_on_imu_clock: bool) -> ScaleOptions {
@@ -95,6 +101,8 @@ pub struct Reconstruction {
     pub track_s: f64,
     /// Mapping time, s.
     pub sfm_s: f64,
+    /// The video, camera and frame times as recorded inputs (for the later stages' records).
+    pub inputs: Inputs,
 }
 
 /// Tracks and maps a video, writing `tracks.bin` and `sparse/` into the workspace.
@@ -110,11 +118,16 @@ pub fn reconstruct(
     let start = Instant::now();
     let tracked = track(input, camera, max_corners, progress)?;
     let track_s = start.elapsed().as_secs_f64();
-    workspace.save_tracks(&tracked.tracks)?;
+    let inputs = input.inputs()?;
+    let mut tracking = inputs.clone();
+    tracking.setting("max_corners", max_corners);
+    workspace.save_tracks(&tracked.tracks, &tracking)?;
     let start = Instant::now();
     let (scene, map) = map(&tracked, camera, mapper, &input.video, progress)?;
-    workspace.save_sparse(&scene)?;
-    Ok(Reconstruction { tracked, scene, map, track_s, sfm_s: start.elapsed().as_secs_f64() })
+    let mut mapping = inputs.clone();
+    mapping.mapper(mapper);
+    workspace.save_sparse(&scene, &mapping)?;
+    Ok(Reconstruction { tracked, scene, map, track_s, sfm_s: start.elapsed().as_secs_f64(), inputs })
 }
 
 /// A measured pile.
@@ -148,7 +161,7 @@ pub fn measure(
     workspace.check_writable()?;
     workspace.create()?;
     let mapper = MapperOptions { seed: options.seed, ..MapperOptions::default() };
-    let Reconstruction { tracked, scene, map, track_s, sfm_s } =
+    let Reconstruction { tracked, scene, map, track_s, sfm_s, mut inputs } =
         reconstruct(input, &camera, options.max_corners, &mapper, workspace, progress)?;
     let no_scale = || StockpileError::NoScaleSource {
         registered: map.registered,
@@ -182,7 +195,12 @@ pub fn measure(
     });
     let metric = metric_scale(&scene, imu, ruler)?.ok_or_else(no_scale)?;
     let metric_model = metric_scene(&scene, &metric.sim);
-    workspace.save_metric(&metric_model)?;
+    if let Some(imu) = &recording.imu {
+        inputs.file("imu", imu)?;
+    }
+    options.imu.record(&mut inputs);
+    inputs.setting("ruler_length_m", options.ruler_length_m);
+    workspace.save_metric(&metric_model, &inputs)?;
     progress.end();
     let scale_s = start.elapsed().as_secs_f64();
 
@@ -206,6 +224,11 @@ pub fn measure(
     };
     let plots: Vec<_> = metric.imu.as_ref().and_then(|m| imu_fit_plot(m, &poses)).into_iter().collect();
     let report_html = write_report(workspace.dir(), &report, &views, &estimate, &plots)?;
+    let volume = &options.volume;
+    inputs.setting("base", volume.base);
+    inputs.setting("method", volume.method);
+    inputs.setting("region", volume.toe.at);
+    workspace.record_report(&inputs)?;
     Ok(Measurement { report, estimate, report_html })
 }
 
@@ -239,12 +262,31 @@ pub struct ScaleInputs {
     pub ruler: Option<(f64, PathBuf)>,
 }
 
+impl ScaleInputs {
+    /// The metric stage's recorded inputs: the IMU log, frame times and video, hashed, and the
+    /// settings.
+    fn record(&self) -> Result<Inputs, WorkspaceError> {
+        let mut inputs = Inputs::default();
+        let files = [("imu", self.imu.as_ref()), ("frames.csv", self.frames.as_ref())];
+        for (role, path) in files.into_iter().chain([("video", self.ruler.as_ref().map(|(_, v)| v))]) {
+            if let Some(path) = path {
+                inputs.file(role, path)?;
+            }
+        }
+        self.imu_options.record(&mut inputs);
+        inputs.setting("ruler_length_m", self.ruler.as_ref().map(|(l, _)| *l));
+        Ok(inputs)
+    }
+}
+
 /// The metric scale of a workspace's model (`sparse/`), written as `metric/`; returns the scale
 /// and the `metric/` folder.
 pub fn scale_workspace(
     workspace: &Workspace,
     inputs: &ScaleInputs,
 ) -> Result<(Metric, PathBuf), StockpileError> {
+    // The model first: its check against the record names a mixed workspace before anything else.
+    let scene = workspace.load_sparse()?;
     let frame_times = match (&inputs.imu, &inputs.frames) {
         (None, _) => Vec::new(),
         (Some(_), Some(f)) => markerless_video::FrameTimes::read(f)?.rows().iter().map(|r| r.t).collect(),
@@ -252,7 +294,6 @@ pub fn scale_workspace(
     };
     let span = frame_times.first().zip(frame_times.last()).map(|(a, b)| (*a, *b));
     let log = inputs.imu.as_deref().map(|p| read_imu(p, span, inputs.frames.is_some())).transpose()?;
-    let scene = workspace.load_sparse()?;
     let Some(camera) = scene.cameras.first() else {
         return Err(StockpileError::NoCamera { scene: workspace.scene_file() });
     };
@@ -277,6 +318,6 @@ pub fn scale_workspace(
         video,
     });
     let metric = metric_scale(&scene, imu, ruler)?.ok_or(StockpileError::NoScaleInput)?;
-    let dir = workspace.save_metric(&metric_scene(&scene, &metric.sim))?;
+    let dir = workspace.save_metric(&metric_scene(&scene, &metric.sim), &inputs.record()?)?;
     Ok((metric, dir))
 }

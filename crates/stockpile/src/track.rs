@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use markerless_geom::Camera;
-use markerless_sfm::{map_tracks, MapReport, MapperOptions, Scene};
+use markerless_sfm::{map_tracks, Inputs, MapReport, MapperOptions, Scene, WorkspaceError};
 use markerless_track::{track_video, TrackedVideo, TrackerConfig};
 use markerless_video::{FrameTimes, OpenOptions};
 
@@ -20,6 +20,19 @@ pub struct VideoInput {
     /// `frames.csv` (header `frame,t`, seconds) replacing the video's own times; times on the
     /// IMU clock make the IMU–video offset zero.
     pub frames: Option<PathBuf>,
+}
+
+impl VideoInput {
+    /// The video, `camera.json` and `frames.csv` as a stage's recorded inputs (hashed).
+    pub fn inputs(&self) -> Result<Inputs, WorkspaceError> {
+        let mut inputs = Inputs::default();
+        inputs.file("video", &self.video)?;
+        inputs.file("camera.json", &self.camera)?;
+        if let Some(frames) = &self.frames {
+            inputs.file("frames.csv", frames)?;
+        }
+        Ok(inputs)
+    }
 }
 
 /// The first and last frame time of the video (s), from its `frames.csv` (given, or inside an

@@ -8,7 +8,7 @@ use anyhow::Context;
 use markerless_geom::Camera;
 use markerless_sfm::photoset::{self, PhotoSetOptions};
 use markerless_sfm::{
-    LoopReport, MapReport, MapperOptions, RefineIntrinsics, RegistrationFailure, Workspace,
+    Inputs, LoopReport, MapReport, MapperOptions, RefineIntrinsics, RegistrationFailure, Workspace,
 };
 use markerless_stockpile::{reconstruct, VideoInput};
 use serde::Serialize;
@@ -32,7 +32,8 @@ pub struct Args {
     /// Required for a video; optional for photos.
     #[arg(long, required_unless_present = "images")]
     camera: Option<PathBuf>,
-    /// Frame timestamps of the video (`frames.csv`, header `frame,t`).
+    /// Frame timestamps of the video (`frames.csv` from the recording app, header `frame,t`,
+    /// seconds).
     #[arg(long, conflicts_with = "images")]
     frames: Option<PathBuf>,
     /// Workspace folder; receives `sparse/` (and `tracks.bin` for a video).
@@ -52,10 +53,10 @@ pub struct Args {
     /// for a video and for a camera.json with `"calibrated": true`, else (photos) `focal,distortion`.
     #[arg(long, value_enum, value_delimiter = ',')]
     refine_intrinsics: Vec<Intrinsic>,
-    /// Most SIFT keypoints kept per photo, the strongest spread over the photo.
+    /// Most SIFT keypoints kept per photo (a count), the strongest spread over the photo.
     #[arg(long, default_value_t = 8192, conflicts_with = "video")]
     max_features: usize,
-    /// SIFT runs on photos shrunk to at most this many pixels on their larger side (0: never);
+    /// SIFT runs on photos shrunk to at most this many pixels (px) on their larger side (0: never);
     /// keypoints and the model stay in full-resolution pixels.
     #[arg(long, default_value_t = 3200, conflicts_with = "video")]
     max_image_size: usize,
@@ -207,7 +208,15 @@ fn from_photos(args: &Args, dir: &Path, out: &Output) -> anyhow::Result<Mapped> 
     let result = photoset::reconstruct(&photos, &camera, &options);
     bar.finish_and_clear();
     let (scene, report) = result.with_context(|| format!("{}: reconstruction failed", dir.display()))?;
-    Workspace::at(&args.out).save_untracked_sparse(&scene)?;
+    let mut inputs = Inputs::default();
+    inputs.file("images", dir)?;
+    if let Some(camera) = &args.camera {
+        inputs.file("camera.json", camera)?;
+    }
+    inputs.mapper(&options.mapper);
+    inputs.setting("max_features", args.max_features);
+    inputs.setting("max_image_size", args.max_image_size);
+    Workspace::at(&args.out).save_untracked_sparse(&scene, &inputs)?;
     let t = report.timings_s;
     let timings = Timings {
         track: None,

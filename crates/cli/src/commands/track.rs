@@ -47,7 +47,9 @@ pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let tracked = track(&args.input.input(), &camera, args.max_corners, &out.bars())?;
     let seconds = start.elapsed().as_secs_f64();
     let tracks = &tracked.tracks;
-    let tracks_file = workspace.save_tracks(tracks)?;
+    let mut inputs = args.input.input().inputs()?;
+    inputs.setting("max_corners", args.max_corners);
+    let tracks_file = workspace.save_tracks(tracks, &inputs)?;
     let summary = Summary {
         frames: tracks.timestamps.len(),
         width: tracks.width,
