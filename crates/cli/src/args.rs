@@ -8,14 +8,15 @@ use markerless_stockpile::{ImuOptions, VideoInput};
 /// The video and its camera.
 #[derive(clap::Args)]
 pub struct VideoArgs {
-    /// The video: an MP4/MOV file or a folder of images (sorted by name).
+    /// The phone's video: an MP4/MOV file or a folder of images (sorted by name).
     #[arg(long)]
     pub video: PathBuf,
     /// Camera intrinsics (`camera.json`, from `markerless calibrate`); its width and height must
     /// match the video's.
     #[arg(long)]
     pub camera: PathBuf,
-    /// Frame timestamps (`frames.csv`, header `frame,t`, seconds) replacing the video's own;
+    /// Frame timestamps (`frames.csv` from the recording app, header `frame,t`, seconds) replacing
+    /// the video's own;
     /// times on the IMU clock make the IMU–video offset zero, without them it is estimated.
     #[arg(long)]
     pub frames: Option<PathBuf>,

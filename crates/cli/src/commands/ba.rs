@@ -47,7 +47,7 @@ pub struct Args {
     /// Scale of the robust loss in pixels.
     #[arg(long, default_value_t = 1.0)]
     loss_scale: f64,
-    /// Maximum number of Levenberg–Marquardt steps.
+    /// Maximum number of Levenberg–Marquardt steps (a count).
     #[arg(long, default_value_t = 50)]
     max_iterations: usize,
     /// Worker threads (0: all cores); more than the machine's cores are clamped to them.

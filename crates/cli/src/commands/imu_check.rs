@@ -9,7 +9,8 @@ use crate::output::Output;
 /// Arguments of `imu-check`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The IMU log: `t,gx,gy,gz,ax,ay,az` CSV, EuRoC `imu0/data.csv`, or a Sensor Logger export.
+    /// The phone's IMU log: `t,gx,gy,gz,ax,ay,az` CSV (s, rad/s, m/s²), EuRoC `imu0/data.csv`, or
+    /// a Sensor Logger export.
     #[arg(long)]
     imu: PathBuf,
 }

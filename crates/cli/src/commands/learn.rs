@@ -20,7 +20,7 @@ pub struct Args {
     /// The TV frames' times on the TV's clock (`frame,t` CSV, seconds; default: the video's).
     #[arg(long)]
     tv_frames: Option<PathBuf>,
-    /// The upward fisheye's video.
+    /// The upward fisheye's video (MP4/MOV or folder of frames), filmed with the TV's.
     #[arg(long)]
     fisheye: PathBuf,
     /// The fisheye's intrinsics (`camera.json` with `"model": "fisheye_equidistant"` or

@@ -18,10 +18,12 @@ from `markerless reconstruct --video V --camera camera.json --out DIR` (camera.j
 pub struct Args {
     /// Workspace of `reconstruct` (holds `tracks.bin` and `sparse/scene.bin`).
     dir: PathBuf,
-    /// The IMU log (markerless CSV, EuRoC, Sensor Logger); gives the scale and gravity.
+    /// The phone's IMU log recorded with the video (markerless CSV, EuRoC, Sensor Logger); gives
+    /// the scale and gravity.
     #[arg(long, required_unless_present = "ruler_length")]
     imu: Option<PathBuf>,
-    /// Frame timestamps on the IMU clock (`frames.csv`); without it the offset is estimated.
+    /// Frame timestamps on the IMU clock (`frames.csv` from the recording app, header `frame,t`,
+    /// seconds); without it the offset is estimated.
     #[arg(long)]
     frames: Option<PathBuf>,
     #[command(flatten)]
@@ -30,7 +32,8 @@ pub struct Args {
     /// scale without an IMU (up from the ground plane), or a cross-check with one.
     #[arg(long, requires = "video", value_parser = crate::args::positive_metres, allow_hyphen_values = true)]
     ruler_length: Option<f64>,
-    /// The workspace's video (MP4/MOV or image folder), to find the ruler in the keyframes.
+    /// The workspace's video (MP4/MOV or image folder, as given to `reconstruct`), to find the
+    /// ruler in the keyframes.
     #[arg(long)]
     video: Option<PathBuf>,
 }

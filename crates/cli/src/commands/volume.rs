@@ -14,7 +14,8 @@ pub struct Args {
     /// The walk around the pile, its camera and frame times.
     #[command(flatten)]
     input: VideoArgs,
-    /// The phone's IMU log; a metric volume needs it or --ruler-length.
+    /// The phone's IMU log recorded with the video (markerless CSV, EuRoC, Sensor Logger); a
+    /// metric volume needs it or --ruler-length.
     #[arg(long)]
     imu: Option<PathBuf>,
     #[command(flatten)]
