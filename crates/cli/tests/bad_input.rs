@@ -326,7 +326,8 @@ fn arguments_that_would_be_ignored_are_refused_and_help_says_where_inputs_come_f
 }
 
 /// One small walk (240×136, 16 s at 10 fps) reconstructed into a workspace, then the scale stage
-/// given wrong logs (they used to hang or answer wrongly), then a failed `reconstruct` over it.
+/// given wrong logs (they used to hang or answer wrongly), then another run's tracks or an edited
+/// model in it (recognised by `stages.json`), then a failed `reconstruct` over it.
 #[test]
 fn a_workspace_never_mixes_old_and_new_results() {
     let dir = tempfile::tempdir().unwrap();
@@ -376,15 +377,51 @@ fn a_workspace_never_mixes_old_and_new_results() {
         );
     }
 
-    // A reconstruct that fails in mapping (the walk at 64×48: too few common tracks) over the
-    // workspace: its new tracks.bin must not sit beside the old sparse/ and metric/, and nothing
-    // half-written stays.
+    // The walk at 64×48: another run.
     let small = d.join("small");
     let mut args = sim.to_vec();
     args[4..8].copy_from_slice(&["--width", "64", "--height", "48"]);
     args.extend(["--fps", "10", "--format", "mp4", "--out", path(&small)]);
     assert!(markerless_within(120, &args).status.success());
     let (tiny, tiny_cam) = (small.join("video.mp4"), small.join("camera.json"));
+
+    // Its tracks.bin copied over the workspace's, or the workspace's model edited: the commands
+    // that read the workspace refuse with one line naming the file, and change nothing.
+    let other = d.join("other");
+    let run = markerless_within(
+        LIMIT_S,
+        &["track", "--video", path(&tiny), "--camera", path(&tiny_cam), "--out", path(&other)],
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    let (tracks, scene) = (ws.join("tracks.bin"), ws.join("sparse/scene.bin"));
+    let (own_tracks, own_scene) = (std::fs::read(&tracks).unwrap(), std::fs::read(&scene).unwrap());
+    let mut flipped = own_scene.clone();
+    flipped[40] ^= 1;
+    let ply = d.join("model.ply");
+    let imu = rec.join("imu.csv");
+    let rerun = "run `markerless reconstruct` again or use a fresh --out";
+    let another = format!("{} was made from another tracks.bin", ws.join("sparse/").display());
+    let edited = format!("{} is not the file `markerless reconstruct` wrote here", scene.display());
+    let rows = [
+        (&tracks, std::fs::read(other.join("tracks.bin")).unwrap(), &another, own_tracks),
+        (&scene, flipped, &edited, own_scene),
+    ];
+    for (file, bytes, needle, own) in rows {
+        std::fs::write(file, bytes).unwrap();
+        refused(&["scale", path(&ws), "--imu", path(&imu)], 1, &[needle.as_str(), rerun], &ws);
+        refused(&["export", path(&ws), "--ply", path(&ply)], 1, &[needle.as_str(), rerun], &ws);
+        assert!(!ply.exists());
+        std::fs::write(file, own).unwrap();
+    }
+    // A workspace from before the record (no stages.json) is read as it is.
+    std::fs::remove_file(ws.join("stages.json")).unwrap();
+    let run = markerless_within(LIMIT_S, &["export", path(&ws), "--ply", path(&ply)]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    std::fs::remove_file(&ply).unwrap();
+
+    // A reconstruct that fails in mapping (the walk at 64×48: too few common tracks) over the
+    // workspace: its new tracks.bin must not sit beside the old sparse/ and metric/, and nothing
+    // half-written stays.
     let old_tracks = std::fs::read(ws.join("tracks.bin")).unwrap();
     let run = markerless_within(
         LIMIT_S,
@@ -392,9 +429,9 @@ fn a_workspace_never_mixes_old_and_new_results() {
     );
     assert_eq!(run.status.code(), Some(1), "{}", stderr(&run));
     assert_ne!(std::fs::read(ws.join("tracks.bin")).unwrap(), old_tracks);
-    let left: Vec<String> =
+    let mut left: Vec<String> =
         std::fs::read_dir(&ws).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    assert_eq!(left, ["tracks.bin"], "{left:?}");
-    let ply = d.join("model.ply");
+    left.sort();
+    assert_eq!(left, ["stages.json", "tracks.bin"], "{left:?}");
     refused(&["export", path(&ws), "--ply", path(&ply)], 1, &["scene.bin", "check the path"], &ply);
 }
