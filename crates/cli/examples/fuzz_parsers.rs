@@ -1,9 +1,12 @@
 //! Mutation fuzzing of every parser of the program's input files: `camera.json`, `frames.csv`,
-//! IMU logs (parsed, then checked), BAL problems, `tracks.bin` and `scene.bin`.
+//! IMU logs (parsed, then checked), BAL problems, `tracks.bin`, `scene.bin` and the studio map's
+//! `map.json` and `map.bin`.
 //!
-//! `fuzz_parsers SEEDS SECONDS [SEED]`: for SECONDS per parser, each parser gets mutations of
-//! its seed file from the folder SEEDS (`camera.json`, `frames.csv`, `imu.csv`, `problem.txt`,
-//! `tracks.bin`, `scene.bin`; `bench/fuzz/run.sh` makes them): bit flips, byte insertions and
+//! `fuzz_parsers SEEDS SECONDS [SEED [TARGETS]]`: for SECONDS per parser (TARGETS: the names of
+//! the parsers to run, comma-separated, e.g. `map.json,map.bin`; default all), each parser gets
+//! mutations of its seed file from the folder SEEDS (`camera.json`, `frames.csv`, `imu.csv`,
+//! `problem.txt`, `tracks.bin`, `scene.bin`, `map.json`, `map.bin`; `bench/fuzz/run.sh` makes
+//! them): bit flips, byte insertions and
 //! deletions, truncations, repeated slices and numbers replaced by extreme ones (`1e300`, `NaN`,
 //! `-0`, `4294967295`). The binary files get their checksum recomputed half of the time, so the
 //! mutations reach the decoder behind it. A panic, or one call running longer than 5 s, is a
@@ -21,6 +24,7 @@ use markerless_geom::Camera;
 use markerless_imu::{validate, ImuLog};
 use markerless_optim::BalProblem;
 use markerless_sfm::Scene;
+use markerless_studio::{decode_map_bin, decode_map_json};
 use markerless_track::Tracks;
 use markerless_video::FrameTimes;
 
@@ -39,7 +43,7 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
-const TARGETS: [Target; 6] = [
+const TARGETS: [Target; 8] = [
     Target {
         name: "camera.json",
         seed: "camera.json",
@@ -75,6 +79,13 @@ const TARGETS: [Target; 6] = [
         seed: "scene.bin",
         checksummed: true,
         parse: |b| Scene::from_bytes(b, Path::new("scene.bin")).is_ok(),
+    },
+    Target { name: "map.json", seed: "map.json", checksummed: false, parse: |b| decode_map_json(b).is_ok() },
+    Target {
+        name: "map.bin",
+        seed: "map.bin",
+        checksummed: true,
+        parse: |b| decode_map_bin(b, Path::new("map.bin")).is_ok(),
     },
 ];
 
@@ -152,9 +163,15 @@ fn finding(dir: &Path, target: &str, what: &str, input: &[u8]) -> ! {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (Some(seeds), Some(Ok(seconds))) = (args.get(1), args.get(2).map(|s| s.parse::<u64>())) else {
-        eprintln!("usage: fuzz_parsers SEEDS SECONDS [SEED]");
+        eprintln!("usage: fuzz_parsers SEEDS SECONDS [SEED [TARGETS]]");
         std::process::exit(2);
     };
+    let chosen: Option<Vec<&str>> = args.get(4).map(|t| t.split(',').collect());
+    if let Some(unknown) = chosen.iter().flatten().find(|n| !TARGETS.iter().any(|t| t.name == **n)) {
+        let names: Vec<&str> = TARGETS.iter().map(|t| t.name).collect();
+        eprintln!("fuzz_parsers: no parser {unknown:?}; the parsers are {}", names.join(", "));
+        std::process::exit(2);
+    }
     let seeds = PathBuf::from(seeds);
     let mut rng = Rng(args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1) | 1);
     // Panics are findings, reported by the loop; keep the default hook from printing each one.
@@ -176,7 +193,7 @@ fn main() {
         });
     }
 
-    for target in &TARGETS {
+    for target in TARGETS.iter().filter(|t| chosen.as_ref().is_none_or(|c| c.contains(&t.name))) {
         let seed = std::fs::read(seeds.join(target.seed))
             .unwrap_or_else(|e| panic!("{}: {e}", seeds.join(target.seed).display()));
         let (mut calls, mut accepted) = (0u64, 0u64);

@@ -27,7 +27,10 @@ pub use augment::{AugmentOptions, AugmentedFrame, Augmenter, PoseSource, Tracked
 pub use error::StudioError;
 pub use learn::{learn, LearnInputs, LearnOptions, LearnReport, LearnTimings, StreamSummary};
 pub use localize::{LandmarkIndex, LocalizeOptions, Localized};
-pub use map::{describe_landmarks, poses_csv, Landmark, MapFolder, StudioMap};
+pub use map::{
+    decode_map_bin, decode_map_json, describe_landmarks, poses_csv, Landmark, MapBody, MapFolder, MapHeader,
+    StudioMap,
+};
 pub use markerless_video::{Progress, Silent};
 pub use place::{
     place, preview, KnownLength, PlaceOptions, PlaceReport, PlaceRequest, PlacedObject, PlacedPlane,

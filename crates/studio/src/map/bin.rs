@@ -25,8 +25,11 @@ const LANDMARK_BYTES: usize = 4 + 8 * 3 + 4;
 
 /// The parts of a map that `map.bin` holds.
 pub struct Body {
+    /// Every posed TV frame.
     pub tv_trajectory: Trajectory,
+    /// Every posed fisheye frame.
     pub fisheye_trajectory: Trajectory,
+    /// The TV landmarks with descriptors.
     pub landmarks: Vec<Landmark>,
 }
 

@@ -79,11 +79,17 @@ struct RigJson {
 
 /// The `map.json` fields of a map.
 pub struct Header {
+    /// Metres per map unit (`None` while up to scale).
     pub metres_per_unit: Option<f64>,
+    /// The clock offset and its fit.
     pub time: TimeAlignment,
+    /// The rig.
     pub rig: Rig,
+    /// The lamps, map frame.
     pub lamps: Vec<Lamp>,
+    /// The plane, once placed.
     pub plane: Option<PlacedPlane>,
+    /// The object, once placed.
     pub object: Option<PlacedObject>,
 }
 

@@ -16,6 +16,8 @@ use markerless_sfm::{colmap, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
+pub use bin::{decode as decode_map_bin, Body as MapBody};
+pub use json::{decode as decode_map_json, Header as MapHeader};
 pub use landmarks::{describe_landmarks, Landmark};
 
 use crate::error::StudioError;
