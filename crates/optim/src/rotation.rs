@@ -46,7 +46,7 @@ pub fn rotate(w: &[f64], x: &[f64]) -> [f64; 3] {
     apply(&rotation_and_right_jacobian(w).0, x)
 }
 
-/// Cross-product matrix [v]×.
+/// Cross-product matrix `[v]×`.
 pub fn skew(v: &[f64]) -> Mat3 {
     [[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]]
 }

@@ -3,7 +3,7 @@
 //! sequential or next-best-view order, triangulation of new
 //! tracks with angle/reprojection/depth checks, local bundle adjustment around each new view,
 //! periodic and final global adjustment, loop closure when keyframe images are given
-//! ([`loops`]), outlier filtering and re-triangulation, then sanity checks of the result.
+//! (`loops`), outlier filtering and re-triangulation, then sanity checks of the result.
 
 mod bundle;
 mod init;

@@ -6,7 +6,7 @@
 //! Old and new results never mix: a stage first removes the outputs of every later stage (they
 //! were made from what it replaces), then writes its own under a temporary name and renames it
 //! into place, so a stage that fails leaves its predecessors' files and no later ones. Each stage
-//! then records what made its files in `stages.json` ([`record`]), and reading a stage's files
+//! then records what made its files in `stages.json` (`record`), and reading a stage's files
 //! first checks them, and the earlier stages' files they were made from, against that record.
 
 mod record;

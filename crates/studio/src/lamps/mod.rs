@@ -1,6 +1,6 @@
-//! The studio's lamps from the fisheye frames: bright spots found in each frame ([`detect`]),
+//! The studio's lamps from the fisheye frames: bright spots found in each frame (`detect`),
 //! their rays put in the TV map through the rig, and lamps triangulated where many views agree
-//! ([`triangulate`]).
+//! (`triangulate`).
 
 mod detect;
 mod triangulate;
