@@ -122,6 +122,10 @@ fn a_saved_map_reloads_and_saves_to_the_same_bytes() {
     assert!(!map.keyframe_images.is_empty());
     assert_eq!(fa.len(), 12 + map.keyframe_images.len(), "{:?}", fa.iter().map(|f| &f.0).collect::<Vec<_>>());
     assert!(fa == fb, "the second save differs");
+    // Read without the pictures: the same map but for them.
+    let geometry = MapFolder::at(a.path()).load_geometry().unwrap();
+    assert!(geometry.keyframe_images.is_empty());
+    assert_eq!(StudioMap { keyframe_images: map.keyframe_images.clone(), ..geometry }, *map);
 }
 
 /// A map folder saved once, to damage copies of.

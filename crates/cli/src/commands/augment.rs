@@ -73,7 +73,7 @@ struct Stages {
 /// Tracks the show and writes the composite.
 pub fn run(args: &Args, out: &Output) -> anyhow::Result<()> {
     let folder = MapFolder::at(&args.map);
-    let map = folder.load()?;
+    let map = folder.load_geometry()?;
     let object = map.object.as_ref().ok_or_else(|| {
         anyhow::anyhow!(
             "{}: no object placed in this map; run `markerless place` first",

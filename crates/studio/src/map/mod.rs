@@ -48,7 +48,8 @@ pub struct StudioMap {
     pub fisheye_trajectory: Trajectory,
     /// TV points with ORB descriptors for relocalisation.
     pub landmarks: Vec<Landmark>,
-    /// Colour picture of each TV keyframe (every frame of [`StudioMap::tv`], in its order).
+    /// Colour picture of each TV keyframe (every frame of [`StudioMap::tv`], in its order);
+    /// empty when read by [`MapFolder::load_geometry`].
     pub keyframe_images: Vec<(u32, RgbImage)>,
     /// The plane the object stands on, once `place` found it.
     pub plane: Option<PlacedPlane>,
@@ -181,6 +182,16 @@ impl MapFolder {
 
     /// Reads a map written by [`MapFolder::save`].
     pub fn load(&self) -> Result<StudioMap, StudioError> {
+        self.read(true)
+    }
+
+    /// [`MapFolder::load`] but for the keyframe pictures (`keyframe_images` is empty): what
+    /// tracking and compositing need, without decoding a picture per keyframe.
+    pub fn load_geometry(&self) -> Result<StudioMap, StudioError> {
+        self.read(false)
+    }
+
+    fn read(&self, pictures: bool) -> Result<StudioMap, StudioError> {
         let read = |path: PathBuf| {
             std::fs::read(&path).map_err(|e| StudioError::MapFile {
                 reason: format!("{e}; pass a folder written by `markerless learn`"),
@@ -196,20 +207,23 @@ impl MapFolder {
         let bytes = read(bin_path.clone())?;
         let body = bin::decode(&bytes, &bin_path)?;
         let tv = scene("tv")?;
-        let keyframe_images = tv
-            .frames
-            .par_iter()
-            .map(|f| {
-                let path = self.keyframe_image_file(f.index);
-                let image = load_rgb(&path).map_err(|e| StudioError::MapFile {
-                    reason: format!(
+        let keyframe_images = if !pictures {
+            Vec::new()
+        } else {
+            tv.frames
+                .par_iter()
+                .map(|f| {
+                    let path = self.keyframe_image_file(f.index);
+                    let image = load_rgb(&path).map_err(|e| StudioError::MapFile {
+                        reason: format!(
                         "{e}; every TV keyframe of tv/ needs its picture, as `markerless learn` writes it"
                     ),
-                    path,
-                })?;
-                Ok((f.index, image))
-            })
-            .collect::<Result<_, StudioError>>()?;
+                        path,
+                    })?;
+                    Ok((f.index, image))
+                })
+                .collect::<Result<_, StudioError>>()?
+        };
         Ok(StudioMap {
             metres_per_unit: header.metres_per_unit,
             time: header.time,

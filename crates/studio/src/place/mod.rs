@@ -309,7 +309,9 @@ pub fn preview(
         StudioError::Options(format!("the plane's keyframe {} is not in the map", plane.keyframe))
     })?;
     let compositor = Compositor::new(map, parts, &CompositeOptions::default())?;
-    let frame = map.keyframe_images[index].1.clone();
+    let frame = map.keyframe_images.get(index).map(|(_, image)| image.clone()).ok_or_else(|| {
+        StudioError::Options(format!("the map was read without the picture of keyframe {}", plane.keyframe))
+    })?;
     Ok(compositor.composite(frame, camera, &map.tv.frames[index].cam_from_world))
 }
 
