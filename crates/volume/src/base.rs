@@ -56,9 +56,7 @@ impl GroundPlane {
     pub fn height(&self, a: f64, b: f64) -> f64 {
         self.coeffs[0] + self.coeffs[1] * a + self.coeffs[2] * b
     }
-}
 
-impl GroundPlane {
     /// The height form of `plane` (local `[a, b, h]` coordinates), `None` when it is vertical.
     fn from_plane(plane: &Plane) -> Option<[f64; 3]> {
         let n = plane.normal;

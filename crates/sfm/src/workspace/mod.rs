@@ -169,7 +169,7 @@ impl Workspace {
         let temporary = temporary(&path);
         tracks.save(&temporary)?;
         rename(&temporary, &path)?;
-        self.record(Stage::Tracks, inputs, Record::default())?;
+        self.record(Stage::Tracks, inputs, Start::Anew)?;
         Ok(path)
     }
 
@@ -184,8 +184,7 @@ impl Workspace {
     /// made from the old model.
     pub fn save_sparse(&self, scene: &Scene, inputs: &Inputs) -> Result<PathBuf, WorkspaceError> {
         self.write_sparse(scene)?;
-        let record = Record::read(&self.record_file())?.unwrap_or_default();
-        self.record(Stage::Sparse, inputs, record)?;
+        self.record(Stage::Sparse, inputs, Start::FromRecord)?;
         Ok(self.sparse_dir())
     }
 
@@ -211,7 +210,7 @@ impl Workspace {
         let tracks = self.tracks_file();
         remove(&tracks, std::fs::remove_file(&tracks))?;
         self.write_sparse(scene)?;
-        self.record(Stage::Sparse, inputs, Record::default())?;
+        self.record(Stage::Sparse, inputs, Start::Anew)?;
         Ok(self.sparse_dir())
     }
 
@@ -233,21 +232,23 @@ impl Workspace {
             colmap::export(scene, dir, colmap::Format::Text)?;
             Ok(scene.save(&dir.join("scene.bin"))?)
         })?;
-        let record = Record::read(&self.record_file())?.unwrap_or_default();
-        self.record(Stage::Metric, inputs, record)?;
+        self.record(Stage::Metric, inputs, Start::FromRecord)?;
         Ok(metric)
     }
 
     /// Records the report files, just written into the folder, as made from `metric/scene.bin`
     /// and `inputs`.
     pub fn record_report(&self, inputs: &Inputs) -> Result<(), WorkspaceError> {
-        let record = Record::read(&self.record_file())?.unwrap_or_default();
-        self.record(Stage::Report, inputs, record)
+        self.record(Stage::Report, inputs, Start::FromRecord)
     }
 
-    /// Enters `stage` into `record` (dropping the later stages' entries) with the hashes of the
-    /// earlier stage's files it was made from and of its own, and writes the record.
-    fn record(&self, stage: Stage, inputs: &Inputs, mut record: Record) -> Result<(), WorkspaceError> {
+    /// Enters `stage` into the record (dropping the later stages' entries) with the hashes of
+    /// the earlier stage's files it was made from and of its own, and writes the record.
+    fn record(&self, stage: Stage, inputs: &Inputs, start: Start) -> Result<(), WorkspaceError> {
+        let mut record = match start {
+            Start::Anew => Record::default(),
+            Start::FromRecord => Record::read(&self.record_file())?.unwrap_or_default(),
+        };
         let hashes = |names: &[&str]| -> Result<_, WorkspaceError> {
             let mut hashes = std::collections::BTreeMap::new();
             for name in names {
@@ -277,25 +278,30 @@ impl Workspace {
     /// (reading it fails).
     fn check(&self, stage: Stage) -> Result<(), WorkspaceError> {
         let Some(mut record) = Record::read(&self.record_file())? else { return Ok(()) };
+        // A file an entry names twice (a stage's output, the next one's input) is read once.
+        let mut known = std::collections::BTreeMap::<String, Option<String>>::new();
+        let mut differs = |name: &str, hash: &str| -> Result<bool, WorkspaceError> {
+            if !known.contains_key(name) {
+                known.insert(name.to_owned(), hash_if_present(&self.dir.join(name))?);
+            }
+            Ok(known[name].as_ref().is_some_and(|now| now != hash))
+        };
         for s in Stage::ALL.into_iter().rev().filter(|s| *s <= stage) {
             let Some(entry) = s.entry(&mut record.stages).take() else { continue };
             for (name, hash) in &entry.made_from {
-                let file = self.dir.join(name);
-                if hash_if_present(&file)?.is_some_and(|now| now != *hash) {
-                    let made = self.dir.join(s.made());
+                if differs(name, hash)? {
                     return Err(WorkspaceError::MadeFromAnother {
-                        made,
+                        made: self.dir.join(s.made()),
                         input: name.clone(),
-                        file,
+                        file: self.dir.join(name),
                         rerun: s.command(),
                     });
                 }
             }
             for (name, hash) in &entry.outputs {
-                let file = self.dir.join(name);
-                if hash_if_present(&file)?.is_some_and(|now| now != *hash) {
+                if differs(name, hash)? {
                     return Err(WorkspaceError::Changed {
-                        file,
+                        file: self.dir.join(name),
                         record: self.record_file(),
                         rerun: s.command(),
                     });
@@ -322,6 +328,14 @@ impl Workspace {
         }
         Ok(())
     }
+}
+
+/// Where a stage's entry goes: a new record (its inputs come from outside the workspace), or
+/// the one there.
+#[derive(Clone, Copy)]
+enum Start {
+    Anew,
+    FromRecord,
 }
 
 /// The stages whose outputs a workspace holds, in the order they run.
